@@ -1,0 +1,302 @@
+//! Low-level access to MCAP records and chunks, with every length checked against the file
+//! before anything is allocated.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::os::unix::fs::FileExt as _;
+use std::path::Path;
+
+use mcap::records::op;
+
+use crate::error::{FormatError, Result};
+use crate::proto;
+use crate::view::decode_step;
+
+/// Bytes of an MCAP record prefix: opcode (1) and body length (8).
+pub(crate) const RECORD_PREFIX: u64 = 9;
+/// Largest uncompressed chunk this reader accepts (a length field above it is corruption).
+pub(crate) const MAX_CHUNK_UNCOMPRESSED: u64 = 1 << 30;
+/// Largest non-chunk record (schema, channel, summary record) this reader accepts.
+pub(crate) const MAX_RECORD: u64 = 64 << 20;
+
+/// Where a chunk record sits in the file and which steps it holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct ChunkLoc {
+    /// Offset of the chunk record's opcode byte.
+    pub offset: u64,
+    /// Length of the whole record, prefix included.
+    pub record_len: u64,
+    /// Smallest and largest log_time (step index) of its messages.
+    pub first: u64,
+    pub last: u64,
+    pub compressed: u64,
+    pub uncompressed: u64,
+}
+
+/// What a channel carries, as far as grainflow is concerned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum ChannelKind {
+    Run,
+    Step,
+    Other,
+}
+
+/// The schemas and channels declared so far: what is needed to route messages.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Catalog {
+    /// Schema id → (name, encoding).
+    pub schemas: HashMap<u16, (String, String)>,
+    /// Channel id → kind.
+    pub channels: HashMap<u16, ChannelKind>,
+    /// Every channel as (topic, schema name), in declaration order (for error messages).
+    pub topics: Vec<(String, String)>,
+}
+
+impl Catalog {
+    pub fn add_schema(&mut self, id: u16, name: &str, encoding: &str) {
+        self.schemas
+            .insert(id, (name.to_owned(), encoding.to_owned()));
+    }
+    pub fn add_channel(&mut self, id: u16, topic: &str, encoding: &str, schema_id: u16) {
+        let schema = self
+            .schemas
+            .get(&schema_id)
+            .map(|(n, _)| n.as_str())
+            .unwrap_or("");
+        let kind = classify(topic, encoding, schema);
+        self.channels.insert(id, kind);
+        self.topics.push((topic.to_owned(), schema.to_owned()));
+    }
+}
+
+/// Reads exactly `len` bytes at `offset`, naming the file on error.
+pub(crate) fn read_at(file: &File, path: &Path, offset: u64, len: u64) -> Result<Vec<u8>> {
+    let len = usize::try_from(len).map_err(|_| FormatError::Corrupt {
+        path: path.to_owned(),
+        offset,
+        what: format!("record length {len} does not fit in memory"),
+    })?;
+    let mut buf = vec![0; len];
+    file.read_exact_at(&mut buf, offset)
+        .map_err(|source| FormatError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+    Ok(buf)
+}
+
+/// Little-endian cursor over a byte slice that reports short reads as corruption.
+pub(crate) struct Cursor<'a> {
+    pub buf: &'a [u8],
+    pub pos: usize,
+}
+
+impl<'a> Cursor<'a> {
+    pub fn new(buf: &'a [u8]) -> Self {
+        Self { buf, pos: 0 }
+    }
+    pub fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+        let end = self.pos.checked_add(n)?;
+        let s = self.buf.get(self.pos..end)?;
+        self.pos = end;
+        Some(s)
+    }
+    pub fn u8(&mut self) -> Option<u8> {
+        self.take(1).map(|b| b[0])
+    }
+    pub fn u16(&mut self) -> Option<u16> {
+        self.take(2).map(|b| u16::from_le_bytes([b[0], b[1]]))
+    }
+    pub fn u32(&mut self) -> Option<u32> {
+        self.take(4)
+            .map(|b| u32::from_le_bytes(b.try_into().unwrap_or_default()))
+    }
+    pub fn u64(&mut self) -> Option<u64> {
+        self.take(8)
+            .map(|b| u64::from_le_bytes(b.try_into().unwrap_or_default()))
+    }
+    /// An MCAP string: u32 length then UTF-8 bytes.
+    pub fn string(&mut self) -> Option<&'a str> {
+        let n = self.u32()? as usize;
+        std::str::from_utf8(self.take(n)?).ok()
+    }
+}
+
+/// Parses the fixed part of a chunk record body (everything before the compressed records).
+/// Returns the header fields and the offset of the records within the body.
+pub(crate) struct ChunkHead<'a> {
+    pub first: u64,
+    pub last: u64,
+    pub uncompressed: u64,
+    pub crc: u32,
+    pub compression: &'a str,
+    pub compressed: u64,
+    pub records_at: usize,
+}
+
+pub(crate) fn parse_chunk_head(body: &[u8]) -> Option<ChunkHead<'_>> {
+    let mut c = Cursor::new(body);
+    let first = c.u64()?;
+    let last = c.u64()?;
+    let uncompressed = c.u64()?;
+    let crc = c.u32()?;
+    let compression = c.string()?;
+    let compressed = c.u64()?;
+    Some(ChunkHead {
+        first,
+        last,
+        uncompressed,
+        crc,
+        compression,
+        compressed,
+        records_at: c.pos,
+    })
+}
+
+/// One chunk's content, decoded.
+#[derive(Default)]
+pub(crate) struct DecodedChunk {
+    pub header: Option<proto::RunHeader>,
+    pub steps: Vec<proto::Step>,
+    /// The catalog extended by the schema and channel records of this chunk, if it had any.
+    pub catalog: Option<Catalog>,
+}
+
+/// Reads and decodes one chunk: checks lengths and CRC, decompresses, decodes the messages of
+/// known channels whose log_time lies in `[start, end)`. Channel records found inside the
+/// chunk extend a local copy of `catalog`, returned in [`DecodedChunk::catalog`].
+pub(crate) fn decode_chunk(
+    file: &File,
+    path: &Path,
+    loc: &ChunkLoc,
+    catalog: &Catalog,
+    start: u64,
+    end: u64,
+) -> Result<DecodedChunk> {
+    let corrupt = |what: String| FormatError::Corrupt {
+        path: path.to_owned(),
+        offset: loc.offset,
+        what,
+    };
+    let record = read_at(file, path, loc.offset, loc.record_len)?;
+    if record.first() != Some(&op::CHUNK) {
+        return Err(corrupt(
+            "chunk index points at a record that is not a chunk".into(),
+        ));
+    }
+    let body = &record[RECORD_PREFIX as usize..];
+    let head = parse_chunk_head(body).ok_or_else(|| corrupt("chunk header cut short".into()))?;
+    let data = body
+        .get(head.records_at..)
+        .and_then(|d| d.get(..usize::try_from(head.compressed).ok()?))
+        .ok_or_else(|| {
+            corrupt(format!(
+                "chunk declares {} compressed bytes beyond its record",
+                head.compressed
+            ))
+        })?;
+    if head.uncompressed > MAX_CHUNK_UNCOMPRESSED {
+        return Err(corrupt(format!(
+            "chunk declares {} uncompressed bytes (limit {MAX_CHUNK_UNCOMPRESSED})",
+            head.uncompressed
+        )));
+    }
+    let records: std::borrow::Cow<'_, [u8]> = match head.compression {
+        "" => data.into(),
+        "zstd" => {
+            let out = zstd::bulk::decompress(data, head.uncompressed as usize)
+                .map_err(|e| corrupt(format!("zstd decompression failed: {e}")))?;
+            if out.len() as u64 != head.uncompressed {
+                return Err(corrupt(format!(
+                    "chunk decompressed to {} bytes, header says {}",
+                    out.len(),
+                    head.uncompressed
+                )));
+            }
+            out.into()
+        }
+        other => {
+            return Err(corrupt(format!(
+                "unsupported chunk compression {other:?} (this build reads zstd)"
+            )));
+        }
+    };
+    if head.crc != 0 {
+        let crc = crc32fast::hash(&records);
+        if crc != head.crc {
+            return Err(corrupt(format!(
+                "chunk CRC mismatch: stored {:#010x}, computed {crc:#010x}",
+                head.crc
+            )));
+        }
+    }
+    let mut out = DecodedChunk::default();
+    let mut c = Cursor::new(&records);
+    while c.pos < records.len() {
+        let (Some(opcode), Some(len)) = (c.u8(), c.u64()) else {
+            return Err(corrupt("record prefix cut short inside chunk".into()));
+        };
+        let rec = usize::try_from(len)
+            .ok()
+            .and_then(|n| c.take(n))
+            .ok_or_else(|| corrupt(format!("record of {len} bytes overruns its chunk")))?;
+        match opcode {
+            op::MESSAGE => {
+                let mut m = Cursor::new(rec);
+                let (Some(channel), Some(_seq), Some(log_time), Some(_publish)) =
+                    (m.u16(), m.u32(), m.u64(), m.u64())
+                else {
+                    return Err(corrupt("message header cut short".into()));
+                };
+                let kind = out
+                    .catalog
+                    .as_ref()
+                    .unwrap_or(catalog)
+                    .channels
+                    .get(&channel)
+                    .copied();
+                let payload = &rec[m.pos..];
+                match kind {
+                    Some(ChannelKind::Step) if (start..end).contains(&log_time) => {
+                        let step = decode_step(payload).map_err(|e| {
+                            corrupt(format!("step message (log_time {log_time}): {e}"))
+                        })?;
+                        out.steps.push(step);
+                    }
+                    Some(ChannelKind::Run) if out.header.is_none() => {
+                        let h = <proto::RunHeader as prost::Message>::decode(payload)
+                            .map_err(|e| corrupt(format!("run header message: {e}")))?;
+                        out.header = Some(h);
+                    }
+                    Some(_) => {}
+                    None => {
+                        return Err(corrupt(format!("message on undeclared channel {channel}")));
+                    }
+                }
+            }
+            op::SCHEMA | op::CHANNEL => {
+                let cat = out.catalog.get_or_insert_with(|| catalog.clone());
+                match mcap::parse_record(opcode, rec) {
+                    Ok(mcap::records::Record::Schema { header, .. }) => {
+                        cat.add_schema(header.id, &header.name, &header.encoding);
+                    }
+                    Ok(mcap::records::Record::Channel(ch)) => {
+                        cat.add_channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id);
+                    }
+                    _ => return Err(corrupt("unreadable schema or channel record".into())),
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(out)
+}
+
+/// Decides what a channel carries from its topic, encoding and schema name.
+pub(crate) fn classify(topic: &str, encoding: &str, schema: &str) -> ChannelKind {
+    match (topic, encoding, schema) {
+        (crate::RUN_TOPIC, "protobuf", crate::RUN_SCHEMA) => ChannelKind::Run,
+        (crate::STEP_TOPIC, "protobuf", crate::STEP_SCHEMA) => ChannelKind::Step,
+        _ => ChannelKind::Other,
+    }
+}

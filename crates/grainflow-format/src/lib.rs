@@ -1,0 +1,72 @@
+//! The grainflow recording format: protobuf messages (package `grainflow.v1`, sources in
+//! `schemas/grainflow/v1/`) stored in MCAP files.
+//!
+//! This is the only crate that both sides of grainflow share: the simulator writes recordings
+//! through [`RecordingWriter`], the analysis and the replay read them through [`Recording`].
+//!
+//! # Layout of a recording
+//!
+//! | topic               | schema                   | log_time   | count            |
+//! |---------------------|--------------------------|------------|------------------|
+//! | [`RUN_TOPIC`]       | `grainflow.v1.RunHeader` | 0          | 1, first message |
+//! | [`STEP_TOPIC`]      | `grainflow.v1.Step`      | step index | 1 per step       |
+//!
+//! MCAP `log_time` and `publish_time` are the **step index**, not nanoseconds of wall clock:
+//! the index selects step ranges exactly and keeps recordings byte-for-byte deterministic.
+//! Physical time is `step · dt` (see [`proto::Step::time`]). Both schemas carry the same
+//! FileDescriptorSet ([`FILE_DESCRIPTOR_SET`], imports included), so any protobuf-aware MCAP
+//! reader can decode the file from the file alone. The scene file is attached as
+//! [`SCENE_ATTACHMENT`].
+//!
+//! Messages are grouped into zstd-compressed chunks ([`WriterOptions`]); a chunk is finished
+//! at the latest every `flush_every_steps` steps, so a killed writer loses at most that many
+//! steps, and [`Recording::open`] reads such a truncated file up to its last complete chunk.
+
+pub mod error;
+pub mod inspect;
+pub mod reader;
+pub mod view;
+pub mod writer;
+
+mod chunk;
+
+/// Generated protobuf types of package `grainflow.v1` (see `schemas/grainflow/v1/*.proto`
+/// for the meaning, units and sign convention of every field).
+#[allow(missing_docs, clippy::all, clippy::pedantic)]
+pub mod proto {
+    include!(concat!(env!("OUT_DIR"), "/grainflow.v1.rs"));
+}
+
+pub use error::{FormatError, Result};
+pub use inspect::Inspection;
+pub use reader::{Recording, StepRange, Truncation};
+pub use view::{ContactsView, GrainsView, StepView};
+pub use writer::{RecordingWriter, WriterOptions};
+
+/// Major version of the schema this crate writes and the only one it reads.
+pub const SCHEMA_MAJOR: u32 = 1;
+/// Minor version of the schema this crate writes (additions only).
+pub const SCHEMA_MINOR: u32 = 0;
+
+/// Topic of the single [`proto::RunHeader`] message.
+pub const RUN_TOPIC: &str = "/grainflow/run";
+/// Topic of the [`proto::Step`] messages, one per step.
+pub const STEP_TOPIC: &str = "/grainflow/step";
+/// Fully qualified protobuf name of the header message (the MCAP schema name).
+pub const RUN_SCHEMA: &str = "grainflow.v1.RunHeader";
+/// Fully qualified protobuf name of the step message (the MCAP schema name).
+pub const STEP_SCHEMA: &str = "grainflow.v1.Step";
+/// Name of the MCAP attachment that holds the scene file as given.
+pub const SCENE_ATTACHMENT: &str = "scene.toml";
+/// MCAP profile written in the header record.
+pub const PROFILE: &str = "grainflow";
+
+/// Serialized `google.protobuf.FileDescriptorSet` of `schemas/grainflow/v1` (imports included),
+/// the schema data of both topics.
+pub const FILE_DESCRIPTOR_SET: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/grainflow_v1.fds"));
+
+/// The software string written into new headers, e.g. `grainflow 0.1.0`.
+pub fn software_version() -> String {
+    format!("grainflow {}", env!("CARGO_PKG_VERSION"))
+}

@@ -1,0 +1,210 @@
+//! Truncated, corrupt and foreign files: each gives a typed error or a truncation report that
+//! names the file, never a panic.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use common::{Rng, assert_bitwise_eq, header, step};
+use grainflow_format::{
+    FormatError, Recording, RecordingWriter, StepRange, StepView, WriterOptions, proto,
+};
+
+fn recording(dir: &Path, count: u64, flush_every: u64) -> (PathBuf, Vec<proto::Step>) {
+    let mut rng = Rng(11);
+    let steps: Vec<_> = (0..count).map(|k| step(&mut rng, k, 40, 25)).collect();
+    let path = dir.join("full.mcap");
+    let opts = WriterOptions {
+        flush_every_steps: flush_every,
+        ..WriterOptions::default()
+    };
+    let mut w = RecordingWriter::create(&path, &header(40), opts).unwrap();
+    for s in &steps {
+        w.write_step(&StepView::of(s)).unwrap();
+    }
+    w.finish().unwrap();
+    (path, steps)
+}
+
+fn open_err(path: &Path) -> FormatError {
+    Recording::open(path).expect_err("expected an error")
+}
+
+#[test]
+fn truncated_files_read_up_to_their_last_complete_chunk() {
+    let dir = tempfile::tempdir().unwrap();
+    // A chunk every 10 steps, so a cut loses at most 10 steps.
+    let (path, steps) = recording(dir.path(), 120, 10);
+    let bytes = std::fs::read(&path).unwrap();
+    let full = Recording::open(&path).unwrap();
+    let (chunks, _, _) = full.chunk_stats();
+    // One chunk with the schemas, channels and header (the scene attachment closes it), then
+    // one chunk per 10 steps.
+    assert_eq!(chunks, 13);
+    let cut_path = dir.path().join("cut.mcap");
+    // Cut at many offsets: inside the summary, inside chunks, on record boundaries.
+    let len = bytes.len();
+    let mut offsets: Vec<usize> = (1..40).map(|k| len * k / 40).collect();
+    offsets.extend([len - 1, len - 30, len - 37]);
+    offsets.sort_unstable();
+    let mut truncated_seen = 0;
+    let mut readable_before = 0;
+    for cut in offsets {
+        std::fs::write(&cut_path, &bytes[..cut]).unwrap();
+        match Recording::open(&cut_path) {
+            Ok(rec) => {
+                let t = rec
+                    .truncation()
+                    .expect("a cut file is reported as truncated");
+                assert_eq!(t.file_bytes, cut as u64);
+                assert!(t.valid_bytes <= cut as u64);
+                assert!(t.to_string().contains("not closed cleanly"), "{t}");
+                let back: Vec<_> = rec.steps(StepRange::all()).map(Result::unwrap).collect();
+                // Whole chunks only, never fewer steps for a longer prefix, none invented.
+                assert_eq!(back.len() % 10, 0, "cut {cut}: {} steps", back.len());
+                assert!(back.len() >= readable_before, "cut {cut}");
+                readable_before = back.len();
+                for (a, b) in steps.iter().zip(&back) {
+                    assert_bitwise_eq(a, b);
+                }
+                if let Some(last) = rec.last_step().unwrap() {
+                    assert_eq!(last.step as usize, back.len() - 1);
+                }
+                truncated_seen += 1;
+            }
+            // The first chunk (schemas, header) is cut: not yet a readable recording.
+            Err(FormatError::NotGrainflow { what, .. }) => {
+                assert!(cut < len / 10, "cut {cut}: {what}")
+            }
+            Err(e) => panic!("cut at {cut}: unexpected error {e}"),
+        }
+    }
+    assert!(truncated_seen > 30);
+    // A cut inside the summary keeps every step.
+    assert_eq!(readable_before, 120);
+}
+
+#[test]
+fn a_file_without_summary_reads_all_its_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, steps) = recording(dir.path(), 50, 10);
+    let bytes = std::fs::read(&path).unwrap();
+    // Cut exactly after the last complete chunk and its message indexes: the DataEnd is gone.
+    for cut in (bytes.len() / 2..bytes.len()).rev() {
+        std::fs::write(dir.path().join("c.mcap"), &bytes[..cut]).unwrap();
+        let r = Recording::open(&dir.path().join("c.mcap")).unwrap();
+        if r.step_count() == 50 {
+            let back: Vec<_> = r.steps(StepRange::all()).map(Result::unwrap).collect();
+            assert_eq!(back.len(), 50);
+            assert_bitwise_eq(&back[49], &steps[49]);
+            assert!(r.truncation().is_some());
+            return;
+        }
+    }
+    panic!("no cut kept all 50 steps");
+}
+
+#[test]
+fn empty_and_foreign_files_are_named_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    let e = open_err(&empty);
+    assert!(matches!(e, FormatError::Empty { .. }), "{e}");
+    assert!(e.to_string().contains("empty.mcap"));
+
+    let text = dir.path().join("notes.txt");
+    std::fs::write(&text, b"hello, this is not an mcap file").unwrap();
+    let e = open_err(&text);
+    assert!(matches!(e, FormatError::NotMcap { .. }), "{e}");
+    assert!(e.to_string().contains("notes.txt"));
+
+    let missing = dir.path().join("missing.mcap");
+    assert!(matches!(open_err(&missing), FormatError::Io { .. }));
+}
+
+#[test]
+fn an_mcap_without_our_schemas_is_not_a_grainflow_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("other.mcap");
+    {
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(
+            std::fs::File::create(&path).unwrap(),
+        ))
+        .unwrap();
+        let schema = w.add_schema("foo.Bar", "jsonschema", b"{}").unwrap();
+        let ch = w
+            .add_channel(schema, "/camera", "json", &BTreeMap::new())
+            .unwrap();
+        let hdr = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: 0,
+            log_time: 0,
+            publish_time: 0,
+        };
+        w.write_to_known_channel(&hdr, b"{}").unwrap();
+        w.finish().unwrap();
+    }
+    let e = open_err(&path);
+    let msg = e.to_string();
+    assert!(matches!(e, FormatError::NotGrainflow { .. }), "{msg}");
+    assert!(msg.contains("/camera (foo.Bar)"), "{msg}");
+    assert!(msg.contains("other.mcap"), "{msg}");
+}
+
+#[test]
+fn a_newer_major_version_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("v2.mcap");
+    let mut h = header(1);
+    h.schema_major = 2;
+    let w = RecordingWriter::create(&path, &h, WriterOptions::default()).unwrap();
+    w.finish().unwrap();
+    let e = open_err(&path);
+    assert!(matches!(e, FormatError::UnsupportedVersion { .. }), "{e}");
+    assert!(e.to_string().contains("schema 2.0"), "{e}");
+}
+
+#[test]
+fn a_corrupt_chunk_is_a_named_error_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, _) = recording(dir.path(), 60, 10);
+    let mut bytes = std::fs::read(&path).unwrap();
+    // Flip bytes in the middle of the data section (inside some chunk's compressed records).
+    let mid = bytes.len() / 2;
+    for b in &mut bytes[mid..mid + 16] {
+        *b ^= 0x5A;
+    }
+    let bad = dir.path().join("bad.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let rec = Recording::open(&bad).unwrap();
+    let err = rec
+        .steps(StepRange::all())
+        .find_map(Result::err)
+        .expect("corruption is detected");
+    let msg = err.to_string();
+    assert!(matches!(err, FormatError::Corrupt { .. }), "{msg}");
+    assert!(
+        msg.contains("bad.mcap") && msg.contains("corrupt data at byte"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn huge_length_fields_do_not_allocate() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, _) = recording(dir.path(), 20, 10);
+    let mut bytes = std::fs::read(&path).unwrap();
+    // Drop the footer so the file is scanned, then claim a 2^62-byte record after the magic.
+    bytes.truncate(bytes.len() - 37);
+    bytes[9..17].copy_from_slice(&(1u64 << 62).to_le_bytes());
+    let bad = dir.path().join("huge.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    match Recording::open(&bad) {
+        Err(FormatError::NotGrainflow { what, .. }) => {
+            assert!(what.contains("no complete chunk"), "{what}")
+        }
+        other => panic!("expected NotGrainflow, got {other:?}"),
+    }
+}
