@@ -1,0 +1,156 @@
+//! `grainflow inspect REC.mcap`: what a recording holds, read from its summary and header only.
+
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use grainflow_format::{Inspection, Recording};
+use serde_json::json;
+
+/// Arguments of `grainflow inspect`.
+#[derive(clap::Args)]
+pub struct InspectArgs {
+    /// Recording to inspect (an MCAP file written by `grainflow simulate`).
+    pub recording: PathBuf,
+    /// Print one JSON object instead of the human-readable table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `grainflow inspect`.
+pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
+    let rec = Recording::open(&args.recording)
+        .with_context(|| format!("cannot inspect {}", args.recording.display()))?;
+    let ins = Inspection::of(&rec);
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&to_json(&args.recording, &ins))?
+        );
+    } else {
+        print_table(&args.recording, &ins);
+    }
+    Ok(())
+}
+
+fn to_json(path: &std::path::Path, i: &Inspection) -> serde_json::Value {
+    let s = &i.scene;
+    let solver = s.solver.clone().unwrap_or_default();
+    json!({
+        "path": path.display().to_string(),
+        "file_bytes": i.file_bytes,
+        "closed_cleanly": i.truncation.is_none(),
+        "truncation": i.truncation.as_ref().map(|t| json!({
+            "valid_bytes": t.valid_bytes, "file_bytes": t.file_bytes, "reason": t.reason,
+        })),
+        "software": i.software,
+        "schema": i.schema,
+        "scene": {
+            "grain_count": s.grain_count,
+            "size_distribution": s.size_distribution,
+            "packing_fraction": s.packing_fraction,
+            "restitution": s.restitution,
+            "shear_rate": s.shear_rate,
+            "dt": s.dt,
+            "box_x": s.box_x,
+            "box_y": s.box_y,
+            "areal_density": s.areal_density,
+            "initial_temperature": s.initial_temperature,
+            "seed": s.seed,
+            "total_steps": s.total_steps,
+            "warmup_steps": s.warmup_steps,
+            "solver": {"tolerance": solver.tolerance, "max_sweeps": solver.max_sweeps,
+                       "relaxation": solver.relaxation, "norm": solver.norm},
+        },
+        "topics": i.topics.iter().map(|(t, s)| json!({"topic": t, "schema": s})).collect::<Vec<_>>(),
+        "attachments": i.attachments,
+        "step_count": i.step_count,
+        "step_span": i.step_span.map(|(a, b)| [a, b]),
+        "time_span": i.time_span.map(|(a, b)| [a, b]),
+        "strain_span": i.strain_span.map(|(a, b)| [a, b]),
+        "complete": i.complete,
+        "chunks": i.chunks,
+        "compressed_bytes": i.compressed_bytes,
+        "uncompressed_bytes": i.uncompressed_bytes,
+        "compression_ratio": i.compression_ratio(),
+        "bytes_per_step": i.bytes_per_step(),
+    })
+}
+
+fn mb(bytes: u64) -> String {
+    format!("{:.2} MB", bytes as f64 / 1e6)
+}
+
+fn print_table(path: &std::path::Path, i: &Inspection) {
+    let s = &i.scene;
+    let row = |k: &str, v: String| println!("{k:<12} {v}");
+    row(
+        "recording",
+        format!("{} ({})", path.display(), mb(i.file_bytes)),
+    );
+    row(
+        "status",
+        match &i.truncation {
+            None => "closed cleanly (summary, indexes and CRCs present)".to_owned(),
+            Some(t) => format!("TRUNCATED: {t}"),
+        },
+    );
+    row("software", format!("{}, schema {}", i.software, i.schema));
+    row(
+        "scene",
+        format!(
+            "N = {} {}, ν = {:.4}, e = {}, γ̇ = {}, Δt = {:e}, box {:.3} × {:.3} σ, seed {}",
+            s.grain_count,
+            s.size_distribution,
+            s.packing_fraction,
+            s.restitution,
+            s.shear_rate,
+            s.dt,
+            s.box_x,
+            s.box_y,
+            s.seed
+        ),
+    );
+    if let Some(solver) = &s.solver {
+        row(
+            "solver",
+            format!(
+                "{} norm, tolerance {:e}, max {} sweeps, relaxation {}",
+                solver.norm, solver.tolerance, solver.max_sweeps, solver.relaxation
+            ),
+        );
+    }
+    let span = i
+        .step_span
+        .map_or_else(|| "none".to_owned(), |(a, b)| format!("{a}..={b}"));
+    let status = if i.complete { "complete" } else { "incomplete" };
+    row(
+        "steps",
+        format!(
+            "{} recorded (steps {span}) of {} planned: {status}; warm-up < step {}",
+            i.step_count, s.total_steps, s.warmup_steps
+        ),
+    );
+    if let (Some((t0, t1)), Some((g0, g1))) = (i.time_span, i.strain_span) {
+        row("time", format!("{t0} … {t1} (scene time units)"));
+        row("strain", format!("{g0} … {g1} (γ̇ t)"));
+    }
+    let topics: Vec<String> = i.topics.iter().map(|(t, s)| format!("{t} ({s})")).collect();
+    row("topics", topics.join(", "));
+    if !i.attachments.is_empty() {
+        row("attachments", i.attachments.join(", "));
+    }
+    row(
+        "chunks",
+        format!(
+            "{} zstd chunks: {} compressed, {} raw, ratio {:.3}",
+            i.chunks,
+            mb(i.compressed_bytes),
+            mb(i.uncompressed_bytes),
+            i.compression_ratio()
+        ),
+    );
+    row(
+        "bytes/step",
+        format!("{:.0} (file bytes / recorded steps)", i.bytes_per_step()),
+    );
+}

@@ -1,0 +1,36 @@
+//! `grainflow`: simulate, inspect, analyse and replay 2D granular shear flows.
+//!
+//! Each subcommand is a thin layer over one library crate; errors from the libraries are typed
+//! (`thiserror`) and reported here with context (`anyhow`).
+
+mod inspect;
+
+use clap::{Parser, Subcommand};
+
+/// Record-and-analyse pipeline for granular shear flow (Contact Dynamics, Lees–Edwards).
+#[derive(Parser)]
+#[command(name = "grainflow", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Summarise a recording: header, steps, time and strain range, size, compression, status.
+    Inspect(inspect::InspectArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Inspect(args) => inspect::run(args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# The project's whole test suite: every Rust test (cargo-nextest), then the third-party reader
+# check (Python `mcap` + `mcap-protobuf-support` decoding a recording from its embedded schema).
+# This is the README's test command and what .ci/run calls.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+tests/setup-python.sh
+cargo nextest run --workspace --no-fail-fast
+cargo run --quiet -p grainflow-format --example interop_fixture -- target/interop
+.venv/bin/python tests/interop/check_mcap.py target/interop
