@@ -204,11 +204,11 @@ impl Recording {
             match record {
                 Record::Schema { header, .. } => {
                     self.catalog
-                        .add_schema(header.id, &header.name, &header.encoding)
+                        .add_schema(header.id, &header.name, &header.encoding);
                 }
                 Record::Channel(ch) => {
                     self.catalog
-                        .add_channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id)
+                        .add_channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id);
                 }
                 Record::ChunkIndex(ix) => {
                     let end = ix.chunk_start_offset.checked_add(ix.chunk_length);
@@ -294,14 +294,16 @@ impl Recording {
                     match mcap::parse_record(opcode, &body) {
                         Ok(Record::Schema { header, .. }) => {
                             self.catalog
-                                .add_schema(header.id, &header.name, &header.encoding)
+                                .add_schema(header.id, &header.name, &header.encoding);
                         }
-                        Ok(Record::Channel(ch)) => self.catalog.add_channel(
-                            ch.id,
-                            &ch.topic,
-                            &ch.message_encoding,
-                            ch.schema_id,
-                        ),
+                        Ok(Record::Channel(ch)) => {
+                            self.catalog.add_channel(
+                                ch.id,
+                                &ch.topic,
+                                &ch.message_encoding,
+                                ch.schema_id,
+                            );
+                        }
                         Ok(Record::Attachment { header, .. }) => self.attachments.push(header.name),
                         _ => {
                             return Err(self
@@ -377,7 +379,8 @@ impl Recording {
             }
         }
         let has = |k| self.catalog.channels.values().any(|&c| c == k);
-        if !(has(ChannelKind::Run) && has(ChannelKind::Step)) && !self.chunks.is_empty() {
+        let grainflow_topics = has(ChannelKind::Run) && has(ChannelKind::Step);
+        if !self.chunks.is_empty() && !grainflow_topics {
             let found: Vec<String> = self
                 .catalog
                 .topics

@@ -75,7 +75,7 @@ fn truncated_files_read_up_to_their_last_complete_chunk() {
             }
             // The first chunk (schemas, header) is cut: not yet a readable recording.
             Err(FormatError::NotGrainflow { what, .. }) => {
-                assert!(cut < len / 10, "cut {cut}: {what}")
+                assert!(cut < len / 10, "cut {cut}: {what}");
             }
             Err(e) => panic!("cut at {cut}: unexpected error {e}"),
         }
@@ -203,7 +203,7 @@ fn huge_length_fields_do_not_allocate() {
     std::fs::write(&bad, &bytes).unwrap();
     match Recording::open(&bad) {
         Err(FormatError::NotGrainflow { what, .. }) => {
-            assert!(what.contains("no complete chunk"), "{what}")
+            assert!(what.contains("no complete chunk"), "{what}");
         }
         other => panic!("expected NotGrainflow, got {other:?}"),
     }

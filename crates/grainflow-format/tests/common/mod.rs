@@ -88,7 +88,7 @@ pub fn step(rng: &mut Rng, index: u64, n: usize, c: usize) -> proto::Step {
         solver: Some(proto::SolverStats {
             sweeps: rng.next_u64() as u32,
             residual: rng.unit(),
-            converged: rng.next_u64() % 2 == 0,
+            converged: rng.next_u64().is_multiple_of(2),
             candidates: c as u32,
             max_overlap: rng.unit(),
             mean_overlap: rng.unit(),
