@@ -1,0 +1,21 @@
+//! grainflow-sim: two-dimensional Contact Dynamics (Moreau–Jean, θ = ½) of rigid frictionless
+//! inelastic disks in Lees–Edwards simple shear at constant volume, reproducing Lois, Lemaître
+//! & Carlson, "The Breakdown of Kinetic Theory in Granular Shear Flows".
+//!
+//! Layout: [`scene`] (TOML scenes and validation), [`rng`] (frozen PRNG), [`packing`] (initial
+//! configuration), [`lees_edwards`] (box, images, cell list), [`world`] (contact detection,
+//! NLGS solver, time stepping, stresses), [`sink`] (where steps go), [`run`] (driver and
+//! progress). See `docs/simulator.md` for the model, the units and the solver's exact laws.
+
+pub mod lees_edwards;
+pub mod packing;
+pub mod rng;
+pub mod run;
+pub mod scene;
+pub mod sink;
+pub mod world;
+
+pub use run::{Progress, RunError, RunSummary, emit_current, run_until};
+pub use scene::{DEFAULT_SCENE, ResolvedScene, Scene, SceneError};
+pub use sink::{MemorySink, NullSink, OwnedStep, StepSink, StepView};
+pub use world::{SimError, World};

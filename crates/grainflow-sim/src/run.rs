@@ -1,0 +1,164 @@
+//! Running a world to a given step into a sink, with run statistics and an optional progress
+//! display (stderr; the wall clock is used for display only, never recorded).
+
+use std::io::Write;
+use std::time::{Duration, Instant};
+
+use crate::sink::{StepSink, StepView};
+use crate::world::{SimError, World};
+
+/// Error of a run: from the engine or from the sink.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError<E: std::error::Error + 'static> {
+    /// The engine failed.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// The sink failed.
+    #[error("recording failed: {0}")]
+    Sink(#[source] E),
+}
+
+/// Statistics of a run, accumulated over the steps it performed.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunSummary {
+    /// Steps performed by this run (not counting the initial state).
+    pub steps: u64,
+    /// Steps whose solver did not converge within `max_sweeps`.
+    pub unconverged_steps: u64,
+    /// Index of the first unconverged step, if any.
+    pub first_unconverged: Option<u64>,
+    /// Largest end-of-step overlap seen, in σ.
+    pub max_overlap: f64,
+    /// Total Gauss–Seidel sweeps.
+    pub total_sweeps: u64,
+    /// Total contacts in the solver's systems (sum over steps).
+    pub total_candidates: u64,
+    /// Sum of the static pressure p^s = (Σ^s_xx + Σ^s_yy)/2 over post-warm-up steps.
+    pub sum_static_pressure: f64,
+    /// Number of post-warm-up steps.
+    pub measured_steps: u64,
+    /// Wall time of the run.
+    pub wall: Duration,
+}
+
+impl RunSummary {
+    /// Mean static pressure over the post-warm-up steps (NaN if none).
+    pub fn mean_static_pressure(&self) -> f64 {
+        self.sum_static_pressure / self.measured_steps as f64
+    }
+
+    fn record(&mut self, s: &StepView<'_>, warmup_steps: u64) {
+        self.steps += 1;
+        if !s.solver.converged {
+            self.unconverged_steps += 1;
+            self.first_unconverged.get_or_insert(s.step);
+        }
+        self.max_overlap = self.max_overlap.max(s.solver.max_overlap);
+        self.total_sweeps += u64::from(s.solver.sweeps);
+        self.total_candidates += u64::from(s.solver.candidates);
+        if s.step >= warmup_steps {
+            self.sum_static_pressure += 0.5 * (s.diagnostics.static_xx + s.diagnostics.static_yy);
+            self.measured_steps += 1;
+        }
+    }
+}
+
+/// A progress line on stderr, at most once per `interval`.
+#[derive(Debug)]
+pub struct Progress {
+    start: Instant,
+    last: Instant,
+    interval: Duration,
+    start_step: u64,
+}
+
+impl Progress {
+    /// A progress display refreshed every `interval`.
+    pub fn new(interval: Duration) -> Progress {
+        let now = Instant::now();
+        Progress {
+            start: now,
+            last: now,
+            interval,
+            start_step: 0,
+        }
+    }
+
+    fn update(&mut self, w: &World, until: u64, force: bool) {
+        let now = Instant::now();
+        if !force && now.duration_since(self.last) < self.interval {
+            return;
+        }
+        self.last = now;
+        let el = now.duration_since(self.start).as_secs_f64();
+        let done = w.step_index().saturating_sub(self.start_step);
+        let rate = if el > 0.0 { done as f64 / el } else { 0.0 };
+        let left = until.saturating_sub(w.step_index());
+        let eta = if rate > 0.0 {
+            left as f64 / rate
+        } else {
+            f64::NAN
+        };
+        let v = w.view();
+        let p = 0.5 * (v.diagnostics.static_xx + v.diagnostics.static_yy);
+        let mut e = std::io::stderr().lock();
+        let _ = write!(
+            e,
+            "\rstep {}/{} strain {:.3}  {:.0} steps/s  p^s {:.4e}  sweeps {}  overlap {:.2e}  ETA {:.0} s   ",
+            w.step_index(),
+            until,
+            v.strain,
+            rate,
+            p,
+            v.solver.sweeps,
+            v.solver.max_overlap,
+            eta
+        );
+        if force {
+            let _ = writeln!(e);
+        }
+    }
+}
+
+/// Advances `world` to step `until`, handing every new step to `sink`. The caller hands the
+/// initial state (step 0) of a fresh run to the sink itself if it wants it recorded
+/// (see [`emit_current`]). `warmup_steps` only affects the summary's mean pressure.
+pub fn run_until<S>(
+    world: &mut World,
+    until: u64,
+    warmup_steps: u64,
+    sink: &mut S,
+    mut progress: Option<&mut Progress>,
+) -> Result<RunSummary, RunError<S::Error>>
+where
+    S: StepSink,
+    S::Error: std::error::Error + 'static,
+{
+    let start = Instant::now();
+    let mut summary = RunSummary::default();
+    if let Some(p) = progress.as_deref_mut() {
+        p.start_step = world.step_index();
+        p.start = start;
+    }
+    while world.step_index() < until {
+        let r = world.step();
+        let v = world.view();
+        summary.record(&v, warmup_steps);
+        // The failed step is still handed to the sink, so a blow-up is recorded.
+        sink.step(&v).map_err(RunError::Sink)?;
+        r?;
+        if let Some(p) = progress.as_deref_mut() {
+            p.update(world, until, false);
+        }
+    }
+    if let Some(p) = progress {
+        p.update(world, until, true);
+    }
+    summary.wall = start.elapsed();
+    Ok(summary)
+}
+
+/// Hands the current state of `world` to `sink` (the initial state of a fresh run).
+pub fn emit_current<S: StepSink>(world: &World, sink: &mut S) -> Result<(), S::Error> {
+    sink.step(&world.view())
+}

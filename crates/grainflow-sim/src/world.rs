@@ -1,0 +1,581 @@
+//! The Contact Dynamics engine: Moreau–Jean time stepping (θ = ½) of rigid frictionless disks
+//! with a non-linear Gauss–Seidel solver for the normal impulses (Newton restitution per
+//! contact) in a Lees–Edwards box.
+//!
+//! One step n → n+1 (Δt, δ(t) = (γ̇ L_y t) mod L_x, t_n = n Δt computed from n):
+//! 1. mid-step configuration q_m = q_n + Δt/2 · v_n (not wrapped), offset δ_m = δ(t_n + Δt/2);
+//! 2. contact detection on q_m: every pair with gap g_m = |r_j' − r_i| − (D_i + D_j)/2 ≤ 0
+//!    (no positive margin) enters the system, sorted by (i, j);
+//! 3. impact law per contact, u = (v_j' − v_i)·n̂, u⁻ from v_n:
+//!    u⁺ + e·min(u⁻, 0) ≥ 0 ⊥ P ≥ 0 (a separating contact, u⁻ > 0, is only kept from
+//!    approaching: target u⁺ ≥ 0);
+//! 4. NLGS sweeps P ← max(0, P + ω μ (b − u)) with b = −e min(u⁻, 0), μ the reduced mass,
+//!    warm-started from the previous step's impulses of the same pairs, until the "quad" norm
+//!    r = sqrt(Σ ΔP²/μ / Σ P²/μ) < tolerance or `max_sweeps`;
+//! 5. v_{n+1} = v_n + Σ impulses / m, q_{n+1} = q_m + Δt/2 · v_{n+1}, wrapped with δ(t_{n+1})
+//!    (a grain crossing the top moves by −δ in x and −γ̇ L_y in v_x).
+//!
+//! The state between steps is exactly (n, x, y, v_x, v_y, impulses of the active contacts):
+//! everything else is rebuilt from it, so a recording is its own checkpoint.
+
+use crate::lees_edwards::{CellList, LeesEdwardsBox};
+use crate::packing::{self, PackingError};
+use crate::rng::Rng;
+use crate::scene::{ResolvedScene, SceneError};
+use crate::sink::{ContactsView, Diagnostics, GrainsView, SolverStats, StepView};
+
+/// Random stream of the initial positions.
+const STREAM_POSITIONS: u64 = 1;
+/// Random stream of the initial velocities.
+const STREAM_VELOCITIES: u64 = 2;
+
+/// Errors of the engine.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// Invalid scene.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The initial configuration could not be generated.
+    #[error(transparent)]
+    Packing(#[from] PackingError),
+    /// A state given to [`World::from_state`] is inconsistent with the scene.
+    #[error("invalid state: {0}")]
+    State(String),
+    /// A non-finite number appeared (blow-up).
+    #[error("step {step}: non-finite {what} (the time step is probably far too large)")]
+    NonFinite {
+        /// Step at which it was detected.
+        step: u64,
+        /// Which quantity.
+        what: &'static str,
+    },
+}
+
+/// A contact in the solver's system, struct of arrays.
+#[derive(Clone, Debug, Default)]
+struct ContactSet {
+    i: Vec<u32>,
+    j: Vec<u32>,
+    nx: Vec<f64>,
+    ny: Vec<f64>,
+    gap: Vec<f64>,
+    impulse: Vec<f64>,
+    u_pre: Vec<f64>,
+    image_x: Vec<i32>,
+    image_y: Vec<i32>,
+    // Solver-only columns.
+    mu: Vec<f64>,
+    target: Vec<f64>,
+    svx: Vec<f64>,
+}
+
+impl ContactSet {
+    fn clear(&mut self) {
+        self.i.clear();
+        self.j.clear();
+        self.nx.clear();
+        self.ny.clear();
+        self.gap.clear();
+        self.impulse.clear();
+        self.u_pre.clear();
+        self.image_x.clear();
+        self.image_y.clear();
+        self.mu.clear();
+        self.target.clear();
+        self.svx.clear();
+    }
+    fn len(&self) -> usize {
+        self.i.len()
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Candidate {
+    i: u32,
+    j: u32,
+    dx: f64,
+    dy: f64,
+    image_x: i32,
+    image_y: i32,
+}
+
+/// The simulated system and its reusable buffers.
+#[derive(Clone, Debug)]
+pub struct World {
+    bx: LeesEdwardsBox,
+    diameter: Vec<f64>,
+    inv_mass: Vec<f64>,
+    mass: Vec<f64>,
+    dmax: f64,
+    restitution: f64,
+    dt: f64,
+    tolerance: f64,
+    max_sweeps: u32,
+    relaxation: f64,
+    step: u64,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    vx: Vec<f64>,
+    vy: Vec<f64>,
+    // Buffers.
+    xm: Vec<f64>,
+    ym: Vec<f64>,
+    cells: CellList,
+    candidates: Vec<Candidate>,
+    system: ContactSet,
+    /// Active contacts of the last step (recorded; warm start of the next step).
+    active: ContactSet,
+    stats: SolverStats,
+    diag: Diagnostics,
+}
+
+impl World {
+    /// A fresh world: random overlap-free configuration, affine velocities plus thermal noise.
+    pub fn new(scene: &ResolvedScene) -> Result<World, SimError> {
+        let mut rng = Rng::new(scene.seed, STREAM_POSITIONS);
+        let (x, y) = packing::random_configuration(
+            &scene.diameter,
+            scene.box_x,
+            scene.box_y,
+            scene.packing_fraction,
+            scene.distribution.generator_limit(),
+            &mut rng,
+        )?;
+        let (vx, vy) = initial_velocities(scene, &y);
+        World::from_state(scene, 0, x, y, vx, vy, &[])
+    }
+
+    /// A world in a given state after step `step`: positions, velocities and the impulses of
+    /// the contacts active in that step (warm start), keyed by pair (i, j).
+    pub fn from_state(
+        scene: &ResolvedScene,
+        step: u64,
+        x: Vec<f64>,
+        y: Vec<f64>,
+        vx: Vec<f64>,
+        vy: Vec<f64>,
+        warm_start: &[(u32, u32, f64)],
+    ) -> Result<World, SimError> {
+        let n = scene.grain_count();
+        if [x.len(), y.len(), vx.len(), vy.len()]
+            .iter()
+            .any(|&l| l != n)
+        {
+            return Err(SimError::State(format!(
+                "state arrays must have {n} entries (one per grain)"
+            )));
+        }
+        if x.iter()
+            .chain(&y)
+            .chain(&vx)
+            .chain(&vy)
+            .any(|v| !v.is_finite())
+        {
+            return Err(SimError::State("non-finite position or velocity".into()));
+        }
+        if x.iter().any(|&v| !(0.0..scene.box_x).contains(&v))
+            || y.iter().any(|&v| !(0.0..scene.box_y).contains(&v))
+        {
+            return Err(SimError::State(
+                "positions must lie in the primary cell [0, Lx) × [0, Ly)".into(),
+            ));
+        }
+        let mut active = ContactSet::default();
+        let mut ws: Vec<(u32, u32, f64)> = warm_start.to_vec();
+        ws.sort_by_key(|a| (a.0, a.1));
+        for w in ws.windows(2) {
+            if (w[0].0, w[0].1) == (w[1].0, w[1].1) {
+                return Err(SimError::State(format!(
+                    "warm start lists pair ({}, {}) twice",
+                    w[0].0, w[0].1
+                )));
+            }
+        }
+        for &(i, j, p) in &ws {
+            if i >= j || j as usize >= n || !(p.is_finite() && p >= 0.0) {
+                return Err(SimError::State(format!(
+                    "bad warm-start entry ({i}, {j}, {p})"
+                )));
+            }
+            active.i.push(i);
+            active.j.push(j);
+            active.impulse.push(p);
+        }
+        let bx = LeesEdwardsBox {
+            lx: scene.box_x,
+            ly: scene.box_y,
+            shear_rate: scene.shear_rate,
+        };
+        let mut w = World {
+            bx,
+            diameter: scene.diameter.clone(),
+            inv_mass: scene.mass.iter().map(|m| 1.0 / m).collect(),
+            mass: scene.mass.clone(),
+            dmax: scene.max_diameter(),
+            restitution: scene.restitution,
+            dt: scene.dt,
+            tolerance: scene.solver.tolerance,
+            max_sweeps: scene.solver.max_sweeps,
+            relaxation: scene.solver.relaxation,
+            step,
+            x,
+            y,
+            vx,
+            vy,
+            xm: vec![0.0; n],
+            ym: vec![0.0; n],
+            cells: CellList::default(),
+            candidates: Vec::new(),
+            system: ContactSet::default(),
+            active,
+            stats: SolverStats {
+                converged: true,
+                ..SolverStats::default()
+            },
+            diag: Diagnostics::default(),
+        };
+        w.diag.kinetic_energy = w.fluctuating_kinetic_energy();
+        Ok(w)
+    }
+
+    /// Index of the last completed step (0 = initial state).
+    pub fn step_index(&self) -> u64 {
+        self.step
+    }
+    /// Time of the current state, n·Δt.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+    /// The box.
+    pub fn lees_edwards_box(&self) -> LeesEdwardsBox {
+        self.bx
+    }
+    /// Time step Δt.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    /// Masses.
+    pub fn mass(&self) -> &[f64] {
+        &self.mass
+    }
+    /// Diameters.
+    pub fn diameter(&self) -> &[f64] {
+        &self.diameter
+    }
+    /// Statistics of the last step.
+    pub fn solver_stats(&self) -> SolverStats {
+        self.stats
+    }
+    /// Diagnostics of the last step.
+    pub fn diagnostics(&self) -> Diagnostics {
+        self.diag
+    }
+    /// Warm-start impulses the next step will use, (i, j, P) sorted by (i, j).
+    pub fn warm_start(&self) -> Vec<(u32, u32, f64)> {
+        (0..self.active.len())
+            .map(|k| (self.active.i[k], self.active.j[k], self.active.impulse[k]))
+            .collect()
+    }
+
+    /// Overrides the solver settings (tests and benchmarks).
+    pub fn set_solver(&mut self, tolerance: f64, max_sweeps: u32, relaxation: f64) {
+        self.tolerance = tolerance;
+        self.max_sweeps = max_sweeps;
+        self.relaxation = relaxation;
+    }
+
+    /// The current state and the last step's contacts, as handed to sinks.
+    pub fn view(&self) -> StepView<'_> {
+        let a = &self.active;
+        // Right after `from_state` with a warm start, only (i, j, P) are known; they are not a
+        // step record, so report no contacts until a step has run.
+        let k = if a.nx.len() == a.len() { a.len() } else { 0 };
+        let t = self.time();
+        StepView {
+            step: self.step,
+            time: t,
+            strain: self.bx.shear_rate * t,
+            lees_edwards_offset: self.bx.offset(t),
+            grains: GrainsView {
+                x: &self.x,
+                y: &self.y,
+                vx: &self.vx,
+                vy: &self.vy,
+            },
+            contacts: ContactsView {
+                i: &a.i[..k],
+                j: &a.j[..k],
+                nx: &a.nx[..k],
+                ny: &a.ny[..k],
+                gap: &a.gap[..k],
+                impulse: &a.impulse[..k],
+                normal_velocity_pre: &a.u_pre[..k],
+                image_x: &a.image_x[..k],
+                image_y: &a.image_y[..k],
+            },
+            solver: self.stats,
+            diagnostics: self.diag,
+        }
+    }
+
+    /// Fluctuating kinetic energy ½ Σ m |v − γ̇ (y − L_y/2) x̂|² of the current state.
+    pub fn fluctuating_kinetic_energy(&self) -> f64 {
+        let (g, h) = (self.bx.shear_rate, 0.5 * self.bx.ly);
+        let mut e = 0.0;
+        for k in 0..self.x.len() {
+            let ux = self.vx[k] - g * (self.y[k] - h);
+            e += self.mass[k] * (ux * ux + self.vy[k] * self.vy[k]);
+        }
+        0.5 * e
+    }
+
+    /// Advances one time step.
+    pub fn step(&mut self) -> Result<(), SimError> {
+        let n = self.x.len();
+        let dt = self.dt;
+        let half = 0.5 * dt;
+        let step = self.step;
+        let delta_mid = self.bx.offset((step as f64 + 0.5) * dt);
+        let delta_end = self.bx.offset((step + 1) as f64 * dt);
+        let u_image = self.bx.image_velocity();
+
+        // 1. Mid-step configuration.
+        for k in 0..n {
+            self.xm[k] = self.x[k] + half * self.vx[k];
+            self.ym[k] = self.y[k] + half * self.vy[k];
+        }
+
+        // 2. Contact detection at q_m.
+        self.cells
+            .build(&self.bx, &self.xm, &self.ym, delta_mid, self.dmax);
+        self.candidates.clear();
+        {
+            let (xm, ym, d, bx) = (&self.xm, &self.ym, &self.diameter, &self.bx);
+            let cands = &mut self.candidates;
+            self.cells.for_each_candidate(n, delta_mid, |i, j| {
+                let p = bx.pair_vector(xm[i], ym[i], xm[j], ym[j], delta_mid);
+                let s = 0.5 * (d[i] + d[j]);
+                if p.dx * p.dx + p.dy * p.dy <= s * s {
+                    cands.push(Candidate {
+                        i: i as u32,
+                        j: j as u32,
+                        dx: p.dx,
+                        dy: p.dy,
+                        image_x: p.image_x,
+                        image_y: p.image_y,
+                    });
+                }
+            });
+        }
+        // Order from the state alone (not from cell order or history).
+        self.candidates.sort_unstable_by_key(|c| (c.i, c.j));
+
+        // 3. Build the system, with warm start from the previous active contacts (sorted).
+        let sys = &mut self.system;
+        sys.clear();
+        let prev = &self.active;
+        let mut k_prev = 0;
+        let e = self.restitution;
+        for c in &self.candidates {
+            let (i, j) = (c.i as usize, c.j as usize);
+            let r = (c.dx * c.dx + c.dy * c.dy).sqrt();
+            let (nx, ny) = if r > 0.0 {
+                (c.dx / r, c.dy / r)
+            } else {
+                (1.0, 0.0)
+            };
+            let svx = f64::from(c.image_y) * u_image;
+            let u = (self.vx[j] + svx - self.vx[i]) * nx + (self.vy[j] - self.vy[i]) * ny;
+            while k_prev < prev.len() && (prev.i[k_prev], prev.j[k_prev]) < (c.i, c.j) {
+                k_prev += 1;
+            }
+            let warm = if k_prev < prev.len() && (prev.i[k_prev], prev.j[k_prev]) == (c.i, c.j) {
+                prev.impulse[k_prev]
+            } else {
+                0.0
+            };
+            sys.i.push(c.i);
+            sys.j.push(c.j);
+            sys.nx.push(nx);
+            sys.ny.push(ny);
+            sys.gap
+                .push(r - 0.5 * (self.diameter[i] + self.diameter[j]));
+            sys.impulse.push(warm);
+            sys.u_pre.push(u);
+            sys.image_x.push(c.image_x);
+            sys.image_y.push(c.image_y);
+            sys.mu.push(1.0 / (self.inv_mass[i] + self.inv_mass[j]));
+            sys.target.push(-e * u.min(0.0));
+            sys.svx.push(svx);
+        }
+        // Free velocity = v_n (no body forces); apply the warm-start impulses.
+        for k in 0..sys.len() {
+            let p = sys.impulse[k];
+            if p != 0.0 {
+                let (i, j) = (sys.i[k] as usize, sys.j[k] as usize);
+                self.vx[i] -= p * sys.nx[k] * self.inv_mass[i];
+                self.vy[i] -= p * sys.ny[k] * self.inv_mass[i];
+                self.vx[j] += p * sys.nx[k] * self.inv_mass[j];
+                self.vy[j] += p * sys.ny[k] * self.inv_mass[j];
+            }
+        }
+
+        // 4. Non-linear Gauss–Seidel.
+        let (mut sweeps, mut residual, mut converged) = (0u32, 0.0, sys.len() == 0);
+        if sys.len() > 0 {
+            let omega = self.relaxation;
+            let (vx, vy, im) = (&mut self.vx, &mut self.vy, &self.inv_mass);
+            while sweeps < self.max_sweeps {
+                sweeps += 1;
+                let (mut num, mut den) = (0.0, 0.0);
+                for k in 0..sys.len() {
+                    let (i, j) = (sys.i[k] as usize, sys.j[k] as usize);
+                    let (nx, ny) = (sys.nx[k], sys.ny[k]);
+                    let u = (vx[j] + sys.svx[k] - vx[i]) * nx + (vy[j] - vy[i]) * ny;
+                    let p_old = sys.impulse[k];
+                    let mu = sys.mu[k];
+                    let p_new = (p_old + omega * mu * (sys.target[k] - u)).max(0.0);
+                    let dp = p_new - p_old;
+                    if dp != 0.0 {
+                        vx[i] -= dp * nx * im[i];
+                        vy[i] -= dp * ny * im[i];
+                        vx[j] += dp * nx * im[j];
+                        vy[j] += dp * ny * im[j];
+                        sys.impulse[k] = p_new;
+                    }
+                    num += dp * dp / mu;
+                    den += p_new * p_new / mu;
+                }
+                residual = if den > 0.0 { (num / den).sqrt() } else { 0.0 };
+                if residual < self.tolerance {
+                    converged = true;
+                    break;
+                }
+            }
+        }
+
+        // 5. Positions, then end-of-step overlaps of the active contacts, then wrap.
+        for k in 0..n {
+            self.x[k] = self.xm[k] + half * self.vx[k];
+            self.y[k] = self.ym[k] + half * self.vy[k];
+        }
+        let act = &mut self.active;
+        act.clear();
+        let area = self.bx.lx * self.bx.ly;
+        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+        let (mut cxx, mut cxy, mut cyy) = (0.0, 0.0, 0.0);
+        let (mut max_ov, mut sum_ov) = (0.0f64, 0.0);
+        for k in 0..sys.len() {
+            let p = sys.impulse[k];
+            if p <= 0.0 {
+                continue;
+            }
+            let (i, j) = (sys.i[k] as usize, sys.j[k] as usize);
+            let (nx, ny) = (sys.nx[k], sys.ny[k]);
+            let dsum = self.diameter[i] + self.diameter[j];
+            // Σ^s A = ½ Σ (D_i + D_j) n̂ F, F = P n̂ / Δt.
+            let fs = 0.5 * dsum * p / dt;
+            sxx += fs * nx * nx;
+            sxy += fs * nx * ny;
+            syy += fs * ny * ny;
+            // Σ^bc A = (1 + e)/(2Δt) Σ μ (D_i + D_j) n̂ n̂ (−u⁻).
+            let fc = (1.0 + e) / (2.0 * dt) * sys.mu[k] * dsum * (-sys.u_pre[k]);
+            cxx += fc * nx * nx;
+            cxy += fc * nx * ny;
+            cyy += fc * ny * ny;
+            let pe = self
+                .bx
+                .pair_vector(self.x[i], self.y[i], self.x[j], self.y[j], delta_end);
+            let ov = (0.5 * dsum - (pe.dx * pe.dx + pe.dy * pe.dy).sqrt()).max(0.0);
+            max_ov = max_ov.max(ov);
+            sum_ov += ov;
+            act.i.push(sys.i[k]);
+            act.j.push(sys.j[k]);
+            act.nx.push(nx);
+            act.ny.push(ny);
+            act.gap.push(sys.gap[k]);
+            act.impulse.push(p);
+            act.u_pre.push(sys.u_pre[k]);
+            act.image_x.push(sys.image_x[k]);
+            act.image_y.push(sys.image_y[k]);
+        }
+        for k in 0..n {
+            let w = self.bx.wrap(&mut self.x[k], &mut self.y[k], delta_end);
+            if w != 0 {
+                self.vx[k] -= f64::from(w) * u_image;
+            }
+        }
+        let n_act = act.len();
+        self.stats = SolverStats {
+            sweeps,
+            residual,
+            converged,
+            candidates: sys.len() as u32,
+            max_overlap: max_ov,
+            mean_overlap: if n_act > 0 {
+                sum_ov / n_act as f64
+            } else {
+                0.0
+            },
+        };
+        self.step += 1;
+        let ke = self.fluctuating_kinetic_energy();
+        self.diag = Diagnostics {
+            static_xx: sxx / area,
+            static_xy: sxy / area,
+            static_yy: syy / area,
+            collisional_xx: cxx / area,
+            collisional_xy: cxy / area,
+            collisional_yy: cyy / area,
+            kinetic_energy: ke,
+        };
+        if !ke.is_finite() || !residual.is_finite() {
+            return Err(SimError::NonFinite {
+                step: self.step,
+                what: "velocity or impulse",
+            });
+        }
+        if !self.x.iter().sum::<f64>().is_finite() {
+            return Err(SimError::NonFinite {
+                step: self.step,
+                what: "position",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Affine shear profile plus thermal noise of granular temperature T₀ = ⟨|δv|²⟩ (exactly, after
+/// removing the mean fluctuation momentum: zero total momentum in the co-moving frame).
+fn initial_velocities(scene: &ResolvedScene, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let n = y.len();
+    let g = scene.shear_rate;
+    let h = 0.5 * scene.box_y;
+    let mut nx = vec![0.0; n];
+    let mut ny = vec![0.0; n];
+    let t0 = scene.initial_temperature;
+    if t0 > 0.0 && n >= 2 {
+        let mut rng = Rng::new(scene.seed, STREAM_VELOCITIES);
+        for k in 0..n {
+            nx[k] = rng.normal();
+            ny[k] = rng.normal();
+        }
+        let m = &scene.mass;
+        let mtot: f64 = m.iter().sum();
+        let px: f64 = (0..n).map(|k| m[k] * nx[k]).sum::<f64>() / mtot;
+        let py: f64 = (0..n).map(|k| m[k] * ny[k]).sum::<f64>() / mtot;
+        let mut s2 = 0.0;
+        for k in 0..n {
+            nx[k] -= px;
+            ny[k] -= py;
+            s2 += nx[k] * nx[k] + ny[k] * ny[k];
+        }
+        let scale = (t0 * n as f64 / s2).sqrt();
+        for k in 0..n {
+            nx[k] *= scale;
+            ny[k] *= scale;
+        }
+    }
+    let vx = (0..n).map(|k| g * (y[k] - h) + nx[k]).collect();
+    (vx, ny)
+}

@@ -1,0 +1,211 @@
+//! Isolated binary collisions: Newton's law u⁺ = −e u⁻ along the contact normal, momentum
+//! conservation, frictionless (tangential velocity unchanged), against an exact event-driven
+//! reference; and the same collision across the Lees–Edwards boundary.
+
+mod common;
+
+use grainflow_sim::{MemorySink, World, emit_current, run_until};
+
+const L_DT: f64 = 1e-3;
+
+/// Two monodisperse grains in a 12.5σ box (ν = 2·π/4/12.5² ≈ 0.01).
+fn two_grain_scene(e: f64, shear_rate: f64) -> grainflow_sim::ResolvedScene {
+    let nu = 2.0 * std::f64::consts::PI / 4.0 / (12.5f64 * 12.5);
+    let time = if shear_rate > 0.0 {
+        "strain = 1.0"
+    } else {
+        "duration = 1.0"
+    };
+    common::scene(&format!(
+        "[grains]\ncount = 2\ndistribution = \"monodisperse\"\nareal_density = 2.5\n\
+         [flow]\npacking_fraction = {nu}\nrestitution = {e}\nshear_rate = {shear_rate}\n\
+         [time]\ndt = {L_DT}\n{time}\n"
+    ))
+}
+
+/// Exact post-collision velocities of two equal disks (diameter 1) colliding with restitution e.
+fn exact_collision(
+    r0: [f64; 2],
+    r1: [f64; 2],
+    v0: [f64; 2],
+    v1: [f64; 2],
+    e: f64,
+) -> ([f64; 2], [f64; 2]) {
+    // Contact time: |dr + du t| = 1.
+    let (dx, dy) = (r1[0] - r0[0], r1[1] - r0[1]);
+    let (ux, uy) = (v1[0] - v0[0], v1[1] - v0[1]);
+    let a = ux * ux + uy * uy;
+    let b = 2.0 * (dx * ux + dy * uy);
+    let c = dx * dx + dy * dy - 1.0;
+    let t = (-b - (b * b - 4.0 * a * c).sqrt()) / (2.0 * a);
+    let (nx, ny) = (dx + ux * t, dy + uy * t);
+    let un = ux * nx + uy * ny;
+    // Equal masses: each grain receives half of the change (1 + e) u_n.
+    let k = 0.5 * (1.0 + e) * un;
+    (
+        [v0[0] + k * nx, v0[1] + k * ny],
+        [v1[0] - k * nx, v1[1] - k * ny],
+    )
+}
+
+struct Outcome {
+    /// u⁻ and u⁺ along the recorded normal of the (single) impulse step.
+    u_pre: f64,
+    u_post: f64,
+    /// Velocities after the run.
+    v0: [f64; 2],
+    v1: [f64; 2],
+    impulse_steps: usize,
+    image_y: i32,
+    momentum_before: [f64; 2],
+    momentum_after: [f64; 2],
+}
+
+fn collide(
+    e: f64,
+    shear_rate: f64,
+    r0: [f64; 2],
+    r1: [f64; 2],
+    v0: [f64; 2],
+    v1: [f64; 2],
+    steps: u64,
+) -> Outcome {
+    let scene = two_grain_scene(e, shear_rate);
+    let mut w = World::from_state(
+        &scene,
+        0,
+        vec![r0[0], r1[0]],
+        vec![r0[1], r1[1]],
+        vec![v0[0], v1[0]],
+        vec![v0[1], v1[1]],
+        &[],
+    )
+    .unwrap();
+    let mut sink = MemorySink::new();
+    emit_current(&w, &mut sink).unwrap();
+    run_until(&mut w, steps, 0, &mut sink, None).unwrap();
+    let m = scene.mass[0];
+    let u_img = shear_rate * scene.box_y;
+    let mut first = None;
+    let mut impulse_steps = 0;
+    for k in 1..sink.steps.len() {
+        let s = &sink.steps[k];
+        if !s.impulse.is_empty() {
+            impulse_steps += 1;
+            if first.is_none() {
+                first = Some(k);
+            }
+        }
+    }
+    let k = first.expect("the grains never collided");
+    let s = &sink.steps[k];
+    let (nx, ny, iy) = (s.nx[0], s.ny[0], s.image_y[0]);
+    let shift = f64::from(iy) * u_img;
+    let u_post = (s.vx[1] + shift - s.vx[0]) * nx + (s.vy[1] - s.vy[0]) * ny;
+    let last = sink.steps.last().unwrap();
+    Outcome {
+        u_pre: s.normal_velocity_pre[0],
+        u_post,
+        v0: [last.vx[0], last.vy[0]],
+        v1: [last.vx[1], last.vy[1]],
+        impulse_steps,
+        image_y: iy,
+        momentum_before: [m * (v0[0] + v1[0]), m * (v0[1] + v1[1])],
+        momentum_after: [m * (s.vx[0] + s.vx[1]), m * (s.vy[0] + s.vy[1])],
+    }
+}
+
+#[test]
+fn head_on_and_oblique_collisions_obey_newton() {
+    for e in [0.0, 0.3, 0.7, 0.92, 1.0] {
+        for (label, r1) in [("head-on", [6.5, 6.0]), ("oblique", [6.5, 6.55])] {
+            let (r0, v0, v1) = ([5.0, 6.0], [1.0, 0.0], [-1.0, 0.0]);
+            let o = collide(e, 0.0, r0, r1, v0, v1, 500);
+            assert!(o.u_pre < -0.5, "{label} e={e}: u⁻ = {}", o.u_pre);
+            // The single-contact local problem is solved exactly by one Gauss–Seidel update:
+            // u⁺ = −e u⁻ to rounding (relative 1e-12 of |u⁻| ~ 1 is ~10⁴ ulps of slack).
+            assert!(
+                (o.u_post + e * o.u_pre).abs() < 1e-12,
+                "{label} e={e}: u⁺ = {}, −e u⁻ = {}",
+                o.u_post,
+                -e * o.u_pre
+            );
+            // Impulses are equal and opposite: momentum conserved to rounding.
+            for c in 0..2 {
+                assert!(
+                    (o.momentum_after[c] - o.momentum_before[c]).abs() < 1e-13,
+                    "{label} e={e}"
+                );
+            }
+            // One impulse step for a binary collision (the pair separates or stays at rest).
+            assert_eq!(o.impulse_steps, 1, "{label} e={e}");
+            // Against the exact event-driven collision: CD resolves the collision at the
+            // mid-step configuration, overlapped by at most Δt·|u| = 2e-3σ, which tilts the
+            // normal by O(Δt|u|/σ) for the oblique case; velocities agree to 5·Δt·|u|² = 1e-2.
+            let (x0, x1) = exact_collision(r0, r1, v0, v1, e);
+            let tol = if label == "head-on" {
+                1e-12
+            } else {
+                5.0 * L_DT * 4.0
+            };
+            for c in 0..2 {
+                assert!(
+                    (o.v0[c] - x0[c]).abs() < tol,
+                    "{label} e={e}: v0 {:?} vs exact {x0:?}",
+                    o.v0
+                );
+                assert!(
+                    (o.v1[c] - x1[c]).abs() < tol,
+                    "{label} e={e}: v1 {:?} vs exact {x1:?}",
+                    o.v1
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn collision_across_the_lees_edwards_boundary() {
+    // Grain 0 near the bottom moving down, grain 1 near the top moving up, both on the affine
+    // profile in x; they meet through the sheared boundary, where 1's image moves with
+    // −γ̇ L_y relative to it. x₁ is chosen so that the image arrives under grain 0.
+    let g = 1.0;
+    for e in [0.0, 0.5, 1.0] {
+        let scene = two_grain_scene(e, g);
+        let (ly, lx) = (scene.box_y, scene.box_x);
+        let (y0, y1) = (0.6, ly - 0.6);
+        let v0 = [g * (y0 - ly / 2.0), -1.0];
+        let v1 = [g * (y1 - ly / 2.0), 1.0];
+        let v_img = v1[0] - g * ly;
+        let tc = 0.1;
+        let x0 = 5.0;
+        let x1 = (x0 + (v0[0] - v_img) * tc + 0.3).rem_euclid(lx);
+        let o = collide(e, g, [x0, y0], [x1, y1], v0, v1, 300);
+        assert_eq!(o.image_y, -1, "j's image is below the box");
+        assert!(o.u_pre < -1.0);
+        assert!(
+            (o.u_post + e * o.u_pre).abs() < 1e-12,
+            "e={e}: u⁺ {} vs −e u⁻ {}",
+            o.u_post,
+            -e * o.u_pre
+        );
+        for c in 0..2 {
+            assert!(
+                (o.momentum_after[c] - o.momentum_before[c]).abs() < 1e-12,
+                "e={e}"
+            );
+        }
+        assert_eq!(o.impulse_steps, 1);
+        // Reference: the same collision in the co-moving frame of grain 0 with the image placed
+        // explicitly, computed exactly (tolerance as for the oblique case above).
+        let (xa, xb) = exact_collision([x0, y0], [x1 - 0.0, y1 - ly], v0, [v_img, v1[1]], e);
+        let _ = xa;
+        let dvx = o.v1[0] - g * ly - xb[0];
+        // Grain 1 did not cross the boundary, so its lab velocity is the image's plus γ̇ L_y.
+        assert!(
+            dvx.abs() < 2e-2 && (o.v1[1] - xb[1]).abs() < 2e-2,
+            "e={e}: {:?} vs {xb:?}",
+            o.v1
+        );
+    }
+}
