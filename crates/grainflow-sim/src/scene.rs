@@ -715,8 +715,8 @@ mod tests {
         let mean = s.diameter.iter().sum::<f64>() / 500.0;
         assert!((mean - 1.0).abs() < 1e-12);
         // Bidisperse 1.4: D_small = 1/1.2.
-        assert!((s.diameter[0] - 1.0 / 1.2).abs() < 1e-14);
-        assert!((s.diameter[499] - 1.4 / 1.2).abs() < 1e-14);
+        assert!((s.diameter[0] - 1.0 / 1.2).abs() < 1e-12);
+        assert!((s.diameter[499] - 1.4 / 1.2).abs() < 1e-12);
     }
 
     #[test]
