@@ -15,3 +15,5 @@ if [ "$(cat "$stamp" 2>/dev/null || true)" != "$want" ]; then
     "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$req"
     echo "$want" > "$stamp"
 fi
+# The rerun CLI sends no usage data from this project's environment.
+"$venv/bin/rerun" analytics disable >/dev/null 2>&1 || true

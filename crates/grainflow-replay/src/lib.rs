@@ -1,5 +1,28 @@
-//! Visual replay of grainflow recordings in the rerun viewer (to be filled by the replay issue).
+//! Visual replay of grainflow recordings in the [rerun](https://rerun.io) viewer.
 //!
-//! Will turn a recording into a rerun stream: grains as disks coloured by contact network,
-//! contacts as force chains, the Lees–Edwards cell, and the stress time series, on step and
-//! strain timelines.
+//! [`replay`] turns a recording into a rerun stream (saved to `.rrd`, sent to a spawned viewer,
+//! or to a running one): the grains as disks with their true radii, coloured by contact network
+//! (or speed, or total force), the contacts as force chains, the Lees–Edwards cell, periodic
+//! images across the boundaries so the picture is seamless, and the stress and solver time
+//! series, on two timelines, `step` and `strain`.
+//!
+//! Entity paths (stable, tested):
+//!
+//! | path | archetype | what |
+//! |---|---|---|
+//! | `/cell` | Boxes2D (static) | the primary Lees–Edwards cell `[0, box_x) × [0, box_y)` |
+//! | `/grains` | Points2D | grain centres, radii D/2 in σ, colours |
+//! | `/grains/images` | Points2D | periodic images within one diameter of the cell |
+//! | `/contacts` | LineStrips2D | centre-to-centre segments of active contacts, width ∝ force |
+//! | `/series/<name>` | Scalars | time series (see [`series`]) |
+
+pub mod colour;
+pub mod error;
+pub mod network;
+pub mod scene;
+pub mod series;
+pub mod stream;
+
+pub use colour::ColourBy;
+pub use error::ReplayError;
+pub use stream::{ReplayOptions, ReplaySummary, Target, replay};

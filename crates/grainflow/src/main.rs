@@ -4,6 +4,7 @@
 //! (`thiserror`) and reported here with context (`anyhow`).
 
 mod inspect;
+mod replay;
 
 use clap::{Parser, Subcommand};
 
@@ -19,12 +20,15 @@ struct Cli {
 enum Command {
     /// Summarise a recording: header, steps, time and strain range, size, compression, status.
     Inspect(inspect::InspectArgs),
+    /// Watch a recording in the rerun viewer (or save it as .rrd).
+    Replay(replay::ReplayArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Inspect(args) => inspect::run(args),
+        Command::Replay(args) => replay::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,0 +1,43 @@
+//! Typed errors of the replay.
+
+/// What went wrong while replaying.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// The recording could not be read.
+    #[error(transparent)]
+    Format(#[from] grainflow_format::FormatError),
+    /// The rerun SDK refused to create the stream (bad URL, no viewer binary, file not writable).
+    #[error("rerun: {0}")]
+    Rerun(String),
+    /// The requested step range holds no step.
+    #[error("{path}: the requested range {range} holds no step (the recording holds {available})")]
+    EmptyRange {
+        /// The recording.
+        path: String,
+        /// The requested range.
+        range: String,
+        /// What the recording holds.
+        available: String,
+    },
+    /// No `rerun` executable on PATH when asked to spawn a viewer.
+    #[error(
+        "no `rerun` viewer found on PATH; install it with tests/setup-python.sh (it provides \
+         .venv/bin/rerun) or write a file instead with --save OUT.rrd and open it elsewhere"
+    )]
+    NoViewer,
+    /// A stride of zero.
+    #[error("--stride must be at least 1 (got 0)")]
+    ZeroStride,
+}
+
+impl From<rerun::RecordingStreamError> for ReplayError {
+    fn from(e: rerun::RecordingStreamError) -> Self {
+        ReplayError::Rerun(e.to_string())
+    }
+}
+
+impl From<rerun::SerializationError> for ReplayError {
+    fn from(e: rerun::SerializationError) -> Self {
+        ReplayError::Rerun(e.to_string())
+    }
+}

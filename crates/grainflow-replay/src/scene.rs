@@ -1,0 +1,131 @@
+//! Geometry of one logged frame: the grain disks, their periodic images near the cell's edges,
+//! and the contact segments, all in scene units (σ).
+
+use grainflow_format::proto;
+
+/// The box, from the run header.
+#[derive(Debug, Clone, Copy)]
+pub struct Cell {
+    /// Width along x (flow), σ.
+    pub box_x: f64,
+    /// Height along y (gradient), σ.
+    pub box_y: f64,
+}
+
+/// Periodic images of the grains that fall within `margin` of the primary cell: the copy
+/// of grain g shifted by (kx box_x + ky δ, ky box_y) for kx, ky ∈ {−1, 0, 1}, (kx, ky) ≠ 0.
+/// The image above (ky = +1) is shifted by +δ, as in the simulator (docs/units.md).
+/// Returns (positions, grain index of each image).
+pub fn images(
+    cell: Cell,
+    offset: f64,
+    x: &[f64],
+    y: &[f64],
+    margin: f64,
+) -> (Vec<[f32; 2]>, Vec<u32>) {
+    let mut pos = Vec::new();
+    let mut who = Vec::new();
+    let (lx, ly) = (cell.box_x, cell.box_y);
+    for (g, (&gx, &gy)) in x.iter().zip(y).enumerate() {
+        for ky in -1i32..=1 {
+            for kx in -1i32..=1 {
+                if kx == 0 && ky == 0 {
+                    continue;
+                }
+                let ix = gx + f64::from(kx) * lx + f64::from(ky) * offset;
+                let iy = gy + f64::from(ky) * ly;
+                if ix > -margin && ix < lx + margin && iy > -margin && iy < ly + margin {
+                    pos.push([ix as f32, iy as f32]);
+                    who.push(g as u32);
+                }
+            }
+        }
+    }
+    (pos, who)
+}
+
+/// Centre-to-centre segment of each active contact, from grain i along the solver's normal to
+/// j's image: length (D_i + D_j)/2 + gap (the mid-step geometry the impulse acted on).
+pub fn contact_segments(
+    c: &proto::Contacts,
+    x: &[f64],
+    y: &[f64],
+    diameter: &[f64],
+) -> Vec<[[f32; 2]; 2]> {
+    (0..c.i.len())
+        .map(|k| {
+            let (i, j) = (c.i[k] as usize, c.j[k] as usize);
+            let len = 0.5
+                * (diameter.get(i).copied().unwrap_or(1.0)
+                    + diameter.get(j).copied().unwrap_or(1.0))
+                + c.gap[k];
+            let (xi, yi) = (
+                x.get(i).copied().unwrap_or(0.0),
+                y.get(i).copied().unwrap_or(0.0),
+            );
+            [
+                [xi as f32, yi as f32],
+                [(xi + len * c.nx[k]) as f32, (yi + len * c.ny[k]) as f32],
+            ]
+        })
+        .collect()
+}
+
+/// Total contact force on each grain, |Σ ±P n̂| / Δt (j receives +P n̂, i receives −P n̂).
+pub fn force_magnitudes(c: &proto::Contacts, n: usize, dt: f64) -> Vec<f64> {
+    let mut fx = vec![0.0; n];
+    let mut fy = vec![0.0; n];
+    for k in 0..c.i.len() {
+        let (i, j) = (c.i[k] as usize, c.j[k] as usize);
+        if i >= n || j >= n {
+            continue;
+        }
+        let (px, py) = (c.impulse[k] * c.nx[k] / dt, c.impulse[k] * c.ny[k] / dt);
+        fx[j] += px;
+        fy[j] += py;
+        fx[i] -= px;
+        fy[i] -= py;
+    }
+    fx.iter().zip(&fy).map(|(a, b)| a.hypot(*b)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn images_across_the_sheared_boundary_are_shifted_by_the_offset() {
+        let cell = Cell {
+            box_x: 10.0,
+            box_y: 8.0,
+        };
+        // A grain near the bottom edge: its image above sits at y + 8, x + δ.
+        let (pos, who) = images(cell, 3.0, &[5.0], &[0.2], 0.5);
+        assert_eq!(who, vec![0]);
+        assert_eq!(pos, vec![[8.0, 8.2]]);
+        // Near the bottom-left corner with δ = 0: images right, above, and above-right.
+        let (pos, _) = images(cell, 0.0, &[0.1], &[0.1], 0.5);
+        assert_eq!(pos.len(), 3);
+        // A grain in the middle has no image in the margin.
+        assert!(images(cell, 3.0, &[5.0], &[4.0], 0.5).0.is_empty());
+    }
+
+    #[test]
+    fn contact_forces_cancel_in_pairs() {
+        let c = proto::Contacts {
+            i: vec![0],
+            j: vec![1],
+            nx: vec![0.6],
+            ny: vec![0.8],
+            gap: vec![0.0],
+            impulse: vec![2.0],
+            normal_velocity_pre: vec![-1.0],
+            image_x: vec![0],
+            image_y: vec![0],
+        };
+        let f = force_magnitudes(&c, 3, 0.5);
+        assert_eq!(f, vec![4.0, 4.0, 0.0]);
+        let seg = contact_segments(&c, &[1.0, 2.0, 0.0], &[1.0, 1.0, 0.0], &[1.0, 1.0, 1.0]);
+        assert_eq!(seg, vec![[[1.0, 1.0], [1.6, 1.8]]]);
+    }
+}
