@@ -17,5 +17,5 @@ pub mod world;
 
 pub use run::{Progress, RunError, RunSummary, emit_current, run_until};
 pub use scene::{DEFAULT_SCENE, ResolvedScene, Scene, SceneError};
-pub use sink::{MemorySink, NullSink, OwnedStep, StepSink, StepView};
+pub use sink::{FnSink, MemorySink, NullSink, OwnedStep, StepSink, StepView};
 pub use world::{SimError, World};

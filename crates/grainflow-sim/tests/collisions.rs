@@ -2,6 +2,8 @@
 //! conservation, frictionless (tangential velocity unchanged), against an exact event-driven
 //! reference; and the same collision across the Lees–Edwards boundary.
 
+#![allow(clippy::needless_range_loop)] // struct-of-arrays indexing reads better by index
+
 mod common;
 
 use grainflow_sim::{MemorySink, World, emit_current, run_until};

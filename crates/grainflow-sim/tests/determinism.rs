@@ -1,0 +1,78 @@
+//! Determinism and resumption: two runs are bitwise equal, and a run restarted from what a
+//! recorded step holds (positions, velocities, active contacts' impulses) continues bitwise
+//! like the uninterrupted run.
+
+#![allow(clippy::needless_range_loop)] // struct-of-arrays indexing reads better by index
+
+mod common;
+
+use grainflow_sim::{MemorySink, OwnedStep, World, emit_current, run_until};
+
+fn full_run(scene: &grainflow_sim::ResolvedScene, steps: u64) -> Vec<OwnedStep> {
+    let mut w = World::new(scene).unwrap();
+    let mut sink = MemorySink::new();
+    emit_current(&w, &mut sink).unwrap();
+    run_until(&mut w, steps, 0, &mut sink, None).unwrap();
+    sink.steps
+}
+
+#[test]
+fn two_runs_are_bitwise_equal_and_resume_reproduces_the_uninterrupted_run() {
+    // Dense e = 0 shear: persistent contacts, so the warm start matters for the bits.
+    let scene = common::sheared(150, 0.8, 0.0, 0.3, 1e-3, 21);
+    let n = scene.total_steps;
+    let a = full_run(&scene, n);
+    let b = full_run(&scene, n);
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert!(x.bitwise_eq(y), "step {} differs between two runs", x.step);
+    }
+    let persistent = a.iter().filter(|s| s.impulse.len() > 50).count();
+    assert!(
+        persistent > 100,
+        "the test needs many contacts ({persistent} steps with > 50)"
+    );
+    for k in [1u64, 137, 200] {
+        // Rebuild the world from step k's record only.
+        let s = &a[k as usize];
+        let warm: Vec<(u32, u32, f64)> = (0..s.ci.len())
+            .map(|c| (s.ci[c], s.cj[c], s.impulse[c]))
+            .collect();
+        let mut w = World::from_state(
+            &scene,
+            k,
+            s.x.clone(),
+            s.y.clone(),
+            s.vx.clone(),
+            s.vy.clone(),
+            &warm,
+        )
+        .unwrap();
+        let mut sink = MemorySink::new();
+        run_until(&mut w, n, 0, &mut sink, None).unwrap();
+        assert_eq!(sink.steps.len() as u64, n - k);
+        for r in &sink.steps {
+            assert!(
+                r.bitwise_eq(&a[r.step as usize]),
+                "resumed at {k}: step {} differs",
+                r.step
+            );
+        }
+    }
+    // Without the warm start the continuation differs (so the test above is not vacuous).
+    let s = &a[137];
+    let mut w = World::from_state(
+        &scene,
+        137,
+        s.x.clone(),
+        s.y.clone(),
+        s.vx.clone(),
+        s.vy.clone(),
+        &[],
+    )
+    .unwrap();
+    w.step().unwrap();
+    let mut sink = MemorySink::new();
+    emit_current(&w, &mut sink).unwrap();
+    assert!(!sink.steps[0].bitwise_eq(&a[138]));
+}
