@@ -6,6 +6,10 @@
 //! images across the boundaries so the picture is seamless, and the stress and solver time
 //! series, on two timelines, `step` and `strain`.
 //!
+//! Coordinates are scene units (σ) with y flipped, `(x, box_y − y)`, because rerun's 2D view
+//! draws y downwards: on screen, y (the gradient direction) points up and the top layer moves
+//! to the right, as in the paper's pictures.
+//!
 //! Entity paths (stable, tested):
 //!
 //! | path | archetype | what |

@@ -236,10 +236,11 @@ fn log_frame(
         }
         ColourBy::Force => colour::by_magnitude(&forces, 3.0 * rms(&forces)),
     };
+    let flip = |p: [f32; 2]| [p[0], (scene.box_y as f32) - p[1]];
     let positions: Vec<[f32; 2]> =
         g.x.iter()
             .zip(&g.y)
-            .map(|(x, y)| [*x as f32, *y as f32])
+            .map(|(x, y)| flip([*x as f32, *y as f32]))
             .collect();
     stream.log(
         "grains",
@@ -249,6 +250,7 @@ fn log_frame(
     )?;
     let margin = scene.diameter.iter().copied().fold(0.0, f64::max);
     let (img_pos, img_of) = scene::images(cell, step.lees_edwards_offset, &g.x, &g.y, margin);
+    let img_pos: Vec<[f32; 2]> = img_pos.into_iter().map(flip).collect();
     let img_radii: Vec<f32> = img_of
         .iter()
         .map(|&k| (0.5 * scene.diameter.get(k as usize).copied().unwrap_or(1.0)) as f32)
@@ -261,7 +263,11 @@ fn log_frame(
             .with_colors(img_colours),
     )?;
     // Force chains: line width ∝ contact force, 0.15 σ at the mean force.
-    let segments = scene::contact_segments(&contacts, &g.x, &g.y, &scene.diameter);
+    let segments: Vec<[[f32; 2]; 2]> =
+        scene::contact_segments(&contacts, &g.x, &g.y, &scene.diameter)
+            .into_iter()
+            .map(|[a, b]| [flip(a), flip(b)])
+            .collect();
     let mean_impulse = contacts.impulse.iter().sum::<f64>() / contacts.impulse.len().max(1) as f64;
     let widths: Vec<f32> = contacts
         .impulse
