@@ -4,11 +4,12 @@
 //!
 //! Layout: [`scene`] (TOML scenes and validation), [`rng`] (frozen PRNG), [`packing`] (initial
 //! configuration), [`lees_edwards`] (box, images, cell list), [`world`] (contact detection,
-//! NLGS solver, time stepping, stresses), [`sink`] (where steps go), [`run`] (driver and
-//! progress). See `docs/simulator.md` for the model, the units and the solver's exact laws.
+//! NLGS solver, time stepping, stresses), [`sink`] (where steps go), [`record`] (MCAP sink,
+//! header, resume), [`run`] (driver and progress). See `docs/simulator.md` for the model, the units and the solver's exact laws.
 
 pub mod lees_edwards;
 pub mod packing;
+pub mod record;
 pub mod rng;
 pub mod run;
 pub mod scene;

@@ -1,0 +1,367 @@
+//! Recording runs through `grainflow-format`: the MCAP sink, the run header, fresh runs and
+//! resumption from a (possibly truncated) recording.
+//!
+//! Resumption: the recording is its own checkpoint. The state after a step is exactly
+//! (step index, x, y, v_x, v_y, impulses of the active contacts keyed by (i, j)), all of which
+//! every recorded step holds. [`resume`] checks that the scene resolves to the header's scene,
+//! restarts the world from the last complete step, and writes a new complete recording (the
+//! readable steps copied, then the continuation) to a temporary file next to the target,
+//! renamed over it at the end: a resumed run that is killed again loses nothing already
+//! written.
+
+use std::io::{Seek, Write};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use grainflow_format::{FormatError, Recording, RecordingWriter, StepRange, WriterOptions, proto};
+
+use crate::run::{Progress, RunError, RunSummary, emit_current, run_until};
+use crate::scene::{NORM_NAME, ResolvedScene, Scene, SceneError};
+use crate::sink::{StepSink, StepView};
+use crate::world::{SimError, World};
+
+/// Errors of a recorded run.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// Scene problem.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// Engine problem.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// Recording problem.
+    #[error(transparent)]
+    Format(#[from] FormatError),
+    /// The recording cannot be resumed with this scene.
+    #[error("cannot resume {path}: {what}")]
+    Resume {
+        /// The recording.
+        path: PathBuf,
+        /// Why.
+        what: String,
+    },
+    /// File system problem outside the format (temporary file, rename).
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+impl From<RunError<FormatError>> for RecordError {
+    fn from(e: RunError<FormatError>) -> Self {
+        match e {
+            RunError::Sim(s) => RecordError::Sim(s),
+            RunError::Sink(f) => RecordError::Format(f),
+        }
+    }
+}
+
+/// The header's resolved scene for `scene`.
+pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
+    proto::ResolvedScene {
+        grain_count: scene.grain_count() as u32,
+        diameter: scene.diameter.clone(),
+        mass: scene.mass.clone(),
+        box_x: scene.box_x,
+        box_y: scene.box_y,
+        packing_fraction: scene.packing_fraction,
+        restitution: scene.restitution,
+        shear_rate: scene.shear_rate,
+        dt: scene.dt,
+        seed: scene.seed,
+        total_steps: scene.total_steps,
+        warmup_steps: scene.warmup_steps,
+        areal_density: scene.areal_density,
+        size_distribution: scene.distribution.describe(),
+        initial_temperature: scene.initial_temperature,
+        solver: Some(proto::SolverSettings {
+            tolerance: scene.solver.tolerance,
+            max_sweeps: scene.solver.max_sweeps,
+            relaxation: scene.solver.relaxation,
+            norm: NORM_NAME.to_string(),
+        }),
+    }
+}
+
+/// The run header of a fresh recording of `scene` (`scene_toml` = the scene text as given).
+pub fn run_header(scene: &ResolvedScene, scene_toml: &str) -> proto::RunHeader {
+    proto::RunHeader {
+        schema_major: grainflow_format::SCHEMA_MAJOR,
+        schema_minor: grainflow_format::SCHEMA_MINOR,
+        software: grainflow_format::software_version(),
+        scene_toml: scene_toml.to_string(),
+        scene: Some(resolved_scene_proto(scene)),
+        first_step: 0,
+    }
+}
+
+/// Writer options from the scene's `[record]` table (format defaults otherwise).
+pub fn writer_options(scene: &ResolvedScene) -> WriterOptions {
+    let mut o = WriterOptions::default();
+    let r = &scene.record;
+    if let Some(c) = r.chunk_size {
+        o.chunk_size = c;
+    }
+    if let Some(l) = r.compression_level {
+        o.compression_level = l;
+    }
+    if let Some(f) = r.flush_every_steps {
+        o.flush_every_steps = f;
+    }
+    if let Some(s) = r.flush_interval_seconds {
+        o.flush_interval = Some(Duration::from_secs_f64(s));
+    }
+    o
+}
+
+/// The format's view of an engine step (borrowed columns, no copy).
+pub fn format_view<'a>(s: &StepView<'a>) -> grainflow_format::StepView<'a> {
+    let (c, g) = (&s.contacts, &s.grains);
+    grainflow_format::StepView {
+        step: s.step,
+        time: s.time,
+        strain: s.strain,
+        lees_edwards_offset: s.lees_edwards_offset,
+        grains: grainflow_format::GrainsView {
+            x: g.x,
+            y: g.y,
+            vx: g.vx,
+            vy: g.vy,
+        },
+        contacts: grainflow_format::ContactsView {
+            i: c.i,
+            j: c.j,
+            nx: c.nx,
+            ny: c.ny,
+            gap: c.gap,
+            impulse: c.impulse,
+            normal_velocity_pre: c.normal_velocity_pre,
+            image_x: c.image_x,
+            image_y: c.image_y,
+        },
+        solver: proto::SolverStats {
+            sweeps: s.solver.sweeps,
+            residual: s.solver.residual,
+            converged: s.solver.converged,
+            candidates: s.solver.candidates,
+            max_overlap: s.solver.max_overlap,
+            mean_overlap: s.solver.mean_overlap,
+        },
+        diagnostics: proto::Diagnostics {
+            static_xx: s.diagnostics.static_xx,
+            static_xy: s.diagnostics.static_xy,
+            static_yy: s.diagnostics.static_yy,
+            collisional_xx: s.diagnostics.collisional_xx,
+            collisional_xy: s.diagnostics.collisional_xy,
+            collisional_yy: s.diagnostics.collisional_yy,
+            kinetic_energy: s.diagnostics.kinetic_energy,
+        },
+    }
+}
+
+/// A sink writing every step into a grainflow recording.
+pub struct McapSink<W: Write + Seek> {
+    writer: RecordingWriter<W>,
+}
+
+impl<W: Write + Seek> McapSink<W> {
+    /// Wraps an open writer.
+    pub fn new(writer: RecordingWriter<W>) -> Self {
+        McapSink { writer }
+    }
+    /// Writes the summary and returns the underlying writer's sink.
+    pub fn finish(self) -> Result<W, FormatError> {
+        self.writer.finish()
+    }
+    /// The wrapped writer (e.g. to copy steps).
+    pub fn writer_mut(&mut self) -> &mut RecordingWriter<W> {
+        &mut self.writer
+    }
+}
+
+impl<W: Write + Seek> StepSink for McapSink<W> {
+    type Error = FormatError;
+    fn step(&mut self, s: &StepView<'_>) -> Result<(), FormatError> {
+        self.writer.write_step(&format_view(s))
+    }
+}
+
+/// Runs `world` to `until` into `sink`, then finishes the recording whether or not the run
+/// failed (so that a failed run leaves a cleanly closed file holding every step up to the
+/// failure).
+fn run_and_finish<W: Write + Seek>(
+    world: &mut World,
+    scene: &ResolvedScene,
+    mut sink: McapSink<W>,
+    progress: Option<&mut Progress>,
+) -> Result<RunSummary, RecordError> {
+    let r = run_until(
+        world,
+        scene.total_steps,
+        scene.warmup_steps,
+        &mut sink,
+        progress,
+    );
+    let f = sink.finish();
+    let summary = r?;
+    f?;
+    Ok(summary)
+}
+
+/// Records a fresh run of `scene` into any seekable sink (files: [`record_to_file`]).
+pub fn record<W: Write + Seek>(
+    scene: &ResolvedScene,
+    scene_toml: &str,
+    out: W,
+    progress: Option<&mut Progress>,
+) -> Result<(RunSummary, World), RecordError> {
+    let mut world = World::new(scene)?;
+    let writer = RecordingWriter::new(out, &run_header(scene, scene_toml), writer_options(scene))?;
+    let mut sink = McapSink::new(writer);
+    emit_current(&world, &mut sink)?;
+    let summary = run_and_finish(&mut world, scene, sink, progress)?;
+    Ok((summary, world))
+}
+
+/// Records a fresh run of `scene` into the file `path`.
+pub fn record_to_file(
+    scene: &ResolvedScene,
+    scene_toml: &str,
+    path: &Path,
+    progress: Option<&mut Progress>,
+) -> Result<RunSummary, RecordError> {
+    let mut world = World::new(scene)?;
+    let writer =
+        RecordingWriter::create(path, &run_header(scene, scene_toml), writer_options(scene))?;
+    let mut sink = McapSink::new(writer);
+    emit_current(&world, &mut sink)?;
+    run_and_finish(&mut world, scene, sink, progress)
+}
+
+/// What [`resume`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ResumeSummary {
+    /// Last complete step found in the recording.
+    pub resumed_from: u64,
+    /// Whether the recording had been truncated.
+    pub was_truncated: bool,
+    /// Statistics of the continuation.
+    pub run: RunSummary,
+}
+
+/// Names the first field where two resolved scenes differ.
+fn first_difference(a: &proto::ResolvedScene, b: &proto::ResolvedScene) -> Option<&'static str> {
+    let fields: [(&'static str, bool); 16] = [
+        ("grain_count", a.grain_count == b.grain_count),
+        ("diameter", a.diameter == b.diameter),
+        ("mass", a.mass == b.mass),
+        ("box_x", a.box_x == b.box_x),
+        ("box_y", a.box_y == b.box_y),
+        ("packing_fraction", a.packing_fraction == b.packing_fraction),
+        ("restitution", a.restitution == b.restitution),
+        ("shear_rate", a.shear_rate == b.shear_rate),
+        ("dt", a.dt == b.dt),
+        ("seed", a.seed == b.seed),
+        ("total_steps", a.total_steps == b.total_steps),
+        ("warmup_steps", a.warmup_steps == b.warmup_steps),
+        ("areal_density", a.areal_density == b.areal_density),
+        (
+            "size_distribution",
+            a.size_distribution == b.size_distribution,
+        ),
+        (
+            "initial_temperature",
+            a.initial_temperature == b.initial_temperature,
+        ),
+        ("solver", a.solver == b.solver),
+    ];
+    fields.iter().find(|f| !f.1).map(|f| f.0)
+}
+
+/// Continues the run recorded in `path` from its last complete step, to the scene's total
+/// steps. `scene_toml` overrides the scene text stored in the header (it must resolve to the
+/// same scene). The resumed recording is bitwise identical, step for step, to an
+/// uninterrupted one.
+pub fn resume(
+    path: &Path,
+    scene_toml: Option<&str>,
+    progress: Option<&mut Progress>,
+) -> Result<ResumeSummary, RecordError> {
+    let rec = Recording::open(path)?;
+    let header = rec.header().clone();
+    let bad = |what: String| RecordError::Resume {
+        path: path.to_owned(),
+        what,
+    };
+    let text = scene_toml.unwrap_or(&header.scene_toml);
+    if text.is_empty() {
+        return Err(bad(
+            "the header holds no scene text (programmatic scene); give the scene file".into(),
+        ));
+    }
+    let scene = Scene::from_toml(text)?.resolve()?;
+    let want = resolved_scene_proto(&scene);
+    let have = header.scene.clone().unwrap_or_default();
+    if let Some(field) = first_difference(&have, &want) {
+        return Err(bad(format!(
+            "the scene does not match the recording's header (field `{field}` differs)"
+        )));
+    }
+    if header.first_step != 0 {
+        return Err(bad(format!(
+            "the recording starts at step {}, not 0",
+            header.first_step
+        )));
+    }
+    let was_truncated = rec.truncation().is_some();
+    let last = rec.last_step()?;
+    let Some(last) = last else {
+        // Not even the initial state: start over.
+        drop(rec);
+        let run = record_to_file(&scene, text, path, progress)?;
+        return Ok(ResumeSummary {
+            resumed_from: 0,
+            was_truncated,
+            run,
+        });
+    };
+    let g = last.grains.clone().unwrap_or_default();
+    let c = last.contacts.clone().unwrap_or_default();
+    let warm: Vec<(u32, u32, f64)> = (0..c.i.len())
+        .map(|k| (c.i[k], c.j[k], c.impulse[k]))
+        .collect();
+    let mut world = World::from_state(&scene, last.step, g.x, g.y, g.vx, g.vy, &warm)
+        .map_err(|e| bad(format!("last step {} is not a valid state: {e}", last.step)))?;
+
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".resume-tmp");
+    let tmp = PathBuf::from(tmp);
+    let writer = RecordingWriter::create(&tmp, &header, writer_options(&scene))?;
+    let mut sink = McapSink::new(writer);
+    let mut expected = 0u64;
+    for s in rec.steps(StepRange::new(0, last.step + 1)) {
+        let s = s?;
+        if s.step != expected {
+            return Err(bad(format!(
+                "step {expected} is missing (found {})",
+                s.step
+            )));
+        }
+        sink.writer_mut().write_step_message(&s)?;
+        expected += 1;
+    }
+    drop(rec);
+    let run = run_and_finish(&mut world, &scene, sink, progress)?;
+    std::fs::rename(&tmp, path).map_err(|source| RecordError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    Ok(ResumeSummary {
+        resumed_from: last.step,
+        was_truncated,
+        run,
+    })
+}

@@ -1,0 +1,107 @@
+//! Recording through grainflow-format: the header describes the resolved scene, every step is
+//! recorded, and kill-and-resume from a truncated file reproduces the uninterrupted recording
+//! bit for bit.
+
+use grainflow_format::{Recording, StepRange};
+use grainflow_sim::Scene;
+use grainflow_sim::record::{record_to_file, resume};
+use prost::Message;
+
+const SCENE: &str = "seed = 5\n[grains]\ncount = 120\n[flow]\npacking_fraction = 0.8\nrestitution = 0.3\n\
+[time]\ndt = 1e-3\nstrain = 0.4\nwarmup_strain = 0.1\n[record]\nflush_every_steps = 25\n";
+
+fn encoded_steps(path: &std::path::Path) -> Vec<Vec<u8>> {
+    let rec = Recording::open(path).unwrap();
+    rec.steps(StepRange::all())
+        .map(|s| s.unwrap().encode_to_vec())
+        .collect()
+}
+
+#[test]
+fn header_and_steps_are_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let scene = Scene::from_toml(SCENE).unwrap().resolve().unwrap();
+    let summary = record_to_file(&scene, SCENE, &path, None).unwrap();
+    assert_eq!(summary.steps, 400);
+    let rec = Recording::open(&path).unwrap();
+    assert!(rec.truncation().is_none());
+    let h = rec.header();
+    assert_eq!(h.scene_toml, SCENE);
+    let s = h.scene.as_ref().unwrap();
+    assert_eq!(s.grain_count, 120);
+    assert_eq!(s.diameter, scene.diameter);
+    assert_eq!(s.total_steps, 400);
+    assert_eq!(s.warmup_steps, 100);
+    assert_eq!(s.solver.as_ref().unwrap().norm, "quad");
+    let steps: Vec<_> = rec.steps(StepRange::all()).map(|s| s.unwrap()).collect();
+    assert_eq!(steps.len(), 401);
+    assert!(steps[0].contacts.as_ref().is_none_or(|c| c.i.is_empty()));
+    let with_contacts = steps
+        .iter()
+        .filter(|s| s.contacts.as_ref().is_some_and(|c| !c.i.is_empty()))
+        .count();
+    assert!(with_contacts > 300);
+    for (k, s) in steps.iter().enumerate() {
+        assert_eq!(s.step, k as u64);
+        assert_eq!(s.time.to_bits(), (k as f64 * scene.dt).to_bits());
+    }
+}
+
+#[test]
+fn kill_and_resume_equals_uninterrupted() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.mcap");
+    let scene = Scene::from_toml(SCENE).unwrap().resolve().unwrap();
+    record_to_file(&scene, SCENE, &full, None).unwrap();
+    let reference = encoded_steps(&full);
+    let bytes = std::fs::read(&full).unwrap();
+    for cut in [0.35, 0.8] {
+        // A killed writer leaves a prefix of the file on disk (the writer is deterministic).
+        let part = dir.path().join(format!("part-{cut}.mcap"));
+        std::fs::write(&part, &bytes[..(bytes.len() as f64 * cut) as usize]).unwrap();
+        let rec = Recording::open(&part).unwrap();
+        assert!(rec.truncation().is_some());
+        drop(rec);
+        let r = resume(&part, None, None).unwrap();
+        assert!(r.was_truncated);
+        assert!(
+            r.resumed_from > 0 && r.resumed_from < 400,
+            "resumed from {}",
+            r.resumed_from
+        );
+        assert_eq!(r.run.steps, 400 - r.resumed_from);
+        let rec = Recording::open(&part).unwrap();
+        assert!(
+            rec.truncation().is_none(),
+            "the resumed recording is complete"
+        );
+        let resumed = encoded_steps(&part);
+        assert_eq!(resumed.len(), reference.len());
+        for (k, (a, b)) in resumed.iter().zip(&reference).enumerate() {
+            assert!(
+                a == b,
+                "cut {cut}: step {k} differs from the uninterrupted run"
+            );
+        }
+    }
+}
+
+#[test]
+fn resume_refuses_a_different_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let short = SCENE
+        .replace("strain = 0.4", "strain = 0.05")
+        .replace("warmup_strain = 0.1", "warmup_strain = 0.01");
+    let scene = Scene::from_toml(&short).unwrap().resolve().unwrap();
+    record_to_file(&scene, &short, &path, None).unwrap();
+    let other = short.replace("restitution = 0.3", "restitution = 0.4");
+    let err = resume(&path, Some(&other), None).unwrap_err().to_string();
+    assert!(err.contains("restitution"), "{err}");
+    // A complete recording resumes to itself (nothing left to do).
+    let before = encoded_steps(&path);
+    let r = resume(&path, None, None).unwrap();
+    assert_eq!(r.run.steps, 0);
+    assert_eq!(encoded_steps(&path), before);
+}
