@@ -341,8 +341,7 @@ pub fn resume(
     let tmp = PathBuf::from(tmp);
     let writer = RecordingWriter::create(&tmp, &header, writer_options(&scene))?;
     let mut sink = McapSink::new(writer);
-    let mut expected = 0u64;
-    for s in rec.steps(StepRange::new(0, last.step + 1)) {
+    for (expected, s) in (0u64..).zip(rec.steps(StepRange::new(0, last.step + 1))) {
         let s = s?;
         if s.step != expected {
             return Err(bad(format!(
@@ -351,7 +350,6 @@ pub fn resume(
             )));
         }
         sink.writer_mut().write_step_message(&s)?;
-        expected += 1;
     }
     drop(rec);
     let run = run_and_finish(&mut world, &scene, sink, progress)?;
