@@ -1,0 +1,104 @@
+//! `grainflow export`: the frames of a recording as Parquet files (`steps.parquet`,
+//! `grains.parquet`, `contacts.parquet`), written chunk by chunk in bounded memory, for
+//! Python polars, DuckDB or pandas.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use grainflow_format::Recording;
+use polars::prelude::*;
+
+use crate::error::{AnalysisError, Result};
+use crate::frames::FrameBuilder;
+use crate::options::{AnalysisOptions, RunContext};
+
+/// What [`export_parquet`] wrote.
+#[derive(Debug, Clone)]
+pub struct Exported {
+    /// The three files.
+    pub files: Vec<PathBuf>,
+    /// Steps written.
+    pub steps: u64,
+    /// Grain rows written.
+    pub grain_rows: u64,
+    /// Contact rows written.
+    pub contact_rows: u64,
+    /// Warnings (truncated recording).
+    pub warnings: Vec<String>,
+}
+
+/// Writes the `steps`, `grains` and `contacts` frames of the selected steps of `path`
+/// (selection and warm-up cut as in the analysis) into `dir`.
+pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result<Exported> {
+    let rec = Recording::open(path)?;
+    let ctx = RunContext::new(&rec, opts)?;
+    std::fs::create_dir_all(dir).map_err(AnalysisError::io(dir))?;
+    let names = ["steps", "grains", "contacts"];
+    let files: Vec<PathBuf> = names
+        .iter()
+        .map(|n| dir.join(format!("{n}.parquet")))
+        .collect();
+    let mut writers: Vec<Option<polars::io::parquet::write::BatchedWriter<File>>> =
+        vec![None, None, None];
+    let mut builder = FrameBuilder::default();
+    let (mut steps, mut grain_rows, mut contact_rows) = (0u64, 0u64, 0u64);
+    let window = if opts.window == 0 {
+        rayon::current_num_threads()
+    } else {
+        opts.window
+    };
+    for batch in rec.step_batches(ctx.range, window) {
+        let b = builder.build(batch?, &ctx)?;
+        steps += b.len() as u64;
+        grain_rows += b.grains.height() as u64;
+        contact_rows += b.contacts.height() as u64;
+        for (k, df) in [&b.steps, &b.grains, &b.contacts].into_iter().enumerate() {
+            if writers[k].is_none() {
+                let f = File::create(&files[k]).map_err(AnalysisError::io(&files[k]))?;
+                writers[k] = Some(
+                    ParquetWriter::new(f)
+                        .batched(df.schema().as_ref())
+                        .map_err(AnalysisError::polars(format!(
+                            "opening {}",
+                            files[k].display()
+                        )))?,
+                );
+            }
+            if let Some(w) = writers[k].as_mut() {
+                w.write_batch(df).map_err(AnalysisError::polars(format!(
+                    "writing {}",
+                    files[k].display()
+                )))?;
+            }
+        }
+    }
+    if steps == 0 {
+        return Err(AnalysisError::EmptySelection {
+            path: path.to_owned(),
+            what: format!("no steps could be read in {}", ctx.range),
+        });
+    }
+    for (k, w) in writers.into_iter().enumerate() {
+        if let Some(w) = w {
+            w.finish().map_err(AnalysisError::polars(format!(
+                "closing {}",
+                files[k].display()
+            )))?;
+        }
+    }
+    let warnings = rec
+        .truncation()
+        .map(|t| {
+            vec![format!(
+                "truncated recording, exported up to its last complete chunk: {t}"
+            )]
+        })
+        .unwrap_or_default();
+    Ok(Exported {
+        files,
+        steps,
+        grain_rows,
+        contact_rows,
+        warnings,
+    })
+}

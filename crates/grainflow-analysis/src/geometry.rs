@@ -1,0 +1,206 @@
+//! Lees–Edwards geometry: minimum image and a neighbour grid, with the conventions of
+//! `docs/units.md` (the image of the box above is shifted by +δ in x).
+
+/// The periodic, sheared box of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LeBox {
+    /// Length along x (flow), in σ.
+    pub lx: f64,
+    /// Length along y (gradient), in σ.
+    pub ly: f64,
+    /// Shear rate γ̇ (0 = plain periodic box).
+    pub shear_rate: f64,
+}
+
+impl LeBox {
+    /// Affine velocity u_x(y) = γ̇ (y − L_y/2) of the mean shear flow.
+    #[inline]
+    pub fn affine_vx(&self, y: f64) -> f64 {
+        self.shear_rate * (y - 0.5 * self.ly)
+    }
+
+    /// Minimum-image vector r_j' − r_i for the raw difference (dx0, dy0) = r_j − r_i at
+    /// Lees–Edwards offset `delta`: crossing the sheared boundary by k_y boxes shifts x by
+    /// k_y δ. Returns (dx, dy, k_y). Same arithmetic as the simulator's pair vector.
+    #[inline]
+    pub fn min_image(&self, dx0: f64, dy0: f64, delta: f64) -> (f64, f64, i32) {
+        let ky = -(dy0 / self.ly).round();
+        let dy = dy0 + ky * self.ly;
+        let dx1 = dx0 + ky * delta;
+        let kx = -(dx1 / self.lx).round();
+        (dx1 + kx * self.lx, dy, ky as i32)
+    }
+}
+
+/// A cell list over the primary cell for "all pairs closer than `range`" queries, searching
+/// the rows across the sheared boundary around x ∓ δ. Falls back to all pairs for boxes less
+/// than three cells wide.
+#[derive(Debug, Default)]
+pub struct NeighbourGrid {
+    ncx: usize,
+    ncy: usize,
+    hx: f64,
+    hy: f64,
+    start: Vec<usize>,
+    items: Vec<usize>,
+    cell: Vec<(usize, usize)>,
+    brute: bool,
+}
+
+impl NeighbourGrid {
+    /// Builds the grid for positions wrapped into the primary cell.
+    pub fn build(&mut self, bx: &LeBox, x: &[f64], y: &[f64], range: f64) {
+        let range = range.max(1e-9);
+        self.ncx = (bx.lx / range).floor() as usize;
+        self.ncy = (bx.ly / range).floor() as usize;
+        self.brute = self.ncx < 3 || self.ncy < 3;
+        if self.brute {
+            return;
+        }
+        self.hx = bx.lx / self.ncx as f64;
+        self.hy = bx.ly / self.ncy as f64;
+        let nc = self.ncx * self.ncy;
+        self.cell.clear();
+        self.start.clear();
+        self.start.resize(nc + 1, 0);
+        for (&xa, &ya) in x.iter().zip(y) {
+            let c = (self.col(xa), self.row(ya));
+            self.cell.push(c);
+            self.start[c.1 * self.ncx + c.0 + 1] += 1;
+        }
+        for k in 0..nc {
+            self.start[k + 1] += self.start[k];
+        }
+        let mut fill = self.start.clone();
+        self.items.clear();
+        self.items.resize(x.len(), 0);
+        for (a, &(cx, cy)) in self.cell.iter().enumerate() {
+            let k = cy * self.ncx + cx;
+            self.items[fill[k]] = a;
+            fill[k] += 1;
+        }
+    }
+
+    fn col(&self, x: f64) -> usize {
+        ((x / self.hx).floor().max(0.0) as usize).min(self.ncx - 1)
+    }
+
+    fn row(&self, y: f64) -> usize {
+        ((y / self.hy).floor().max(0.0) as usize).min(self.ncy - 1)
+    }
+
+    /// Calls `f(a, b, dx, dy)` once for every unordered pair a < b whose minimum-image
+    /// distance is at most `range`, with (dx, dy) = r_b' − r_a.
+    pub fn for_each_pair(
+        &self,
+        bx: &LeBox,
+        x: &[f64],
+        y: &[f64],
+        delta: f64,
+        range: f64,
+        mut f: impl FnMut(usize, usize, f64, f64),
+    ) {
+        let r2 = range * range;
+        let n = x.len();
+        if self.brute {
+            for a in 0..n {
+                for b in a + 1..n {
+                    let (dx, dy, _) = bx.min_image(x[b] - x[a], y[b] - y[a], delta);
+                    if dx * dx + dy * dy <= r2 {
+                        f(a, b, dx, dy);
+                    }
+                }
+            }
+            return;
+        }
+        let (ncx, ncy) = (self.ncx as isize, self.ncy as isize);
+        for a in 0..n {
+            let (_, cy) = self.cell[a];
+            for dr in -1isize..=1 {
+                let mut row = cy as isize + dr;
+                let mut ky = 0.0;
+                if row < 0 {
+                    row += ncy;
+                    ky = -1.0;
+                } else if row >= ncy {
+                    row -= ncy;
+                    ky = 1.0;
+                }
+                // Grains of that row, seen from a through image k_y, sit at x_b + k_y δ:
+                // search around x_a − k_y δ in their own coordinates.
+                let xs = (x[a] - ky * delta).rem_euclid(bx.lx);
+                let c0 = self.col(xs) as isize;
+                for dc in -1isize..=1 {
+                    let col = (c0 + dc).rem_euclid(ncx);
+                    let k = row as usize * self.ncx + col as usize;
+                    for &b in &self.items[self.start[k]..self.start[k + 1]] {
+                        if b <= a {
+                            continue;
+                        }
+                        let (dx, dy, _) = bx.min_image(x[b] - x[a], y[b] - y[a], delta);
+                        if dx * dx + dy * dy <= r2 {
+                            f(a, b, dx, dy);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_finds_the_same_pairs_as_brute_force_across_the_sheared_boundary() {
+        let bx = LeBox {
+            lx: 10.0,
+            ly: 8.0,
+            shear_rate: 1.0,
+        };
+        let mut s = 12345u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 300;
+        let x: Vec<f64> = (0..n).map(|_| rnd() * bx.lx).collect();
+        let y: Vec<f64> = (0..n).map(|_| rnd() * bx.ly).collect();
+        for delta in [0.0, 0.37, 3.3, 9.99] {
+            let range = 1.8;
+            let mut brute = Vec::new();
+            for a in 0..n {
+                for b in a + 1..n {
+                    let (dx, dy, _) = bx.min_image(x[b] - x[a], y[b] - y[a], delta);
+                    if dx * dx + dy * dy <= range * range {
+                        brute.push((a, b));
+                    }
+                }
+            }
+            let mut g = NeighbourGrid::default();
+            g.build(&bx, &x, &y, range);
+            let mut found = Vec::new();
+            g.for_each_pair(&bx, &x, &y, delta, range, |a, b, _, _| found.push((a, b)));
+            found.sort_unstable();
+            assert_eq!(found, brute, "delta {delta}");
+        }
+    }
+
+    #[test]
+    fn min_image_across_the_sheared_boundary_shifts_x_by_the_offset() {
+        let bx = LeBox {
+            lx: 10.0,
+            ly: 10.0,
+            shear_rate: 1.0,
+        };
+        // j just above the top boundary's image: j at y = 0.2, i at y = 9.9; the image of j
+        // is at (x_j + δ, 10.2).
+        let (dx, dy, ky) = bx.min_image(1.0 - 2.0, 0.2 - 9.9, 3.0);
+        assert_eq!(ky, 1);
+        assert!((dy - 0.3).abs() < 1e-12);
+        assert!((dx - 2.0).abs() < 1e-12);
+    }
+}

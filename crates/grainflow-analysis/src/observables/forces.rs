@@ -1,0 +1,338 @@
+//! Total force on each grain and the spatial force–force correlation C(ℓ) (paper Fig. 1 and
+//! Eq. 7).
+//!
+//! - F_a = Σ_contacts ±P n̂ / Δt (i receives −P n̂, j receives +P n̂). A grain is
+//!   force-bearing when it has at least one active contact.
+//! - C(ℓ) = ⟨F_a · F_b⟩_{pairs a ≠ b at distance ℓ} / ⟨|F|²⟩, over pairs of force-bearing
+//!   grains of the same step, with ℓ = |r_b' − r_a| the minimum-image distance (Lees–Edwards
+//!   aware), binned in bins of `corr_bin` σ up to half the smaller box side. The bin mean is over
+//!   pairs (not weighted by the pair density). C(0) = 1 by the normalisation.
+//! - ⟨ℓ⟩ (Eq. 7) = Σ ℓ C(ℓ) / Σ C(ℓ) over the *lobe* of C around its largest |C|: the
+//!   contiguous bins (empty and sparse bins, see [`MIN_PAIRS`], are skipped) that
+//!   have the sign of C at that peak. For the total force the peak is at contact and negative
+//!   (action–reaction: ΣF = 0 forces Σ_{a≠b} F_a·F_b = −Σ|F_a|²); the ratio is independent of
+//!   the overall sign. For C(ℓ) = A e^{−ℓ/λ} over [a, b] it gives λ + (a e^{−a/λ} − b e^{−b/λ})
+//!   / (e^{−a/λ} − e^{−b/λ}) (tested).
+//! - N_c = 2 (⟨ℓ⟩ / ⟨ℓ⟩_ref)² with the reference run named by the user (cross-run, in
+//!   [`crate::report`]).
+//!
+//! Computed every `force_corr_stride` steps (O(N_f²) per sampled step).
+
+use polars::prelude::*;
+use rayon::prelude::*;
+
+use crate::error::{AnalysisError, Result};
+use crate::frames::{Batch, StepData};
+use crate::observable::{BatchValues, Finished, Observable, Scalar, SeriesSpec};
+use crate::options::RunContext;
+
+/// Bins with fewer pairs (over the whole run) than this, or than [`MIN_PAIR_FRACTION`] of the
+/// mean pair count of the populated bins, are ignored by ⟨ℓ⟩.
+pub const MIN_PAIRS: f64 = 20.0;
+/// See [`MIN_PAIRS`].
+pub const MIN_PAIR_FRACTION: f64 = 0.01;
+
+/// Total force on every grain of a step and whether it bears force.
+pub fn grain_forces(sd: &StepData<'_>, n: usize, dt: f64) -> (Vec<f64>, Vec<f64>, Vec<bool>) {
+    let (mut fx, mut fy, mut bears) = (vec![0.0; n], vec![0.0; n], vec![false; n]);
+    for k in 0..sd.ci.len() {
+        let (i, j) = (sd.ci[k] as usize, sd.cj[k] as usize);
+        let f = sd.impulse[k] / dt;
+        let (x, y) = (f * sd.nx[k], f * sd.ny[k]);
+        fx[i] -= x;
+        fy[i] -= y;
+        fx[j] += x;
+        fy[j] += y;
+        bears[i] = true;
+        bears[j] = true;
+    }
+    (fx, fy, bears)
+}
+
+/// The mean length of a correlation function tabulated at bin centres `ell` (bins of width
+/// `bin`) over the lobe around its largest |C|; returns (⟨ℓ⟩, lower edge, upper edge of the
+/// lobe).
+pub fn mean_length(
+    ell: &[f64],
+    bin: f64,
+    c: &[Option<f64>],
+    pairs: &[f64],
+) -> Option<(f64, f64, f64)> {
+    let populated: Vec<f64> = pairs.iter().copied().filter(|&p| p > 0.0).collect();
+    let mean_pairs = populated.iter().sum::<f64>() / populated.len().max(1) as f64;
+    let min_pairs = MIN_PAIRS.max(MIN_PAIR_FRACTION * mean_pairs);
+    let ok: Vec<usize> = (0..ell.len())
+        .filter(|&k| pairs[k] >= min_pairs && c[k].is_some_and(f64::is_finite))
+        .collect();
+    let (pi, peak) = ok
+        .iter()
+        .enumerate()
+        .map(|(p, &k)| (p, c[k].unwrap_or(0.0)))
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))?;
+    if peak == 0.0 {
+        return None;
+    }
+    let same = |k: usize| c[k].is_some_and(|v| v.signum() == peak.signum() && v != 0.0);
+    let mut lo = pi;
+    while lo > 0 && same(ok[lo - 1]) {
+        lo -= 1;
+    }
+    let mut hi = pi;
+    while hi + 1 < ok.len() && same(ok[hi + 1]) {
+        hi += 1;
+    }
+    let (mut num, mut den) = (0.0, 0.0);
+    for &k in &ok[lo..=hi] {
+        let v = c[k].unwrap_or(0.0);
+        num += ell[k] * v;
+        den += v;
+    }
+    let l = num / den;
+    l.is_finite()
+        .then_some((l, ell[ok[lo]] - 0.5 * bin, ell[ok[hi]] + 0.5 * bin))
+}
+
+/// The force-correlation observable.
+#[derive(Debug, Default)]
+pub struct ForceCorrelation {
+    nbins: usize,
+    bin: f64,
+    /// Per jackknife block: Σ F·F per bin, pairs per bin, Σ |F|², force-bearing grains.
+    ff: Vec<Vec<f64>>,
+    np: Vec<Vec<f64>>,
+    f2: Vec<f64>,
+    nf: Vec<f64>,
+    sampled: u64,
+}
+
+struct Sample {
+    block: usize,
+    ff: Vec<f64>,
+    np: Vec<f64>,
+    f2: f64,
+    nf: f64,
+}
+
+impl ForceCorrelation {
+    fn init(&mut self, ctx: &RunContext) {
+        if self.ff.is_empty() {
+            self.bin = ctx.opts.corr_bin;
+            let rmax = 0.5 * ctx.bx.lx.min(ctx.bx.ly);
+            self.nbins = ((rmax / self.bin).floor() as usize).max(1);
+            let b = ctx.jackknife_blocks;
+            self.ff = vec![vec![0.0; self.nbins]; b];
+            self.np = vec![vec![0.0; self.nbins]; b];
+            self.f2 = vec![0.0; b];
+            self.nf = vec![0.0; b];
+        }
+    }
+
+    fn sample(&self, sd: &StepData<'_>, ctx: &RunContext) -> Sample {
+        let (fx, fy, bears) = grain_forces(sd, ctx.n, ctx.dt);
+        let idx: Vec<usize> = (0..ctx.n).filter(|&a| bears[a]).collect();
+        let (mut ff, mut np) = (vec![0.0; self.nbins], vec![0.0; self.nbins]);
+        let rmax = self.nbins as f64 * self.bin;
+        let r2max = rmax * rmax;
+        let mut f2 = 0.0;
+        for (p, &a) in idx.iter().enumerate() {
+            f2 += fx[a] * fx[a] + fy[a] * fy[a];
+            for &b in &idx[p + 1..] {
+                let (dx, dy, _) = ctx
+                    .bx
+                    .min_image(sd.x[b] - sd.x[a], sd.y[b] - sd.y[a], sd.delta);
+                let r2 = dx * dx + dy * dy;
+                if r2 < r2max {
+                    let k = ((r2.sqrt() / self.bin) as usize).min(self.nbins - 1);
+                    ff[k] += fx[a] * fx[b] + fy[a] * fy[b];
+                    np[k] += 1.0;
+                }
+            }
+        }
+        Sample {
+            block: ctx.block_of(sd.step),
+            ff,
+            np,
+            f2,
+            nf: idx.len() as f64,
+        }
+    }
+
+    fn table(ff: &[f64], np: &[f64], f2: f64, nf: f64) -> Vec<Option<f64>> {
+        let norm = f2 / nf;
+        ff.iter()
+            .zip(np)
+            .map(|(&s, &c)| {
+                let v = s / c / norm;
+                (c > 0.0 && v.is_finite()).then_some(v)
+            })
+            .collect()
+    }
+}
+
+impl Observable for ForceCorrelation {
+    fn name(&self) -> &'static str {
+        "forces"
+    }
+
+    fn series(&self) -> Vec<SeriesSpec> {
+        vec![
+            SeriesSpec::new("f2", "m²σ²/t⁴", "⟨|F|²⟩ over force-bearing grains"),
+            SeriesSpec::new(
+                "force_bearing",
+                "1",
+                "fraction of grains with at least one contact",
+            ),
+        ]
+    }
+
+    fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
+        self.init(ctx);
+        let stride = ctx.opts.force_corr_stride;
+        let start = ctx.range.start;
+        let ks: Vec<usize> = (0..batch.len()).collect();
+        let samples: Vec<Option<Sample>> = ks
+            .par_iter()
+            .map(|&k| {
+                let sd = batch.step(k);
+                (sd.step - start)
+                    .is_multiple_of(stride)
+                    .then(|| self.sample(&sd, ctx))
+            })
+            .collect();
+        let mut out: BatchValues = crate::observable::with_capacity(2, batch.len());
+        for s in samples {
+            let Some(s) = s else {
+                out[0].push(None);
+                out[1].push(None);
+                continue;
+            };
+            self.sampled += 1;
+            for k in 0..self.nbins {
+                self.ff[s.block][k] += s.ff[k];
+                self.np[s.block][k] += s.np[k];
+            }
+            self.f2[s.block] += s.f2;
+            self.nf[s.block] += s.nf;
+            out[0].push((s.nf > 0.0).then(|| s.f2 / s.nf));
+            out[1].push(Some(s.nf / ctx.n as f64));
+        }
+        Ok(out)
+    }
+
+    fn finish(&mut self, ctx: &RunContext) -> Result<Finished> {
+        self.init(ctx);
+        let nb = self.ff.len();
+        let total = |v: &[Vec<f64>], skip: Option<usize>| -> Vec<f64> {
+            let mut t = vec![0.0; self.nbins];
+            for (b, row) in v.iter().enumerate() {
+                if Some(b) != skip {
+                    for (x, y) in t.iter_mut().zip(row) {
+                        *x += y;
+                    }
+                }
+            }
+            t
+        };
+        let sum_skip = |v: &[f64], skip: Option<usize>| -> f64 {
+            v.iter()
+                .enumerate()
+                .filter(|(b, _)| Some(*b) != skip)
+                .map(|(_, x)| x)
+                .sum()
+        };
+        let ell: Vec<f64> = (0..self.nbins)
+            .map(|k| (k as f64 + 0.5) * self.bin)
+            .collect();
+        let (ff, np) = (total(&self.ff, None), total(&self.np, None));
+        let (f2, nf) = (sum_skip(&self.f2, None), sum_skip(&self.nf, None));
+        let c = Self::table(&ff, &np, f2, nf);
+        let full = mean_length(&ell, self.bin, &c, &np);
+        let mut loo_c = Vec::with_capacity(nb);
+        let mut loo_l = Vec::with_capacity(nb);
+        for b in 0..nb {
+            let (ffb, npb) = (total(&self.ff, Some(b)), total(&self.np, Some(b)));
+            let cb = Self::table(
+                &ffb,
+                &npb,
+                sum_skip(&self.f2, Some(b)),
+                sum_skip(&self.nf, Some(b)),
+            );
+            loo_l.push(mean_length(&ell, self.bin, &cb, &npb).map(|m| m.0));
+            loo_c.push(cb);
+        }
+        let c_err: Vec<Option<f64>> = (0..self.nbins)
+            .map(|k| {
+                let v: Vec<Option<f64>> = loo_c.iter().map(|cb| cb[k]).collect();
+                crate::stats::jackknife_error(&v)
+            })
+            .collect();
+        let c_raw: Vec<Option<f64>> = ff
+            .iter()
+            .zip(&np)
+            .map(|(&s, &n)| (n > 0.0).then(|| s / n))
+            .collect();
+        let in_lobe: Vec<bool> = ell
+            .iter()
+            .map(|&l| full.is_some_and(|(_, a, b)| l > a && l < b))
+            .collect();
+        let df = DataFrame::new(
+            self.nbins,
+            vec![
+                Column::new("ell".into(), ell.clone()),
+                Column::new("c".into(), c),
+                Column::new("c_err".into(), c_err),
+                Column::new("ff".into(), c_raw),
+                Column::new("pairs".into(), np),
+                Column::new("in_lobe".into(), in_lobe),
+            ],
+        )
+        .map_err(AnalysisError::polars("building the C(ℓ) table"))?;
+        let mut warnings = Vec::new();
+        if full.is_none() {
+            warnings.push(format!(
+                "force correlation: no ⟨ℓ⟩ ({} sampled steps, {} force-bearing grain samples)",
+                self.sampled, nf
+            ));
+        }
+        Ok(Finished {
+            scalars: vec![Scalar {
+                name: "mean_l",
+                unit: "σ",
+                description: "mean force-correlation length ⟨ℓ⟩ = Σ ℓ C / Σ C over the lobe of C (Eq. 7)",
+                value: full.map(|m| m.0),
+                leave_one_out: loo_l,
+            }],
+            tables: vec![("force_corr".into(), df)],
+            warnings,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn expected(lambda: f64, a: f64, b: f64) -> f64 {
+        let (ea, eb) = ((-a / lambda).exp(), (-b / lambda).exp());
+        lambda + (a * ea - b * eb) / (ea - eb)
+    }
+
+    #[test]
+    fn mean_length_of_an_exponential_is_its_decay_length_corrected_for_the_range() {
+        let bin = 0.01;
+        let ell: Vec<f64> = (0..2000).map(|k| (f64::from(k) + 0.5) * bin).collect();
+        for lambda in [0.5, 1.0, 2.5] {
+            let c: Vec<Option<f64>> = ell.iter().map(|l| Some((-l / lambda).exp())).collect();
+            let pairs = vec![100.0; ell.len()];
+            let (l, a, b) = mean_length(&ell, bin, &c, &pairs).unwrap();
+            let e = expected(lambda, a, b);
+            assert!((l - e).abs() < 1e-3 * e, "λ {lambda}: {l} vs {e}");
+            // Negative sign, with noise of the other sign after a gap: the lobe stops there.
+            let mut neg: Vec<Option<f64>> = c.iter().map(|v| v.map(|x| -x)).collect();
+            neg[1500] = Some(0.5);
+            let (l2, _, b2) = mean_length(&ell, bin, &neg, &pairs).unwrap();
+            assert!(b2 < ell[1500]);
+            assert!((l2 - expected(lambda, a, b2)).abs() < 1e-3 * l2);
+        }
+    }
+}

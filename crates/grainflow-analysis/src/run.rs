@@ -1,0 +1,312 @@
+//! The driver: streams one recording through every registered observable, then forms the
+//! steady-state estimates.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use grainflow_format::{Recording, proto};
+use polars::prelude::*;
+
+use crate::error::{AnalysisError, Result};
+use crate::frames::FrameBuilder;
+use crate::observable::{Scalar, SeriesSpec};
+use crate::options::{AnalysisOptions, RunContext};
+use crate::registry;
+use crate::stats::{BlockSums, blocking, jackknife_error};
+
+/// How an estimate was formed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EstimateKind {
+    /// Mean of a per-step series; error from blocking.
+    Mean,
+    /// A scalar computed by an observable at the end; error from the jackknife.
+    Scalar,
+    /// A formula over means; error from the jackknife.
+    Derived,
+    /// Formed across runs (N_c).
+    CrossRun,
+}
+
+/// A steady-state value with its error bar.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimate {
+    /// Summary column name (the error is in `<name>_err`).
+    pub name: String,
+    /// Unit.
+    pub unit: String,
+    /// What it is.
+    pub description: String,
+    /// Value (`None` = undefined: written as null, never NaN).
+    pub value: Option<f64>,
+    /// One standard error.
+    pub error: Option<f64>,
+    /// How it was formed.
+    pub kind: EstimateKind,
+}
+
+/// The analysis of one recording.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// The recording.
+    pub path: PathBuf,
+    /// Short unique name (the file stem), used for output folders.
+    pub name: String,
+    /// The resolved scene of the header.
+    pub scene: proto::ResolvedScene,
+    /// Analysed steps `[first, last]`.
+    pub first_step: u64,
+    /// See `first_step`.
+    pub last_step: u64,
+    /// Number of analysed steps.
+    pub steps_analysed: u64,
+    /// Whether the recording was cut (analysed up to its last complete chunk).
+    pub truncated: bool,
+    /// One row per analysed step: step, time, strain and every series.
+    pub timeseries: DataFrame,
+    /// Extra tables (force_corr, cluster_sizes, network_snapshot).
+    pub tables: Vec<(String, DataFrame)>,
+    /// Steady-state estimates, in summary-column order.
+    pub estimates: Vec<Estimate>,
+    /// Warnings (truncation, unconverged error bars, ...).
+    pub warnings: Vec<String>,
+    /// Wall time of the analysis in seconds.
+    pub seconds: f64,
+    /// Bytes of the recording file.
+    pub file_bytes: u64,
+}
+
+impl RunResult {
+    /// The estimate called `name`.
+    pub fn estimate(&self, name: &str) -> Option<&Estimate> {
+        self.estimates.iter().find(|e| e.name == name)
+    }
+
+    /// The value of the estimate called `name`.
+    pub fn value(&self, name: &str) -> Option<f64> {
+        self.estimate(name).and_then(|e| e.value)
+    }
+
+    /// The table called `name`.
+    pub fn table(&self, name: &str) -> Option<&DataFrame> {
+        self.tables.iter().find(|(n, _)| n == name).map(|(_, t)| t)
+    }
+}
+
+fn finite(v: Option<f64>) -> Option<f64> {
+    v.filter(|x| x.is_finite())
+}
+
+/// Analyses one recording.
+pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
+    let t0 = Instant::now();
+    opts.validate()?;
+    let rec = Recording::open(path)?;
+    let ctx = RunContext::new(&rec, opts)?;
+    let scene = rec.header().scene.clone().unwrap_or_default();
+    let mut warnings = Vec::new();
+    let (_, last_readable) = rec.step_span().unwrap_or((0, 0));
+    if let Some(t) = rec.truncation() {
+        warnings.push(format!(
+            "truncated recording: analysed up to step {last_readable} ({t})"
+        ));
+    } else if last_readable < scene.total_steps {
+        warnings.push(format!(
+            "incomplete run: the recording ends at step {last_readable} of {} planned",
+            scene.total_steps
+        ));
+    }
+    let mut obs = registry::observables(opts);
+    let specs: Vec<Vec<SeriesSpec>> = obs.iter().map(|o| o.series()).collect();
+    let mut columns: Vec<Vec<Vec<Option<f64>>>> =
+        specs.iter().map(|s| vec![Vec::new(); s.len()]).collect();
+    let (mut steps, mut times, mut strains) = (Vec::new(), Vec::new(), Vec::new());
+    let mut builder = FrameBuilder::default();
+    let window = if opts.window == 0 {
+        rayon::current_num_threads()
+    } else {
+        opts.window
+    };
+    for batch in rec.step_batches(ctx.range, window) {
+        let b = builder.build(batch?, &ctx)?;
+        if b.is_empty() {
+            continue;
+        }
+        let sf = &b.steps;
+        steps.extend(
+            sf.column("step")
+                .and_then(|c| c.u64())
+                .map_err(AnalysisError::polars("steps"))?
+                .into_no_null_iter(),
+        );
+        times.extend(
+            sf.column("time")
+                .and_then(|c| c.f64())
+                .map_err(AnalysisError::polars("steps"))?
+                .into_no_null_iter(),
+        );
+        strains.extend(
+            sf.column("strain")
+                .and_then(|c| c.f64())
+                .map_err(AnalysisError::polars("steps"))?
+                .into_no_null_iter(),
+        );
+        for (o, cols) in obs.iter_mut().zip(columns.iter_mut()) {
+            let vals = o.process(&b, &ctx)?;
+            if vals.len() != cols.len() || vals.iter().any(|v| v.len() != b.len()) {
+                return Err(AnalysisError::BadStep {
+                    path: ctx.path.clone(),
+                    step: steps.last().copied().unwrap_or(0),
+                    what: format!("observable {} returned a badly shaped batch", o.name()),
+                });
+            }
+            for (c, v) in cols.iter_mut().zip(vals) {
+                c.extend(v.into_iter().map(finite));
+            }
+        }
+    }
+    if steps.is_empty() {
+        return Err(AnalysisError::EmptySelection {
+            path: ctx.path.clone(),
+            what: format!("no steps could be read in {}", ctx.range),
+        });
+    }
+    let mut scalars: Vec<Scalar> = Vec::new();
+    let mut tables = Vec::new();
+    for o in &mut obs {
+        let f = o.finish(&ctx)?;
+        scalars.extend(f.scalars);
+        tables.extend(f.tables);
+        warnings.extend(f.warnings);
+    }
+
+    // Time-series frame.
+    let n = steps.len();
+    let mut ts_cols = vec![
+        Column::new("step".into(), steps.clone()),
+        Column::new("time".into(), times),
+        Column::new("strain".into(), strains),
+    ];
+    for (spec, cols) in specs.iter().zip(&columns) {
+        for (s, c) in spec.iter().zip(cols) {
+            ts_cols.push(Column::new(s.name.into(), c.clone()));
+        }
+    }
+    let timeseries =
+        DataFrame::new(n, ts_cols).map_err(AnalysisError::polars("building the time series"))?;
+
+    // Steady-state estimates.
+    let blocks = ctx.jackknife_blocks;
+    let mut estimates = Vec::new();
+    let mut full: HashMap<String, f64> = HashMap::new();
+    let mut loo: Vec<HashMap<String, f64>> = vec![HashMap::new(); blocks];
+    for (spec, cols) in specs.iter().zip(&columns) {
+        for (s, c) in spec.iter().zip(cols) {
+            let mut bs = BlockSums::new(blocks);
+            let mut vals = Vec::with_capacity(n);
+            for (&st, v) in steps.iter().zip(c) {
+                if let Some(v) = *v {
+                    bs.add(ctx.block_of(st), v);
+                    vals.push(v);
+                }
+            }
+            let b = blocking(&vals);
+            if let Some(m) = bs.mean() {
+                full.insert(s.name.to_owned(), m);
+            }
+            for (k, map) in loo.iter_mut().enumerate() {
+                if let Some(m) = bs.mean_without(k) {
+                    map.insert(s.name.to_owned(), m);
+                }
+            }
+            if !s.summary {
+                continue;
+            }
+            if let Some(b) = b
+                && !b.converged
+                && vals.len() >= 8
+            {
+                warnings.push(format!(
+                    "{}: blocking found no plateau ({} samples); the error bar may be underestimated",
+                    s.name,
+                    vals.len()
+                ));
+            }
+            estimates.push(Estimate {
+                name: s.name.to_owned(),
+                unit: s.unit.to_owned(),
+                description: s.description.to_owned(),
+                value: finite(b.map(|b| b.mean)),
+                error: finite(b.map(|b| b.error)),
+                kind: crate::run::EstimateKind::Mean,
+            });
+        }
+    }
+    for s in &scalars {
+        if let Some(v) = finite(s.value) {
+            full.insert(s.name.to_owned(), v);
+        }
+        for (k, map) in loo.iter_mut().enumerate() {
+            if let Some(v) = s
+                .leave_one_out
+                .get(k)
+                .copied()
+                .flatten()
+                .filter(|v| v.is_finite())
+            {
+                map.insert(s.name.to_owned(), v);
+            }
+        }
+        estimates.push(Estimate {
+            name: s.name.to_owned(),
+            unit: s.unit.to_owned(),
+            description: s.description.to_owned(),
+            value: finite(s.value),
+            error: finite(jackknife_error(&s.leave_one_out)),
+            kind: EstimateKind::Scalar,
+        });
+    }
+    for d in registry::derived() {
+        let value = finite((d.eval)(&|k| full.get(k).copied(), &ctx));
+        let jack: Vec<Option<f64>> = loo
+            .iter()
+            .map(|m| (d.eval)(&|k| m.get(k).copied(), &ctx))
+            .collect();
+        estimates.push(Estimate {
+            name: d.name.to_owned(),
+            unit: d.unit.to_owned(),
+            description: d.description.to_owned(),
+            value,
+            error: value.and(finite(jackknife_error(&jack))),
+            kind: EstimateKind::Derived,
+        });
+    }
+    if let Some(Some(c)) = estimates
+        .iter()
+        .find(|e| e.name == "stress_check")
+        .map(|e| e.value)
+        && c > 1e-9
+    {
+        warnings.push(format!(
+            "stresses differ from the simulator's online diagnostics by {c:.3e} on average \
+             (expected below 1e-12 for recordings written by grainflow-sim)"
+        ));
+    }
+    Ok(RunResult {
+        name: path
+            .file_stem()
+            .map_or_else(|| "run".to_owned(), |s| s.to_string_lossy().into_owned()),
+        path: path.to_owned(),
+        scene,
+        first_step: steps[0],
+        last_step: steps[n - 1],
+        steps_analysed: n as u64,
+        truncated: rec.truncation().is_some(),
+        timeseries,
+        tables,
+        estimates,
+        warnings,
+        seconds: t0.elapsed().as_secs_f64(),
+        file_bytes: rec.file_bytes(),
+    })
+}

@@ -1,0 +1,120 @@
+//! `grainflow analyze REC.mcap... --out DIR`: the offline analysis (grainflow-analysis) of one
+//! or several recordings: summary table (Parquet, CSV, JSON), time series, C(ℓ), clusters and
+//! figures.
+
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use grainflow_analysis::{AnalysisOptions, NcReference, Selection};
+
+/// Arguments of `grainflow analyze`.
+#[derive(clap::Args, Debug)]
+pub struct AnalyzeArgs {
+    /// Recordings to analyse (MCAP files written by `grainflow simulate`).
+    #[arg(required = true)]
+    pub recordings: Vec<PathBuf>,
+    /// Output directory for tables and figures.
+    #[arg(long, short, default_value = "analysis")]
+    pub out: PathBuf,
+    /// Steps to analyse, `A..B` (half-open; either side may be empty).
+    #[arg(long, conflicts_with_all = ["time", "strain"])]
+    pub steps: Option<String>,
+    /// Time range to analyse, `T0..T1` in scene time units.
+    #[arg(long, conflicts_with = "strain")]
+    pub time: Option<String>,
+    /// Strain range to analyse, `G0..G1` (sheared runs).
+    #[arg(long)]
+    pub strain: Option<String>,
+    /// Also analyse the warm-up steps flagged by the simulator (skipped by default).
+    #[arg(long)]
+    pub include_warmup: bool,
+    /// Reference run for N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)² (the paper uses e = 0.92 at the lowest density).
+    #[arg(long, value_name = "REC.mcap", conflicts_with = "nc_reference_length")]
+    pub nc_reference: Option<PathBuf>,
+    /// Reference length ⟨ℓ⟩_ref in σ instead of a reference run.
+    #[arg(long, value_name = "L")]
+    pub nc_reference_length: Option<f64>,
+    /// Radius of the velocity-correlation disk, in σ.
+    #[arg(long, default_value_t = 1.8)]
+    pub vcorr_radius: f64,
+    /// Compute the velocity correlation every N steps.
+    #[arg(long, default_value_t = 1)]
+    pub vcorr_stride: u64,
+    /// Bin width of C(ℓ), in σ.
+    #[arg(long, default_value_t = 0.1)]
+    pub corr_bin: f64,
+    /// Compute C(ℓ) every N steps (O(N²) per sampled step).
+    #[arg(long, default_value_t = 10)]
+    pub force_corr_stride: u64,
+    /// Steps per contact-network window (paper Fig. 2).
+    #[arg(long, default_value_t = 10)]
+    pub network_window: u64,
+    /// Jackknife blocks for the errors of derived quantities.
+    #[arg(long, default_value_t = 16)]
+    pub jackknife_blocks: usize,
+    /// Steps per bin of the binned time series (0 = about 200 bins).
+    #[arg(long, default_value_t = 0)]
+    pub bin_steps: u64,
+    /// Do not draw PNG figures.
+    #[arg(long)]
+    pub no_figures: bool,
+    /// Print the summary table as JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl AnalyzeArgs {
+    /// The library options these arguments select.
+    pub fn options(&self) -> anyhow::Result<AnalysisOptions> {
+        let selection = match (&self.steps, &self.time, &self.strain) {
+            (Some(s), _, _) => Selection::parse("steps", s)?,
+            (_, Some(t), _) => Selection::parse("time", t)?,
+            (_, _, Some(g)) => Selection::parse("strain", g)?,
+            _ => Selection::All,
+        };
+        let nc_reference = match (&self.nc_reference, self.nc_reference_length) {
+            (Some(p), _) => Some(NcReference::Recording(p.clone())),
+            (None, Some(l)) => Some(NcReference::Length(l)),
+            (None, None) => None,
+        };
+        let opts = AnalysisOptions {
+            selection,
+            include_warmup: self.include_warmup,
+            vcorr_radius: self.vcorr_radius,
+            vcorr_stride: self.vcorr_stride,
+            corr_bin: self.corr_bin,
+            force_corr_stride: self.force_corr_stride,
+            network_window: self.network_window,
+            nc_reference,
+            jackknife_blocks: self.jackknife_blocks,
+            bin_steps: self.bin_steps,
+            window: 0,
+            figures: !self.no_figures,
+        };
+        opts.validate()?;
+        Ok(opts)
+    }
+}
+
+/// Runs `grainflow analyze`.
+pub fn run(args: &AnalyzeArgs) -> anyhow::Result<()> {
+    let opts = args.options()?;
+    let report = grainflow_analysis::analyze(&args.recordings, &opts).context("analysis failed")?;
+    let written = report
+        .write(&args.out)
+        .with_context(|| format!("cannot write the results to {}", args.out.display()))?;
+    if args.json {
+        let summary = args.out.join("summary.json");
+        let text = std::fs::read_to_string(&summary)
+            .with_context(|| format!("cannot read back {}", summary.display()))?;
+        println!("{text}");
+    } else {
+        print!("{}", report.summary_text());
+        println!(
+            "wrote {} files to {} (summary.parquet/.csv/.json, columns.csv with units, per-run tables and figures)",
+            written.files.len(),
+            args.out.display()
+        );
+    }
+    Ok(())
+}
