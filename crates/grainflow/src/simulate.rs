@@ -1,0 +1,122 @@
+//! `grainflow simulate`: run a scene (or the embedded default scene) and record every step.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::Context as _;
+use grainflow_sim::record::{record_to_file, resume};
+use grainflow_sim::{DEFAULT_SCENE, Progress, RunSummary, Scene};
+
+/// Arguments of `grainflow simulate`.
+#[derive(clap::Args, Debug)]
+pub struct SimulateArgs {
+    /// Scene file (TOML). Without it, the embedded default scene runs (500 grains, ν = 0.8,
+    /// e = 0.5, 3 units of strain).
+    pub scene: Option<PathBuf>,
+    /// Output recording (default: the scene's `record.path`, else `<scene name>.mcap`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// No progress display on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Continue the run recorded in this file from its last complete step (the file is
+    /// rewritten in place, complete). A scene file, if given, must match the recorded scene.
+    #[arg(long, conflicts_with = "out")]
+    pub resume: Option<PathBuf>,
+}
+
+fn print_summary(s: &RunSummary, out: &Path) {
+    let first = s
+        .first_unconverged
+        .map(|k| format!(" (first at step {k})"))
+        .unwrap_or_default();
+    println!("steps              {}", s.steps);
+    println!("unconverged steps  {}{first}", s.unconverged_steps);
+    println!("max overlap        {:.3e} σ", s.max_overlap);
+    println!(
+        "mean sweeps        {:.1}",
+        s.total_sweeps as f64 / s.steps.max(1) as f64
+    );
+    if s.measured_steps > 0 {
+        println!(
+            "mean p^s           {:.6e} (after warm-up, {} steps)",
+            s.mean_static_pressure(),
+            s.measured_steps
+        );
+    } else {
+        println!("mean p^s           - (no step after warm-up)");
+    }
+    println!("wall time          {:.2} s", s.wall.as_secs_f64());
+    println!("output             {}", out.display());
+    if s.unconverged_steps > 0 {
+        eprintln!(
+            "warning: {} step(s) did not converge within solver.max_sweeps; they are flagged \
+             (converged = false) in the recording",
+            s.unconverged_steps
+        );
+    }
+}
+
+/// Runs `grainflow simulate`.
+pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
+    let scene_text = match &args.scene {
+        Some(p) => Some(
+            std::fs::read_to_string(p).with_context(|| format!("reading scene {}", p.display()))?,
+        ),
+        None => None,
+    };
+    let mut progress = Progress::new(Duration::from_millis(500));
+    let progress_ref = if args.quiet {
+        None
+    } else {
+        Some(&mut progress)
+    };
+
+    if let Some(rec) = &args.resume {
+        let r = resume(rec, scene_text.as_deref(), progress_ref)
+            .with_context(|| format!("resuming {}", rec.display()))?;
+        println!(
+            "resumed from step {}{}",
+            r.resumed_from,
+            if r.was_truncated {
+                " (the recording was truncated)"
+            } else {
+                ""
+            }
+        );
+        print_summary(&r.run, rec);
+        return Ok(());
+    }
+
+    let (text, name) = match (&scene_text, &args.scene) {
+        (Some(t), Some(p)) => (t.as_str(), p.display().to_string()),
+        _ => (DEFAULT_SCENE, "the default scene".to_string()),
+    };
+    let scene = Scene::from_toml(text)
+        .and_then(|s| s.resolve())
+        .with_context(|| format!("scene {name}"))?;
+    let out = match (&args.out, &scene.record.path, &args.scene) {
+        (Some(o), _, _) => o.clone(),
+        (None, Some(p), _) => PathBuf::from(p),
+        (None, None, Some(s)) => {
+            PathBuf::from(s.file_stem().unwrap_or_default()).with_extension("mcap")
+        }
+        (None, None, None) => PathBuf::from("grainflow-default.mcap"),
+    };
+    if !args.quiet {
+        eprintln!(
+            "simulating {name}: N = {}, ν = {}, e = {}, γ̇ = {}, Δt = {}, {} steps → {}",
+            scene.grain_count(),
+            scene.packing_fraction,
+            scene.restitution,
+            scene.shear_rate,
+            scene.dt,
+            scene.total_steps,
+            out.display()
+        );
+    }
+    let summary = record_to_file(&scene, text, &out, progress_ref)
+        .with_context(|| format!("simulating {name} into {}", out.display()))?;
+    print_summary(&summary, &out);
+    Ok(())
+}
