@@ -40,7 +40,7 @@ pub mod proto {
 pub use error::{FormatError, Result};
 pub use inspect::Inspection;
 pub use reader::{Recording, StepRange, Truncation};
-pub use view::{ContactsView, GrainsView, StepView};
+pub use view::{ContactsView, GrainsView, StepView, bitwise_eq};
 pub use writer::{RecordingWriter, WriterOptions};
 
 /// Major version of the schema this crate writes and the only one it reads.

@@ -46,7 +46,7 @@ pub struct ContactsView<'a> {
 }
 
 /// A borrowed step: what a simulator hands to a recorder.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct StepView<'a> {
     /// Step index n.
     pub step: u64,
@@ -269,6 +269,52 @@ impl<'a> StepView<'a> {
             diagnostics: Some(self.diagnostics),
         }
     }
+}
+
+/// Bitwise equality of two steps: every float compared with `to_bits` (so NaN = NaN with the
+/// same payload, and 0 ≠ −0), every integer exactly. Missing sub-messages equal empty ones.
+pub fn bitwise_eq(a: &proto::Step, b: &proto::Step) -> bool {
+    fn f(a: &[f64], b: &[f64]) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+    }
+    let (x, y) = (StepView::of(a), StepView::of(b));
+    let (g, h) = (x.grains, y.grains);
+    let (c, d) = (x.contacts, y.contacts);
+    let (s, t) = (x.solver, y.solver);
+    let (p, q) = (x.diagnostics, y.diagnostics);
+    let scalars = |v: &StepView<'_>, s: &proto::SolverStats, p: &proto::Diagnostics| {
+        [
+            v.time,
+            v.strain,
+            v.lees_edwards_offset,
+            s.residual,
+            s.max_overlap,
+            s.mean_overlap,
+            p.static_xx,
+            p.static_xy,
+            p.static_yy,
+            p.collisional_xx,
+            p.collisional_xy,
+            p.collisional_yy,
+            p.kinetic_energy,
+        ]
+    };
+    x.step == y.step
+        && f(&scalars(&x, &s, &p), &scalars(&y, &t, &q))
+        && (s.sweeps, s.converged, s.candidates) == (t.sweeps, t.converged, t.candidates)
+        && [(g.x, h.x), (g.y, h.y), (g.vx, h.vx), (g.vy, h.vy)]
+            .iter()
+            .all(|(u, v)| f(u, v))
+        && (c.i, c.j, c.image_x, c.image_y) == (d.i, d.j, d.image_x, d.image_y)
+        && [
+            (c.nx, d.nx),
+            (c.ny, d.ny),
+            (c.gap, d.gap),
+            (c.impulse, d.impulse),
+        ]
+        .iter()
+        .all(|(u, v)| f(u, v))
+        && f(c.normal_velocity_pre, d.normal_velocity_pre)
 }
 
 /// Decodes a step message (the inverse of [`StepView::encode`]).

@@ -117,51 +117,6 @@ pub fn writer_options(scene: &ResolvedScene) -> WriterOptions {
     o
 }
 
-/// The format's view of an engine step (borrowed columns, no copy).
-pub fn format_view<'a>(s: &StepView<'a>) -> grainflow_format::StepView<'a> {
-    let (c, g) = (&s.contacts, &s.grains);
-    grainflow_format::StepView {
-        step: s.step,
-        time: s.time,
-        strain: s.strain,
-        lees_edwards_offset: s.lees_edwards_offset,
-        grains: grainflow_format::GrainsView {
-            x: g.x,
-            y: g.y,
-            vx: g.vx,
-            vy: g.vy,
-        },
-        contacts: grainflow_format::ContactsView {
-            i: c.i,
-            j: c.j,
-            nx: c.nx,
-            ny: c.ny,
-            gap: c.gap,
-            impulse: c.impulse,
-            normal_velocity_pre: c.normal_velocity_pre,
-            image_x: c.image_x,
-            image_y: c.image_y,
-        },
-        solver: proto::SolverStats {
-            sweeps: s.solver.sweeps,
-            residual: s.solver.residual,
-            converged: s.solver.converged,
-            candidates: s.solver.candidates,
-            max_overlap: s.solver.max_overlap,
-            mean_overlap: s.solver.mean_overlap,
-        },
-        diagnostics: proto::Diagnostics {
-            static_xx: s.diagnostics.static_xx,
-            static_xy: s.diagnostics.static_xy,
-            static_yy: s.diagnostics.static_yy,
-            collisional_xx: s.diagnostics.collisional_xx,
-            collisional_xy: s.diagnostics.collisional_xy,
-            collisional_yy: s.diagnostics.collisional_yy,
-            kinetic_energy: s.diagnostics.kinetic_energy,
-        },
-    }
-}
-
 /// A sink writing every step into a grainflow recording.
 pub struct McapSink<W: Write + Seek> {
     writer: RecordingWriter<W>,
@@ -185,7 +140,7 @@ impl<W: Write + Seek> McapSink<W> {
 impl<W: Write + Seek> StepSink for McapSink<W> {
     type Error = FormatError;
     fn step(&mut self, s: &StepView<'_>) -> Result<(), FormatError> {
-        self.writer.write_step(&format_view(s))
+        self.writer.write_step(s)
     }
 }
 

@@ -6,6 +6,8 @@
 
 mod common;
 
+use grainflow_format::StepView;
+
 use grainflow_sim::{MemorySink, World, emit_current, run_until};
 
 const L_DT: f64 = 1e-3;
@@ -91,8 +93,8 @@ fn collide(
     let mut first = None;
     let mut impulse_steps = 0;
     for k in 1..sink.steps.len() {
-        let s = &sink.steps[k];
-        if !s.impulse.is_empty() {
+        let s = StepView::of(&sink.steps[k]);
+        if !s.contacts.impulse.is_empty() {
             impulse_steps += 1;
             if first.is_none() {
                 first = Some(k);
@@ -100,20 +102,24 @@ fn collide(
         }
     }
     let k = first.expect("the grains never collided");
-    let s = &sink.steps[k];
-    let (nx, ny, iy) = (s.nx[0], s.ny[0], s.image_y[0]);
+    let s = StepView::of(&sink.steps[k]);
+    let (nx, ny, iy) = (s.contacts.nx[0], s.contacts.ny[0], s.contacts.image_y[0]);
     let shift = f64::from(iy) * u_img;
-    let u_post = (s.vx[1] + shift - s.vx[0]) * nx + (s.vy[1] - s.vy[0]) * ny;
-    let last = sink.steps.last().unwrap();
+    let u_post =
+        (s.grains.vx[1] + shift - s.grains.vx[0]) * nx + (s.grains.vy[1] - s.grains.vy[0]) * ny;
+    let last = StepView::of(sink.steps.last().unwrap());
     Outcome {
-        u_pre: s.normal_velocity_pre[0],
+        u_pre: s.contacts.normal_velocity_pre[0],
         u_post,
-        v0: [last.vx[0], last.vy[0]],
-        v1: [last.vx[1], last.vy[1]],
+        v0: [last.grains.vx[0], last.grains.vy[0]],
+        v1: [last.grains.vx[1], last.grains.vy[1]],
         impulse_steps,
         image_y: iy,
         momentum_before: [m * (v0[0] + v1[0]), m * (v0[1] + v1[1])],
-        momentum_after: [m * (s.vx[0] + s.vx[1]), m * (s.vy[0] + s.vy[1])],
+        momentum_after: [
+            m * (s.grains.vx[0] + s.grains.vx[1]),
+            m * (s.grains.vy[0] + s.grains.vy[1]),
+        ],
     }
 }
 

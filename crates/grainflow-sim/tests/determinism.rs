@@ -6,6 +6,7 @@
 
 mod common;
 
+use grainflow_format::{StepView, bitwise_eq};
 use grainflow_sim::{MemorySink, OwnedStep, World, emit_current, run_until};
 
 fn full_run(scene: &grainflow_sim::ResolvedScene, steps: u64) -> Vec<OwnedStep> {
@@ -25,26 +26,29 @@ fn two_runs_are_bitwise_equal_and_resume_reproduces_the_uninterrupted_run() {
     let b = full_run(&scene, n);
     assert_eq!(a.len(), b.len());
     for (x, y) in a.iter().zip(&b) {
-        assert!(x.bitwise_eq(y), "step {} differs between two runs", x.step);
+        assert!(bitwise_eq(x, y), "step {} differs between two runs", x.step);
     }
-    let persistent = a.iter().filter(|s| s.impulse.len() > 50).count();
+    let persistent = a
+        .iter()
+        .filter(|s| StepView::of(s).contacts.impulse.len() > 50)
+        .count();
     assert!(
         persistent > 100,
         "the test needs many contacts ({persistent} steps with > 50)"
     );
     for k in [1u64, 137, 200] {
         // Rebuild the world from step k's record only.
-        let s = &a[k as usize];
-        let warm: Vec<(u32, u32, f64)> = (0..s.ci.len())
-            .map(|c| (s.ci[c], s.cj[c], s.impulse[c]))
+        let s = StepView::of(&a[k as usize]);
+        let warm: Vec<(u32, u32, f64)> = (0..s.contacts.i.len())
+            .map(|c| (s.contacts.i[c], s.contacts.j[c], s.contacts.impulse[c]))
             .collect();
         let mut w = World::from_state(
             &scene,
             k,
-            s.x.clone(),
-            s.y.clone(),
-            s.vx.clone(),
-            s.vy.clone(),
+            s.grains.x.to_vec(),
+            s.grains.y.to_vec(),
+            s.grains.vx.to_vec(),
+            s.grains.vy.to_vec(),
             &warm,
         )
         .unwrap();
@@ -53,26 +57,26 @@ fn two_runs_are_bitwise_equal_and_resume_reproduces_the_uninterrupted_run() {
         assert_eq!(sink.steps.len() as u64, n - k);
         for r in &sink.steps {
             assert!(
-                r.bitwise_eq(&a[r.step as usize]),
+                bitwise_eq(r, &a[r.step as usize]),
                 "resumed at {k}: step {} differs",
                 r.step
             );
         }
     }
     // Without the warm start the continuation differs (so the test above is not vacuous).
-    let s = &a[137];
+    let s = StepView::of(&a[137]);
     let mut w = World::from_state(
         &scene,
         137,
-        s.x.clone(),
-        s.y.clone(),
-        s.vx.clone(),
-        s.vy.clone(),
+        s.grains.x.to_vec(),
+        s.grains.y.to_vec(),
+        s.grains.vx.to_vec(),
+        s.grains.vy.to_vec(),
         &[],
     )
     .unwrap();
     w.step().unwrap();
     let mut sink = MemorySink::new();
     emit_current(&w, &mut sink).unwrap();
-    assert!(!sink.steps[0].bitwise_eq(&a[138]));
+    assert!(!bitwise_eq(&sink.steps[0], &a[138]));
 }

@@ -6,6 +6,8 @@
 
 mod common;
 
+use grainflow_format::StepView;
+
 use grainflow_sim::{FnSink, MemorySink, World, emit_current, run_until};
 
 #[test]
@@ -163,16 +165,20 @@ fn scaling_the_shear_rate_changes_only_the_units() {
     }
     let mut contacts = 0;
     for (sa, sb) in a.steps.iter().zip(&b.steps) {
-        for k in 0..sa.x.len() {
-            assert_eq!(sa.x[k].to_bits(), sb.x[k].to_bits());
-            assert_eq!(sa.y[k].to_bits(), sb.y[k].to_bits());
-            assert_eq!((2.0 * sa.vx[k]).to_bits(), sb.vx[k].to_bits());
-            assert_eq!((2.0 * sa.vy[k]).to_bits(), sb.vy[k].to_bits());
+        let (sa, sb) = (StepView::of(sa), StepView::of(sb));
+        for k in 0..sa.grains.x.len() {
+            assert_eq!(sa.grains.x[k].to_bits(), sb.grains.x[k].to_bits());
+            assert_eq!(sa.grains.y[k].to_bits(), sb.grains.y[k].to_bits());
+            assert_eq!((2.0 * sa.grains.vx[k]).to_bits(), sb.grains.vx[k].to_bits());
+            assert_eq!((2.0 * sa.grains.vy[k]).to_bits(), sb.grains.vy[k].to_bits());
         }
-        for k in 0..sa.impulse.len() {
-            assert_eq!((2.0 * sa.impulse[k]).to_bits(), sb.impulse[k].to_bits());
+        for k in 0..sa.contacts.impulse.len() {
+            assert_eq!(
+                (2.0 * sa.contacts.impulse[k]).to_bits(),
+                sb.contacts.impulse[k].to_bits()
+            );
         }
-        contacts += sa.impulse.len();
+        contacts += sa.contacts.impulse.len();
     }
     assert!(contacts > 100);
 }

@@ -5,6 +5,7 @@
 
 mod inspect;
 mod replay;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 
@@ -18,6 +19,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Simulate a scene (the embedded default if none is given) and record every step.
+    Simulate(simulate::SimulateArgs),
     /// Summarise a recording: header, steps, time and strain range, size, compression, status.
     Inspect(inspect::InspectArgs),
     /// Watch a recording in the rerun viewer (or save it as .rrd).
@@ -27,6 +30,7 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
+        Command::Simulate(args) => simulate::run(args),
         Command::Inspect(args) => inspect::run(args),
         Command::Replay(args) => replay::run(args),
     };

@@ -107,12 +107,8 @@ pub fn step(rng: &mut Rng, index: u64, n: usize, c: usize) -> proto::Step {
 
 /// Bitwise equality of two steps (NaN payloads and signed zeros included).
 pub fn assert_bitwise_eq(a: &proto::Step, b: &proto::Step) {
-    use prost::Message as _;
-    assert_eq!(a.step, b.step);
-    // Encoding is canonical for our messages, so equal bytes mean equal bits everywhere.
-    assert_eq!(
-        a.encode_to_vec(),
-        b.encode_to_vec(),
+    assert!(
+        grainflow_format::bitwise_eq(a, b),
         "step {} differs",
         a.step
     );
