@@ -247,6 +247,11 @@ fn network_png(path: &Path, run: &RunResult, snap: &DataFrame) -> Result<()> {
     let h = ((f64::from(w) * ly / lx) as u32).clamp(200, 1800) + 40;
     let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+    let window = column(snap, "window_steps")
+        .first()
+        .copied()
+        .flatten()
+        .unwrap_or(0.0);
     let step = column(snap, "step")
         .first()
         .copied()
@@ -255,8 +260,8 @@ fn network_png(path: &Path, run: &RunResult, snap: &DataFrame) -> Result<()> {
     let mut chart = ChartBuilder::on(&root)
         .caption(
             format!(
-                "{}: contact networks over {} steps ending at step {step}",
-                run.name, 0
+                "{}: contact networks over {window} steps ending at step {step} (grey: no contact)",
+                run.name
             ),
             ("sans-serif", 18),
         )

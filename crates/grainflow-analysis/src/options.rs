@@ -101,7 +101,7 @@ impl Default for AnalysisOptions {
             selection: Selection::All,
             include_warmup: false,
             vcorr_radius: 1.8,
-            vcorr_stride: 1,
+            vcorr_stride: 5,
             corr_bin: 0.1,
             force_corr_stride: 10,
             network_window: 10,

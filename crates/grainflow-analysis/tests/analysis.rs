@@ -13,6 +13,7 @@ use polars::prelude::*;
 fn opts() -> AnalysisOptions {
     AnalysisOptions {
         figures: false,
+        vcorr_stride: 1,
         ..AnalysisOptions::default()
     }
 }

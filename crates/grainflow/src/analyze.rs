@@ -38,7 +38,7 @@ pub struct AnalyzeArgs {
     #[arg(long, default_value_t = 1.8)]
     pub vcorr_radius: f64,
     /// Compute the velocity correlation every N steps.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 5)]
     pub vcorr_stride: u64,
     /// Bin width of C(ℓ), in σ.
     #[arg(long, default_value_t = 0.1)]

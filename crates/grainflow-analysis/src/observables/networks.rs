@@ -4,7 +4,7 @@
 //! components with at least two grains are the clusters. Per window (value at its last step):
 //! number of clusters, number-mean size, grain-weighted mean size Σs²/Σs, largest size, and the
 //! fraction of grains in clusters. Tables: `cluster_sizes` (size distribution over all windows)
-//! and `network_snapshot` (the last window: grain positions at its last step and component).
+//! and `network_snapshot` (the last window: grain positions at its last step, component, window length).
 
 use polars::prelude::*;
 
@@ -189,6 +189,7 @@ impl Observable for Networks {
                     Column::new("y".into(), y),
                     Column::new("diameter".into(), ctx.diameter.clone()),
                     Column::new("component".into(), labels),
+                    Column::new("window_steps".into(), vec![ctx.opts.network_window; n]),
                 ],
             )
             .map_err(AnalysisError::polars("building the network snapshot"))?;

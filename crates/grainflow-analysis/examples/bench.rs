@@ -1,0 +1,101 @@
+//! Analysis throughput (not a timed test). Run with
+//! `cargo run --release -p grainflow-analysis --example bench -- MODE ...`:
+//!
+//! - `synth PATH STEPS` writes a synthetic N = 1000 recording (2000 contacts per step);
+//! - `sim PATH STEPS` simulates and records N = 1000, ν = 0.8, e = 0.5 with grainflow-sim and
+//!   prints the simulator's steps/s;
+//! - `analyze PATH` analyses a recording with the default options and prints steps/s, MB/s of
+//!   recording and the peak resident memory (VmHWM) of the process (`VCORR_STRIDE` and
+//!   `FORCE_STRIDE` override the strides).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use grainflow_analysis::synthetic;
+use grainflow_analysis::{AnalysisOptions, analyze_run};
+
+fn peak_rss_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| {
+                l.split_whitespace()
+                    .nth(1)
+                    .and_then(|v| v.parse::<f64>().ok())
+            })
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let mode = args.get(1).map_or("", String::as_str);
+    let path = PathBuf::from(args.get(2).map_or("bench.mcap", String::as_str));
+    let steps: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(2000);
+    match mode {
+        "synth" => {
+            let n = 1000;
+            let side = (n as f64 * std::f64::consts::PI / 4.0 / 0.8).sqrt();
+            let h = synthetic::header(vec![1.0; n], side, side, 0.5, 1.0, 1e-3, steps, 0);
+            let t = Instant::now();
+            synthetic::write(
+                &path,
+                &h,
+                synthetic::random_gas_steps(&h, steps, 4.0, 1),
+                grainflow_format::WriterOptions::default(),
+            )
+            .unwrap();
+            println!(
+                "wrote {} steps in {:.1} s",
+                steps,
+                t.elapsed().as_secs_f64()
+            );
+        }
+        "sim" => {
+            let toml = format!(
+                "seed = 1\n[grains]\ncount = 1000\n[flow]\npacking_fraction = 0.8\nrestitution = 0.5\n\
+                 [time]\ndt = 1e-3\nstrain = {}\nwarmup_strain = 0.0\n",
+                steps as f64 * 1e-3
+            );
+            let scene = grainflow_sim::Scene::from_toml(&toml)
+                .unwrap()
+                .resolve()
+                .unwrap();
+            let t = Instant::now();
+            grainflow_sim::record::record_to_file(&scene, &toml, &path, None).unwrap();
+            let s = t.elapsed().as_secs_f64();
+            println!(
+                "simulated and recorded {steps} steps of N = 1000 in {s:.2} s: {:.1} steps/s",
+                steps as f64 / s
+            );
+        }
+        "analyze" => {
+            let bytes = std::fs::metadata(&path).unwrap().len() as f64;
+            let t = Instant::now();
+            let env = |k: &str, d: u64| {
+                std::env::var(k)
+                    .ok()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(d)
+            };
+            let opts = AnalysisOptions {
+                figures: false,
+                vcorr_stride: env("VCORR_STRIDE", 5),
+                force_corr_stride: env("FORCE_STRIDE", 10),
+                ..AnalysisOptions::default()
+            };
+            let run = analyze_run(&path, &opts).unwrap();
+            let s = t.elapsed().as_secs_f64();
+            println!(
+                "analysed {} steps ({:.1} MB) in {s:.2} s: {:.1} steps/s, {:.1} MB/s; peak RSS {:.0} MB; threads {}",
+                run.steps_analysed,
+                bytes / 1e6,
+                run.steps_analysed as f64 / s,
+                bytes / 1e6 / s,
+                peak_rss_mb(),
+                rayon::current_num_threads()
+            );
+        }
+        _ => eprintln!("usage: bench synth|sim PATH STEPS | bench analyze PATH"),
+    }
+}
