@@ -64,8 +64,10 @@ impl Catalog {
             .map(|(n, _)| n.as_str())
             .unwrap_or("");
         let kind = classify(topic, encoding, schema);
-        self.channels.insert(id, kind);
-        self.topics.push((topic.to_owned(), schema.to_owned()));
+        // Summary and first chunk both declare the channels: keep each id once.
+        if self.channels.insert(id, kind).is_none() {
+            self.topics.push((topic.to_owned(), schema.to_owned()));
+        }
     }
 }
 

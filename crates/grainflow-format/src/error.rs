@@ -8,8 +8,8 @@ pub type Result<T, E = FormatError> = std::result::Result<T, E>;
 /// What went wrong with a recording.
 #[derive(Debug, thiserror::Error)]
 pub enum FormatError {
-    /// The operating system refused to read or write the file.
-    #[error("{path}: {source}")]
+    /// The operating system refused to read or write the file (the cause is the source).
+    #[error("{path}")]
     Io {
         /// The file.
         path: PathBuf,
@@ -70,8 +70,8 @@ pub enum FormatError {
         /// The steps the recording holds.
         available: String,
     },
-    /// A writer-side error from the MCAP library.
-    #[error("{path}: writing MCAP: {source}")]
+    /// A writer-side error from the MCAP library (the cause is the source).
+    #[error("{path}: writing MCAP")]
     Mcap {
         /// The file.
         path: PathBuf,

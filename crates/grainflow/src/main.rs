@@ -3,7 +3,10 @@
 //! Each subcommand is a thin layer over one library crate; errors from the libraries are typed
 //! (`thiserror`) and reported here with context (`anyhow`).
 
+mod analyze;
+mod export;
 mod inspect;
+mod pipeline;
 mod replay;
 mod simulate;
 
@@ -19,10 +22,16 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The main job: simulate a scene, analyse the recording, print the summary table.
+    Run(pipeline::RunArgs),
     /// Simulate a scene (the embedded default if none is given) and record every step.
     Simulate(simulate::SimulateArgs),
     /// Summarise a recording: header, steps, time and strain range, size, compression, status.
     Inspect(inspect::InspectArgs),
+    /// Analyse recordings: stresses, kinetic-theory tests, correlations, clusters, figures.
+    Analyze(analyze::AnalyzeArgs),
+    /// Write a recording's frames (grains, contacts) as Parquet.
+    Export(export::ExportArgs),
     /// Watch a recording in the rerun viewer (or save it as .rrd).
     Replay(replay::ReplayArgs),
 }
@@ -30,8 +39,11 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
+        Command::Run(args) => pipeline::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Inspect(args) => inspect::run(args),
+        Command::Analyze(args) => analyze::run(args),
+        Command::Export(args) => export::run(args),
         Command::Replay(args) => replay::run(args),
     };
     match result {

@@ -79,6 +79,14 @@ fn inspect_reports_a_clean_recording_as_json() {
     assert_eq!(v["strain_span"][1], 2.0);
     assert_eq!(v["scene"]["grain_count"], 10);
     assert_eq!(v["attachments"], serde_json::json!(["scene.toml"]));
+    // Summary and first chunk both declare the channels: each topic is listed once.
+    let topics: Vec<&str> = v["topics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["topic"].as_str().unwrap())
+        .collect();
+    assert_eq!(topics, ["/grainflow/run", "/grainflow/step"]);
 }
 
 #[test]
