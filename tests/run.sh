@@ -5,9 +5,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tests/setup-python.sh
+target="${CARGO_TARGET_DIR:-target}"
 cargo nextest run --workspace --no-fail-fast
-cargo run --quiet -p grainflow-format --example interop_fixture -- target/interop
-.venv/bin/python tests/interop/check_mcap.py target/interop
+cargo run --quiet -p grainflow-format --example interop_fixture -- "$target/interop"
+.venv/bin/python tests/interop/check_mcap.py "$target/interop"
 # The replay written by grainflow-replay's fixture test is read back by the matching rerun-sdk.
-.venv/bin/python tests/replay/check_rrd.py target/tmp/replay/clusters.rrd target/tmp/replay/clusters.mcap \
+.venv/bin/python tests/replay/check_rrd.py "$target/tmp/replay/clusters.rrd" "$target/tmp/replay/clusters.mcap" \
     --frames 12 --clusters "0,1,2;4,5" --idle 3 --at-step 2

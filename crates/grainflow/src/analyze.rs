@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use grainflow_analysis::{AnalysisOptions, NcReference, Selection};
+use grainflow_analysis::{AnalysisOptions, NcReference};
 
 /// Arguments of `grainflow analyze`.
 #[derive(clap::Args, Debug)]
@@ -16,18 +16,9 @@ pub struct AnalyzeArgs {
     /// Output directory for tables and figures.
     #[arg(long, short, default_value = "analysis")]
     pub out: PathBuf,
-    /// Steps to analyse, `A..B` (half-open; either side may be empty).
-    #[arg(long, conflicts_with_all = ["time", "strain"])]
-    pub steps: Option<String>,
-    /// Time range to analyse, `T0..T1` in scene time units.
-    #[arg(long, conflicts_with = "strain")]
-    pub time: Option<String>,
-    /// Strain range to analyse, `G0..G1` (sheared runs).
-    #[arg(long)]
-    pub strain: Option<String>,
-    /// Also analyse the warm-up steps flagged by the simulator (skipped by default).
-    #[arg(long)]
-    pub include_warmup: bool,
+    /// Which steps to use.
+    #[command(flatten)]
+    pub select: crate::selection::SelectionArgs,
     /// Reference run for N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)² (the paper uses e = 0.92 at the lowest density).
     #[arg(long, value_name = "REC.mcap", conflicts_with = "nc_reference_length")]
     pub nc_reference: Option<PathBuf>,
@@ -66,12 +57,7 @@ pub struct AnalyzeArgs {
 impl AnalyzeArgs {
     /// The library options these arguments select.
     pub fn options(&self) -> anyhow::Result<AnalysisOptions> {
-        let selection = match (&self.steps, &self.time, &self.strain) {
-            (Some(s), _, _) => Selection::parse("steps", s)?,
-            (_, Some(t), _) => Selection::parse("time", t)?,
-            (_, _, Some(g)) => Selection::parse("strain", g)?,
-            _ => Selection::All,
-        };
+        let selection = self.select.selection()?;
         let nc_reference = match (&self.nc_reference, self.nc_reference_length) {
             (Some(p), _) => Some(NcReference::Recording(p.clone())),
             (None, Some(l)) => Some(NcReference::Length(l)),
@@ -79,7 +65,7 @@ impl AnalyzeArgs {
         };
         let opts = AnalysisOptions {
             selection,
-            include_warmup: self.include_warmup,
+            include_warmup: self.select.include_warmup,
             vcorr_radius: self.vcorr_radius,
             vcorr_stride: self.vcorr_stride,
             corr_bin: self.corr_bin,

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use grainflow_analysis::{AnalysisOptions, Selection};
+use grainflow_analysis::AnalysisOptions;
 
 /// Arguments of `grainflow export`.
 #[derive(clap::Args, Debug)]
@@ -14,31 +14,17 @@ pub struct ExportArgs {
     /// Directory for steps.parquet, grains.parquet and contacts.parquet.
     #[arg(long, value_name = "DIR")]
     pub parquet: PathBuf,
-    /// Steps to export, `A..B` (half-open).
-    #[arg(long, conflicts_with_all = ["time", "strain"])]
-    pub steps: Option<String>,
-    /// Time range to export, `T0..T1`.
-    #[arg(long, conflicts_with = "strain")]
-    pub time: Option<String>,
-    /// Strain range to export, `G0..G1`.
-    #[arg(long)]
-    pub strain: Option<String>,
-    /// Also export the warm-up steps (skipped by default, as in the analysis).
-    #[arg(long)]
-    pub include_warmup: bool,
+    /// Which steps to use.
+    #[command(flatten)]
+    pub select: crate::selection::SelectionArgs,
 }
 
 /// Runs `grainflow export`.
 pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
-    let selection = match (&args.steps, &args.time, &args.strain) {
-        (Some(s), _, _) => Selection::parse("steps", s)?,
-        (_, Some(t), _) => Selection::parse("time", t)?,
-        (_, _, Some(g)) => Selection::parse("strain", g)?,
-        _ => Selection::All,
-    };
+    let selection = args.select.selection()?;
     let opts = AnalysisOptions {
         selection,
-        include_warmup: args.include_warmup,
+        include_warmup: args.select.include_warmup,
         ..AnalysisOptions::default()
     };
     let ex = grainflow_analysis::export::export_parquet(&args.recording, &opts, &args.parquet)

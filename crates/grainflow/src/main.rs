@@ -8,6 +8,7 @@ mod export;
 mod inspect;
 mod pipeline;
 mod replay;
+mod selection;
 mod simulate;
 
 use clap::{Parser, Subcommand};
