@@ -22,7 +22,6 @@
 
 pub mod colour;
 pub mod error;
-pub mod network;
 pub mod scene;
 pub mod series;
 pub mod stream;

@@ -3,13 +3,13 @@
 use std::collections::VecDeque;
 use std::path::PathBuf;
 
+use grainflow_analysis::observables::networks::UnionFind;
 use grainflow_format::{Recording, StepRange, proto};
 use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, TimeSeriesView, Vertical};
 use rerun::{Boxes2D, LineStrips2D, Points2D, RecordingStream, Scalars, TimeColumn};
 
 use crate::colour::{self, ColourBy};
 use crate::error::ReplayError;
-use crate::network::Networks;
 use crate::scene::{self, Cell};
 use crate::series::{self, Series};
 
@@ -217,15 +217,31 @@ fn log_frame(
     let forces = scene::force_magnitudes(&contacts, n, scene.dt);
     let colours = match colour_by {
         ColourBy::Network => {
-            let mut nets = Networks::new(n);
+            // The analysis crate's definition (paper Fig. 2): grains connected when in contact
+            // at any step of the window; components of ≥ 2 grains are networks.
+            let mut uf = UnionFind::new(n);
             for pairs in recent {
                 for &(i, j) in pairs {
-                    nets.join(i, j);
+                    if (i as usize) < n && (j as usize) < n {
+                        uf.union(i as usize, j as usize);
+                    }
                 }
             }
-            nets.labels()
-                .into_iter()
-                .map(|l| l.map_or_else(colour::idle, colour::network_colour))
+            let (labels, sizes) = uf.labels();
+            // Colour a network by its smallest grain index, which is stable from frame to frame
+            // (the analysis numbers networks by size, which is not).
+            let mut first = vec![u32::MAX; sizes.len()];
+            for (g, &l) in labels.iter().enumerate() {
+                if let Ok(l) = usize::try_from(l) {
+                    first[l] = first[l].min(g as u32);
+                }
+            }
+            labels
+                .iter()
+                .map(|&l| {
+                    usize::try_from(l)
+                        .map_or_else(|_| colour::idle(), |l| colour::network_colour(first[l]))
+                })
                 .collect()
         }
         ColourBy::Speed => {
