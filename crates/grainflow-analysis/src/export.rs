@@ -42,12 +42,7 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
         vec![None, None, None];
     let mut builder = FrameBuilder::default();
     let (mut steps, mut grain_rows, mut contact_rows) = (0u64, 0u64, 0u64);
-    let window = if opts.window == 0 {
-        rayon::current_num_threads()
-    } else {
-        opts.window
-    };
-    for batch in rec.step_batches(ctx.range, window) {
+    for batch in rec.step_batches(ctx.range, opts.decode_window()) {
         let b = builder.build(batch?, &ctx)?;
         steps += b.len() as u64;
         grain_rows += b.grains.height() as u64;

@@ -115,6 +115,15 @@ impl Default for AnalysisOptions {
 }
 
 impl AnalysisOptions {
+    /// Chunks decoded in parallel: `window`, or the rayon thread count when it is 0.
+    pub fn decode_window(&self) -> usize {
+        if self.window == 0 {
+            rayon::current_num_threads()
+        } else {
+            self.window
+        }
+    }
+
     /// Checks the numeric options.
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(AnalysisError::Option(m));

@@ -122,12 +122,7 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
         specs.iter().map(|s| vec![Vec::new(); s.len()]).collect();
     let (mut steps, mut times, mut strains) = (Vec::new(), Vec::new(), Vec::new());
     let mut builder = FrameBuilder::default();
-    let window = if opts.window == 0 {
-        rayon::current_num_threads()
-    } else {
-        opts.window
-    };
-    for batch in rec.step_batches(ctx.range, window) {
+    for batch in rec.step_batches(ctx.range, opts.decode_window()) {
         let b = builder.build(batch?, &ctx)?;
         if b.is_empty() {
             continue;
