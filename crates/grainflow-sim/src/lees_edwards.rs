@@ -50,10 +50,10 @@ impl LeesEdwardsBox {
     #[inline]
     pub fn pair_vector(&self, xi: f64, yi: f64, xj: f64, yj: f64, delta: f64) -> PairVector {
         let dy0 = yj - yi;
-        let ky = -(dy0 / self.ly).round();
+        let ky = nearest_image(dy0, self.ly);
         let dy = dy0 + ky * self.ly;
         let dx0 = xj - xi + ky * delta;
-        let kx = -(dx0 / self.lx).round();
+        let kx = nearest_image(dx0, self.lx);
         let dx = dx0 + kx * self.lx;
         PairVector {
             dx,
@@ -89,6 +89,21 @@ impl LeesEdwardsBox {
     }
 }
 
+/// The integer k (as f64) that brings `d + k·l` into [−l/2, l/2]. Comparisons for the usual
+/// case |d| < 3l/2 (no division, no libm call: this sits in the pair search's inner loop), a
+/// rounded division otherwise.
+#[inline]
+fn nearest_image(d: f64, l: f64) -> f64 {
+    let a = d.abs();
+    if a <= 0.5 * l {
+        0.0
+    } else if a < 1.5 * l {
+        if d > 0.0 { -1.0 } else { 1.0 }
+    } else {
+        -(d / l).round()
+    }
+}
+
 /// A cell list over the primary cell with Lees–Edwards-aware neighbour search.
 ///
 /// Rebuilt from scratch every step from the positions alone (no history), so that the pairs it
@@ -104,6 +119,8 @@ pub struct CellList {
     /// Grain ids ordered by cell, ascending id within a cell.
     items: Vec<u32>,
     cell_of: Vec<u32>,
+    /// (column, row) of each grain's cell.
+    cxy: Vec<(u32, u32)>,
     wx: Vec<f64>,
     wy: Vec<f64>,
     brute: bool,
@@ -131,6 +148,7 @@ impl CellList {
         self.wx.extend_from_slice(x);
         self.wy.extend_from_slice(y);
         self.cell_of.clear();
+        self.cxy.clear();
         self.start.clear();
         self.start.resize(nc + 1, 0);
         for i in 0..n {
@@ -142,6 +160,7 @@ impl CellList {
             let cy = ((yi / self.hy) as usize).min(self.ncy - 1);
             let c = cy * self.ncx + cx;
             self.cell_of.push(c as u32);
+            self.cxy.push((cx as u32, cy as u32));
             self.start[c + 1] += 1;
         }
         for c in 0..nc {
@@ -158,7 +177,12 @@ impl CellList {
     }
 
     /// Calls `f(i, j)` for every pair i < j that may be within `range` (a superset of the
-    /// close pairs, each pair at most once), in no particular order.
+    /// close pairs, each pair exactly once), in no particular order.
+    ///
+    /// Half stencil: from each grain's cell, its own cell (later grains only), the cell to the
+    /// right and the three cells of the row above; for the top row, the row above is the
+    /// bottom row shifted by +δ, searched over the four cells around x − δ. Every pair of
+    /// neighbouring cells is thus visited from exactly one side.
     pub fn for_each_candidate(&self, n: usize, delta: f64, mut f: impl FnMut(usize, usize)) {
         if self.brute {
             for i in 0..n {
@@ -168,35 +192,58 @@ impl CellList {
             }
             return;
         }
-        let (ncx, ncy) = (self.ncx as i64, self.ncy as i64);
+        let ncx = self.ncx;
         let shift = delta / self.hx;
+        let wrap = |k: i64| -> usize {
+            let m = ncx as i64;
+            let mut k = k;
+            while k < 0 {
+                k += m;
+            }
+            while k >= m {
+                k -= m;
+            }
+            k as usize
+        };
+        let mut visit = |cell: usize, i: usize, same: bool| {
+            let (a, b) = (self.start[cell] as usize, self.start[cell + 1] as usize);
+            for &j in &self.items[a..b] {
+                let j = j as usize;
+                if !same {
+                    f(i.min(j), i.max(j));
+                } else if j > i {
+                    f(i, j);
+                }
+            }
+        };
         for i in 0..n {
-            let c = i64::from(self.cell_of[i]);
-            let (cx, cy) = (c % ncx, c / ncx);
-            for dy in -1i64..=1 {
-                let row = cy + dy;
-                let (row, lo, count) = if row >= ncy {
-                    // Row above the top is the bottom row shifted by +δ: search around x − δ.
-                    (0, (cx as f64 - shift).floor() as i64 - 1, 4)
-                } else if row < 0 {
-                    // Row below the bottom is the top row shifted by −δ: search around x + δ.
-                    (ncy - 1, (cx as f64 + shift).floor() as i64 - 1, 4)
-                } else {
-                    (row, cx - 1, 3)
-                };
-                for k in lo..lo + count {
-                    let cell = (row * ncx + k.rem_euclid(ncx)) as usize;
-                    let (a, b) = (self.start[cell] as usize, self.start[cell + 1] as usize);
-                    for &j in &self.items[a..b] {
-                        let j = j as usize;
-                        if j > i {
-                            f(i, j);
-                        }
-                    }
+            let (cx, cy) = self.cxy[i];
+            let (cx, cy) = (cx as usize, cy as usize);
+            let row = cy * ncx;
+            visit(row + cx, i, true);
+            visit(row + if cx + 1 == ncx { 0 } else { cx + 1 }, i, false);
+            let (above, lo, count) = if cy + 1 == self.ncy {
+                (0, floor_i64(cx as f64 - shift) - 1, 4)
+            } else {
+                ((cy + 1) * ncx, cx as i64 - 1, 3)
+            };
+            let mut k = wrap(lo);
+            for _ in 0..count {
+                visit(above + k, i, false);
+                k += 1;
+                if k == ncx {
+                    k = 0;
                 }
             }
         }
     }
+}
+
+/// ⌊x⌋ as an integer, without a libm call.
+#[inline]
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x { t - 1 } else { t }
 }
 
 #[cfg(test)]

@@ -3,10 +3,11 @@
 //! & Carlson, "The Breakdown of Kinetic Theory in Granular Shear Flows".
 //!
 //! Layout: [`scene`] (TOML scenes and validation), [`rng`] (frozen PRNG), [`packing`] (initial
-//! configuration), [`lees_edwards`] (box, images, cell list), [`world`] (contact detection,
-//! NLGS solver, time stepping, stresses), [`sink`] (where steps go), [`record`] (MCAP sink,
+//! configuration), [`lees_edwards`] (box, images, cell list), [`solver`] (NLGS over
+//! colour-ordered contact rows), [`world`] (contact detection, time stepping, stresses), [`sink`] (where steps go), [`record`] (MCAP sink,
 //! header, resume), [`run`] (driver and progress). See `docs/simulator.md` for the model, the units and the solver's exact laws.
 
+mod contact;
 pub mod lees_edwards;
 pub mod packing;
 pub mod record;
@@ -14,6 +15,7 @@ pub mod rng;
 pub mod run;
 pub mod scene;
 pub mod sink;
+pub mod solver;
 pub mod world;
 
 pub use run::{Progress, RunError, RunSummary, emit_current, run_until};

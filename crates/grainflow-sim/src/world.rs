@@ -18,11 +18,13 @@
 //! The state between steps is exactly (n, x, y, v_x, v_y, impulses of the active contacts):
 //! everything else is rebuilt from it, so a recording is its own checkpoint.
 
+use crate::contact::ContactSet;
 use crate::lees_edwards::{CellList, LeesEdwardsBox};
 use crate::packing::{self, PackingError};
 use crate::rng::Rng;
 use crate::scene::{ResolvedScene, SceneError};
 use crate::sink::{ContactsView, Diagnostics, GrainsView, SolverStats, StepView};
+use crate::solver::{self, Body, Colouring, Row};
 
 /// Random stream of the initial positions.
 const STREAM_POSITIONS: u64 = 1;
@@ -49,44 +51,6 @@ pub enum SimError {
         /// Which quantity.
         what: &'static str,
     },
-}
-
-/// A contact in the solver's system, struct of arrays.
-#[derive(Clone, Debug, Default)]
-struct ContactSet {
-    i: Vec<u32>,
-    j: Vec<u32>,
-    nx: Vec<f64>,
-    ny: Vec<f64>,
-    gap: Vec<f64>,
-    impulse: Vec<f64>,
-    u_pre: Vec<f64>,
-    image_x: Vec<i32>,
-    image_y: Vec<i32>,
-    // Solver-only columns.
-    mu: Vec<f64>,
-    target: Vec<f64>,
-    svx: Vec<f64>,
-}
-
-impl ContactSet {
-    fn clear(&mut self) {
-        self.i.clear();
-        self.j.clear();
-        self.nx.clear();
-        self.ny.clear();
-        self.gap.clear();
-        self.impulse.clear();
-        self.u_pre.clear();
-        self.image_x.clear();
-        self.image_y.clear();
-        self.mu.clear();
-        self.target.clear();
-        self.svx.clear();
-    }
-    fn len(&self) -> usize {
-        self.i.len()
-    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -123,6 +87,9 @@ pub struct World {
     cells: CellList,
     candidates: Vec<Candidate>,
     system: ContactSet,
+    colouring: Colouring,
+    rows: Vec<Row>,
+    bodies: Vec<Body>,
     /// Active contacts of the last step (recorded; warm start of the next step).
     active: ContactSet,
     stats: SolverStats,
@@ -227,6 +194,9 @@ impl World {
             cells: CellList::default(),
             candidates: Vec::new(),
             system: ContactSet::default(),
+            colouring: Colouring::default(),
+            rows: Vec::new(),
+            bodies: Vec::new(),
             active,
             stats: SolverStats {
                 converged: true,
@@ -420,38 +390,55 @@ impl World {
             }
         }
 
-        // 4. Non-linear Gauss–Seidel.
-        let (mut sweeps, mut residual, mut converged) = (0u32, 0.0, sys.len() == 0);
-        if sys.len() > 0 {
-            let omega = self.relaxation;
-            let (vx, vy, im) = (&mut self.vx, &mut self.vy, &self.inv_mass);
-            while sweeps < self.max_sweeps {
-                sweeps += 1;
-                let (mut num, mut den) = (0.0, 0.0);
-                for k in 0..sys.len() {
-                    let (i, j) = (sys.i[k] as usize, sys.j[k] as usize);
-                    let (nx, ny) = (sys.nx[k], sys.ny[k]);
-                    let u = (vx[j] + sys.svx[k] - vx[i]) * nx + (vy[j] - vy[i]) * ny;
-                    let p_old = sys.impulse[k];
-                    let mu = sys.mu[k];
-                    let p_new = (p_old + omega * mu * (sys.target[k] - u)).max(0.0);
-                    let dp = p_new - p_old;
-                    if dp != 0.0 {
-                        vx[i] -= dp * nx * im[i];
-                        vy[i] -= dp * ny * im[i];
-                        vx[j] += dp * nx * im[j];
-                        vy[j] += dp * ny * im[j];
-                        sys.impulse[k] = p_new;
-                    }
-                    num += dp * dp / mu;
-                    den += p_new * p_new / mu;
-                }
-                residual = if den > 0.0 { (num / den).sqrt() } else { 0.0 };
-                if residual < self.tolerance {
-                    converged = true;
-                    break;
-                }
+        // 4. Non-linear Gauss–Seidel, rows in colour order (crate::solver).
+        self.colouring.build(&sys.i, &sys.j, n);
+        self.rows.clear();
+        self.rows.extend(self.colouring.order.iter().map(|&k| {
+            let k = k as usize;
+            Row {
+                i: sys.i[k],
+                j: sys.j[k],
+                nx: sys.nx[k],
+                ny: sys.ny[k],
+                mu: sys.mu[k],
+                inv_mu: 1.0 / sys.mu[k],
+                b: sys.target[k] - sys.svx[k] * sys.nx[k],
+                p: sys.impulse[k],
             }
+        }));
+        let solver::SolveStats {
+            sweeps,
+            residual,
+            converged,
+        } = if self.rows.is_empty() {
+            solver::SolveStats {
+                sweeps: 0,
+                residual: 0.0,
+                converged: true,
+            }
+        } else {
+            self.bodies.clear();
+            self.bodies.extend((0..n).map(|k| Body {
+                vx: self.vx[k],
+                vy: self.vy[k],
+                inv_mass: self.inv_mass[k],
+                pad: 0.0,
+            }));
+            let s = solver::solve(
+                &mut self.rows,
+                &mut self.bodies,
+                self.relaxation,
+                self.tolerance,
+                self.max_sweeps,
+            );
+            for (k, b) in self.bodies.iter().enumerate() {
+                self.vx[k] = b.vx;
+                self.vy[k] = b.vy;
+            }
+            s
+        };
+        for (r, &k) in self.rows.iter().zip(&self.colouring.order) {
+            sys.impulse[k as usize] = r.p;
         }
 
         // 5. Positions, then end-of-step overlaps of the active contacts, then wrap.

@@ -63,11 +63,15 @@ fn two_runs_are_bitwise_equal_and_resume_reproduces_the_uninterrupted_run() {
             );
         }
     }
-    // Without the warm start the continuation differs (so the test above is not vacuous).
-    let s = StepView::of(&a[137]);
+    // Without the warm start the continuation differs (so the test above is not vacuous), at
+    // a step whose successor carries many contacts.
+    let k = (100..n as usize - 1)
+        .find(|&k| StepView::of(&a[k + 1]).contacts.impulse.len() > 50)
+        .expect("a step with > 50 contacts after step 100");
+    let s = StepView::of(&a[k]);
     let mut w = World::from_state(
         &scene,
-        137,
+        k as u64,
         s.grains.x.to_vec(),
         s.grains.y.to_vec(),
         s.grains.vx.to_vec(),
@@ -78,5 +82,5 @@ fn two_runs_are_bitwise_equal_and_resume_reproduces_the_uninterrupted_run() {
     w.step().unwrap();
     let mut sink = MemorySink::new();
     emit_current(&w, &mut sink).unwrap();
-    assert!(!bitwise_eq(&sink.steps[0], &a[138]));
+    assert!(!bitwise_eq(&sink.steps[0], &a[k + 1]));
 }

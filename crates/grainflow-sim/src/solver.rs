@@ -1,0 +1,221 @@
+//! Non-linear Gauss–Seidel (NLGS) for the normal impulses of frictionless contacts
+//! (docs/simulator.md, "Solver").
+//!
+//! Each contact is one [`Row`] of 56 bytes holding everything its update reads except the two
+//! grains' velocities. The rows are visited in *colour order*: a greedy edge colouring of the
+//! contact graph (in (i, j) order, so a function of the state alone) puts contacts that share
+//! no grain next to each other. Consecutive updates then have no data dependency through the
+//! velocities, and the processor overlaps them instead of waiting for each store to reach the
+//! next load (docs/performance.md measures the effect). The sweep itself is ordinary
+//! Gauss–Seidel in that order: each update sees every earlier update of the sweep.
+
+/// One contact's solver data.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Row {
+    /// First grain.
+    pub i: u32,
+    /// Second grain (its image across the boundaries is folded into `b`).
+    pub j: u32,
+    /// Unit normal n̂ from i to j's image, x.
+    pub nx: f64,
+    /// Unit normal, y.
+    pub ny: f64,
+    /// Reduced mass μ.
+    pub mu: f64,
+    /// 1/μ, for the residual.
+    pub inv_mu: f64,
+    /// b − s_x n_x: the Newton target b = −e min(u⁻, 0) minus the image velocity's normal
+    /// component, so that the correction is μ (b′ − (v_j − v_i)·n̂).
+    pub b: f64,
+    /// Current impulse P ≥ 0.
+    pub p: f64,
+}
+
+/// Outcome of a solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolveStats {
+    /// Sweeps done.
+    pub sweeps: u32,
+    /// Quad-norm residual of the last sweep.
+    pub residual: f64,
+    /// Whether `residual < tolerance` was reached within the sweep limit.
+    pub converged: bool,
+}
+
+/// A grain as the solver sees it: velocity (v_x, v_y) and inverse mass, one 32-byte record so
+/// that an update touches one cache line (and one bounds check) per grain.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Body {
+    /// Velocity, x.
+    pub vx: f64,
+    /// Velocity, y.
+    pub vy: f64,
+    /// 1/m.
+    pub inv_mass: f64,
+    /// Padding to 32 bytes (alignment of the records to cache-line quarters).
+    pub pad: f64,
+}
+
+/// One Gauss–Seidel sweep over `rows` in order: P ← max(0, P + ω μ (b′ − u)), velocities
+/// updated at once. Returns (Σ ΔP²/μ, Σ P²/μ), the two sums of the quad norm.
+///
+/// Not inlined, so that the micro-benchmark of a contact update (`grainflow bench kernel`)
+/// times exactly the machine code the engine runs.
+#[inline(never)]
+pub fn sweep(rows: &mut [Row], bodies: &mut [Body], omega: f64) -> (f64, f64) {
+    let (mut num, mut den) = (0.0, 0.0);
+    for r in rows.iter_mut() {
+        let (bi, bj) = (bodies[r.i as usize], bodies[r.j as usize]);
+        let u = (bj.vx - bi.vx) * r.nx + (bj.vy - bi.vy) * r.ny;
+        let p_new = (r.p + omega * r.mu * (r.b - u)).max(0.0);
+        let dp = p_new - r.p;
+        if dp != 0.0 {
+            let (ai, aj) = (dp * bi.inv_mass, dp * bj.inv_mass);
+            let gi = &mut bodies[r.i as usize];
+            gi.vx = bi.vx - ai * r.nx;
+            gi.vy = bi.vy - ai * r.ny;
+            let gj = &mut bodies[r.j as usize];
+            gj.vx = bj.vx + aj * r.nx;
+            gj.vy = bj.vy + aj * r.ny;
+            r.p = p_new;
+        }
+        num += dp * dp * r.inv_mu;
+        den += p_new * p_new * r.inv_mu;
+    }
+    (num, den)
+}
+
+/// Sweeps until the quad norm r = sqrt(Σ ΔP²/μ / Σ P²/μ) falls below `tolerance` or
+/// `max_sweeps` is reached.
+pub fn solve(
+    rows: &mut [Row],
+    bodies: &mut [Body],
+    omega: f64,
+    tolerance: f64,
+    max_sweeps: u32,
+) -> SolveStats {
+    if rows.is_empty() {
+        return SolveStats {
+            sweeps: 0,
+            residual: 0.0,
+            converged: true,
+        };
+    }
+    let mut s = SolveStats::default();
+    while s.sweeps < max_sweeps {
+        s.sweeps += 1;
+        let (num, den) = sweep(rows, bodies, omega);
+        s.residual = if den > 0.0 { (num / den).sqrt() } else { 0.0 };
+        if s.residual < tolerance {
+            s.converged = true;
+            break;
+        }
+    }
+    s
+}
+
+/// Reusable buffers of the greedy edge colouring.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Colouring {
+    /// Colours already taken at each grain (bit c = colour c).
+    used: Vec<u64>,
+    colour: Vec<u8>,
+    /// For each row in colour order, the index of its contact in (i, j) order.
+    pub order: Vec<u32>,
+}
+
+impl Colouring {
+    /// Colours the contacts `(i[k], j[k])` (given in (i, j) order) greedily with the smallest
+    /// colour free at both grains, and fills `order` with the contact indices sorted by
+    /// (colour, k). More than 64 contacts at one grain share the last colour (still a valid
+    /// Gauss–Seidel order, only less parallel).
+    pub fn build(&mut self, i: &[u32], j: &[u32], grains: usize) {
+        self.used.clear();
+        self.used.resize(grains, 0);
+        self.colour.clear();
+        let mut count = [0u32; 65];
+        for (&a, &b) in i.iter().zip(j) {
+            let (a, b) = (a as usize, b as usize);
+            let c = (!(self.used[a] | self.used[b])).trailing_zeros().min(63);
+            self.used[a] |= 1 << c;
+            self.used[b] |= 1 << c;
+            self.colour.push(c as u8);
+            count[c as usize + 1] += 1;
+        }
+        for c in 0..64 {
+            count[c + 1] += count[c];
+        }
+        self.order.clear();
+        self.order.resize(i.len(), 0);
+        for (k, &c) in self.colour.iter().enumerate() {
+            let slot = &mut count[c as usize];
+            self.order[*slot as usize] = k as u32;
+            *slot += 1;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn colouring_separates_contacts_that_share_a_grain() {
+        // A triangle and a star: every colour class must be a matching.
+        let i = [0, 0, 0, 0, 1, 4];
+        let j = [1, 2, 3, 4, 2, 5];
+        let mut c = Colouring::default();
+        c.build(&i, &j, 6);
+        let mut seen = c.order.clone();
+        seen.sort_unstable();
+        assert_eq!(seen, vec![0, 1, 2, 3, 4, 5], "order is a permutation");
+        // Recompute colours and check each class is a matching.
+        let col = &c.colour;
+        for a in 0..6 {
+            for b in a + 1..6 {
+                let share = i[a] == i[b] || i[a] == j[b] || j[a] == i[b] || j[a] == j[b];
+                assert!(
+                    !(share && col[a] == col[b]),
+                    "contacts {a} and {b} share a grain and a colour"
+                );
+            }
+        }
+        // Sorted by colour, stable in k.
+        for w in c.order.windows(2) {
+            let (p, q) = (w[0] as usize, w[1] as usize);
+            assert!((col[p], p) < (col[q], q));
+        }
+    }
+
+    #[test]
+    fn one_sweep_solves_an_isolated_contact_exactly() {
+        // Head-on pair approaching at u⁻ = −2 with e = 0.5: P = μ (1 + e) 2, u⁺ = +1.
+        let (m1, m2) = (1.0, 3.0);
+        let mu = m1 * m2 / (m1 + m2);
+        let mut rows = [Row {
+            i: 0,
+            j: 1,
+            nx: 1.0,
+            ny: 0.0,
+            mu,
+            inv_mu: 1.0 / mu,
+            b: 1.0,
+            p: 0.0,
+        }];
+        let body = |vx, m: f64| Body {
+            vx,
+            vy: 0.0,
+            inv_mass: 1.0 / m,
+            pad: 0.0,
+        };
+        let mut b = [body(1.0, m1), body(-1.0, m2)];
+        let s = solve(&mut rows, &mut b, 1.0, 1e-12, 10);
+        assert!(s.converged);
+        assert!((rows[0].p - mu * 3.0).abs() < 1e-15);
+        assert!((b[1].vx - b[0].vx - 1.0).abs() < 1e-15);
+        assert!(
+            (m1 * b[0].vx + m2 * b[1].vx - (1.0 - 3.0)).abs() < 1e-15,
+            "momentum"
+        );
+    }
+}
