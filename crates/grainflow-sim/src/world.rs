@@ -247,6 +247,12 @@ impl World {
             .collect()
     }
 
+    /// The last step's solver rows in the order the sweeps visited them (colour order), with
+    /// their final impulses (benchmarks of the contact update; see [`crate::solver`]).
+    pub fn solver_rows(&self) -> &[Row] {
+        &self.rows
+    }
+
     /// Overrides the solver settings (tests and benchmarks).
     pub fn set_solver(&mut self, tolerance: f64, max_sweeps: u32, relaxation: f64) {
         self.tolerance = tolerance;

@@ -1,5 +1,7 @@
-//! Hard cases: inelastic dense shear, a deliberately large time step, elastic dense shear,
-//! and strains large enough for the Lees–Edwards offset to have wrapped thousands of times.
+//! Hard cases: inelastic dense shear (ν = 0.82 and 0.83), a deliberately large time step,
+//! elastic dense shear, strongly polydisperse grains (diameter ratio 3), strains large enough
+//! for the Lees–Edwards offset to have wrapped thousands of times, and a multi-contact cluster
+//! crossing the sheared boundary. The long versions are `grainflow bench stability`.
 
 #![allow(clippy::needless_range_loop)] // struct-of-arrays indexing reads better by index
 
@@ -142,4 +144,110 @@ fn shear_after_thousands_of_offset_wraps() {
     );
     assert!((slope - 1.0).abs() < 0.05);
     assert!(max_ov < 0.01);
+}
+
+#[test]
+fn perfectly_inelastic_at_nu_083_converges() {
+    // ν = 0.83, just below the generator's limit 0.84, where a small system shears through
+    // nearly jammed states (p^s ≈ 2000, ~1000 sweeps per step): NLGS may reach the sweep
+    // limit on rare steps, which must then be flagged, not accepted silently. Required: at
+    // least 99 % of the steps converged, every unconverged step counted identically by the
+    // run summary and the recorded solver statistics, overlaps below 3 % of σ (the ν = 0.82
+    // bound plus margin), nothing non-finite.
+    let scene = common::sheared(150, 0.83, 0.0, 1.0, 1e-3, 4);
+    let mut w = World::new(&scene).unwrap();
+    let mut sink = MemorySink::with_stride(u64::MAX);
+    let summary = run_until(&mut w, scene.total_steps, 0, &mut sink, None).unwrap();
+    let (unconverged, max_ov, sweeps, p) = stats(&sink);
+    eprintln!(
+        "e=0 ν=0.83: unconverged {unconverged}, max overlap {max_ov:.3e}, mean sweeps {sweeps:.1}, ⟨p^s⟩ {p:.3}"
+    );
+    assert_eq!(summary.unconverged_steps as usize, unconverged);
+    assert!(
+        100 * unconverged <= sink.solver.len(),
+        "{unconverged} unconverged steps"
+    );
+    assert!(max_ov < 0.03, "max overlap {max_ov}");
+    assert!(p.is_finite() && p > 0.0);
+}
+
+#[test]
+fn strongly_polydisperse_grains_shear_stably() {
+    // Diameters uniform in [0.5, 1.5] before rescaling (ratio 3): the cell list is sized by
+    // the largest grain, small grains fit in the gaps. Converged, overlap below 2 % of the
+    // mean diameter, finite.
+    let scene = common::scene(
+        "seed = 5\n[grains]\ncount = 200\ndistribution = \"polydisperse\"\npolydispersity = 0.5\n\
+         [flow]\npacking_fraction = 0.8\nrestitution = 0.5\n[time]\ndt = 1e-3\nstrain = 1.0\n",
+    );
+    let (dmin, dmax) = scene
+        .diameter
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |a, &d| (a.0.min(d), a.1.max(d)));
+    assert!(dmax / dmin > 2.5, "diameter ratio {}", dmax / dmin);
+    let mut w = World::new(&scene).unwrap();
+    let mut sink = MemorySink::with_stride(u64::MAX);
+    run_until(&mut w, scene.total_steps, 0, &mut sink, None).unwrap();
+    let (unconverged, max_ov, sweeps, p) = stats(&sink);
+    eprintln!(
+        "polydisperse ratio {:.2}: unconverged {unconverged}, max overlap {max_ov:.3e}, mean sweeps {sweeps:.1}, ⟨p^s⟩ {p:.3}",
+        dmax / dmin
+    );
+    assert_eq!(unconverged, 0);
+    assert!(max_ov < 0.02, "max overlap {max_ov}");
+    assert!(p.is_finite() && p > 0.0);
+}
+
+#[test]
+fn grains_in_multi_contact_clusters_cross_the_sheared_boundary_cleanly() {
+    // Dense e = 0 shear (N = 150, ν = 0.82, 1.5 strain): find every step in which a grain
+    // holding ≥ 2 contacts crosses the sheared boundary (y jumps by ≈ L_y). Physical facts
+    // checked at those steps: the solver converged, overlaps stay below the bulk bound of 2 %
+    // of σ, and contacts persist through the crossing (rigid grains in a jammed cluster keep
+    // their neighbours over one step of 10⁻³ strain): at least half of the crossing grain's
+    // partners before the step are partners after it. A pair lost or mis-imaged at the
+    // boundary would show as a missing partner and a growing overlap.
+    let scene = common::sheared(150, 0.82, 0.0, 1.5, 1e-3, 8);
+    let n = scene.grain_count();
+    let ly = scene.box_y;
+    let mut w = World::new(&scene).unwrap();
+    let mut prev_y = w.view().grains.y.to_vec();
+    let mut prev_partners: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let (mut events, mut kept, mut had, mut worst_ov, mut unconverged) = (0, 0, 0, 0.0f64, 0);
+    let mut sink = grainflow_sim::FnSink(|s: &grainflow_sim::StepView<'_>| {
+        let mut partners: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for (&i, &j) in s.contacts.i.iter().zip(s.contacts.j) {
+            partners[i as usize].push(j);
+            partners[j as usize].push(i);
+        }
+        for k in 0..n {
+            let crossed = (s.grains.y[k] - prev_y[k]).abs() > 0.5 * ly;
+            if crossed && prev_partners[k].len() >= 2 {
+                events += 1;
+                had += prev_partners[k].len();
+                kept += prev_partners[k]
+                    .iter()
+                    .filter(|p| partners[k].contains(p))
+                    .count();
+                worst_ov = worst_ov.max(s.solver.max_overlap);
+                unconverged += usize::from(!s.solver.converged);
+            }
+        }
+        prev_y.copy_from_slice(s.grains.y);
+        prev_partners = partners;
+    });
+    run_until(&mut w, scene.total_steps, 0, &mut sink, None).unwrap();
+    eprintln!(
+        "cluster crossings: {events} events, partners kept {kept}/{had}, max overlap there {worst_ov:.2e}"
+    );
+    assert!(
+        events >= 3,
+        "too few crossings of multi-contact grains to test ({events})"
+    );
+    assert_eq!(unconverged, 0);
+    assert!(worst_ov < 0.02, "max overlap at crossings {worst_ov}");
+    assert!(
+        2 * kept >= had,
+        "partners kept through the crossing: {kept}/{had}"
+    );
 }
