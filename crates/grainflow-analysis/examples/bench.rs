@@ -5,8 +5,11 @@
 //! - `sim PATH STEPS` simulates and records N = 1000, ν = 0.8, e = 0.5 with grainflow-sim and
 //!   prints the simulator's steps/s;
 //! - `analyze PATH` analyses a recording with the default options and prints steps/s, MB/s of
-//!   recording and the peak resident memory (VmHWM) of the process (`VCORR_STRIDE` and
-//!   `FORCE_STRIDE` override the strides).
+//!   recording and the peak resident memory (VmHWM) of the process, then where the wall time
+//!   went (decode, each observable, statistics; see `grainflow_analysis::run::Timings`);
+//!   `VCORR_STRIDE` and `FORCE_STRIDE` override the strides, `SUMMARY=FILE` writes every
+//!   estimate as `name value error` lines (to compare two builds), `TABLES=DIR` writes
+//!   the run's tables (C(ℓ), cluster sizes, ...) as CSV.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -95,6 +98,38 @@ fn main() {
                 peak_rss_mb(),
                 rayon::current_num_threads()
             );
+            let t = &run.timings;
+            let per_step = |x: f64| x / run.steps_analysed as f64 * 1e6;
+            println!(
+                "  decode+check {:.3} s ({:.1} µs/step, concurrent with the observables; first chunk {:.3} s)",
+                t.decode,
+                per_step(t.decode),
+                t.wait
+            );
+            for (name, secs) in &t.observables {
+                println!("  {name:<12} {secs:.3} s ({:.1} µs/step)", per_step(*secs));
+            }
+            println!(
+                "  pipeline     {:.3} s wall; statistics {:.3} s",
+                t.pipeline, t.statistics
+            );
+            if let Ok(dir) = std::env::var("TABLES") {
+                std::fs::create_dir_all(&dir).unwrap();
+                for (name, table) in &run.tables {
+                    let f = std::fs::File::create(format!("{dir}/{name}.csv")).unwrap();
+                    use polars::prelude::SerWriter as _;
+                    polars::prelude::CsvWriter::new(f)
+                        .finish(&mut table.clone())
+                        .unwrap();
+                }
+            }
+            if let Ok(file) = std::env::var("SUMMARY") {
+                let mut text = String::new();
+                for e in &run.estimates {
+                    text.push_str(&format!("{} {:?} {:?}\n", e.name, e.value, e.error));
+                }
+                std::fs::write(file, text).unwrap();
+            }
         }
         _ => eprintln!("usage: bench synth|sim PATH STEPS | bench analyze PATH"),
     }

@@ -44,10 +44,11 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
     let (mut steps, mut grain_rows, mut contact_rows) = (0u64, 0u64, 0u64);
     for batch in rec.step_batches(ctx.range, opts.decode_window()) {
         let b = builder.build(batch?, &ctx)?;
+        let frames = [b.steps_frame()?, b.grains_frame()?, b.contacts_frame()?];
         steps += b.len() as u64;
-        grain_rows += b.grains.height() as u64;
-        contact_rows += b.contacts.height() as u64;
-        for (k, df) in [&b.steps, &b.grains, &b.contacts].into_iter().enumerate() {
+        grain_rows += frames[1].height() as u64;
+        contact_rows += frames[2].height() as u64;
+        for (k, df) in frames.iter().enumerate() {
             if writers[k].is_none() {
                 let f = File::create(&files[k]).map_err(AnalysisError::io(&files[k]))?;
                 writers[k] = Some(

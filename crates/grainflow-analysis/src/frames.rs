@@ -1,6 +1,9 @@
-//! The recording as polars frames, built one MCAP chunk at a time.
+//! The recording as polars frames, one MCAP chunk at a time.
 //!
-//! A [`Batch`] holds the steps of one chunk as three frames:
+//! A [`Batch`] holds the decoded steps of one chunk. Observables read them through
+//! [`Batch::step`], which borrows the decoded columns directly (no copy). The same data as
+//! polars frames, built on demand ([`Batch::steps_frame`], [`Batch::grains_frame`],
+//! [`Batch::contacts_frame`]; `grainflow export` writes them):
 //!
 //! | frame      | one row per      | columns |
 //! |------------|------------------|---------|
@@ -11,6 +14,8 @@
 //! `was_active_prev` is true when the pair (i, j) carried an impulse at the previous step; it is
 //! null on the first step of a selection (no previous step read). The previous step's pairs are
 //! carried across chunk boundaries by [`FrameBuilder`]. Units and signs: `docs/units.md`.
+
+use std::sync::Arc;
 
 use grainflow_format::proto;
 use polars::prelude::*;
@@ -37,32 +42,19 @@ pub const CONTACT_COLUMNS: &[&str] = &[
     "was_active_prev",
 ];
 
-/// The steps of one chunk as polars frames, with per-step row offsets.
+/// The validated steps of one chunk, with `was_active_prev` per contact.
 pub struct Batch {
-    /// One row per step.
-    pub steps: DataFrame,
-    /// One row per grain and step.
-    pub grains: DataFrame,
-    /// One row per active contact and step.
-    pub contacts: DataFrame,
-    grain_off: Vec<usize>,
+    /// Decoded steps; `grains` and `contacts` are present and consistent with the header
+    /// (checked by [`FrameBuilder::build`]).
+    steps: Vec<proto::Step>,
     contact_off: Vec<usize>,
     was_prev: Vec<bool>,
     has_prev: Vec<bool>,
-    meta: Vec<StepMeta>,
+    diameter: Arc<[f64]>,
+    mass: Arc<[f64]>,
 }
 
-#[derive(Clone, Copy)]
-struct StepMeta {
-    step: u64,
-    time: f64,
-    strain: f64,
-    delta: f64,
-    diag: proto::Diagnostics,
-    solver: proto::SolverStats,
-}
-
-/// One step of a [`Batch`]: borrowed columns of the frames, sliced to this step's rows.
+/// One step of a [`Batch`]: borrowed columns of the decoded step.
 #[derive(Clone, Copy)]
 pub struct StepData<'a> {
     /// Step index n.
@@ -107,88 +99,23 @@ pub struct StepData<'a> {
     pub has_prev: bool,
 }
 
-fn f64_slice<'a>(df: &'a DataFrame, name: &str) -> &'a [f64] {
-    df.column(name)
-        .ok()
-        .and_then(|c| c.f64().ok())
-        .and_then(|c| c.cont_slice().ok())
-        .unwrap_or(&[])
-}
-
-fn u32_slice<'a>(df: &'a DataFrame, name: &str) -> &'a [u32] {
-    df.column(name)
-        .ok()
-        .and_then(|c| c.u32().ok())
-        .and_then(|c| c.cont_slice().ok())
-        .unwrap_or(&[])
-}
-
-fn i32_slice<'a>(df: &'a DataFrame, name: &str) -> &'a [i32] {
-    df.column(name)
-        .ok()
-        .and_then(|c| c.i32().ok())
-        .and_then(|c| c.cont_slice().ok())
-        .unwrap_or(&[])
-}
-
-impl Batch {
-    /// Number of steps.
-    pub fn len(&self) -> usize {
-        self.meta.len()
-    }
-
-    /// Whether the batch holds no step.
-    pub fn is_empty(&self) -> bool {
-        self.meta.is_empty()
-    }
-
-    /// Step indices of the batch, in order.
-    pub fn step_indices(&self) -> impl Iterator<Item = u64> + '_ {
-        self.meta.iter().map(|m| m.step)
-    }
-
-    /// The k-th step of the batch.
-    pub fn step(&self, k: usize) -> StepData<'_> {
-        let m = self.meta[k];
-        let (g0, g1) = (self.grain_off[k], self.grain_off[k + 1]);
-        let (c0, c1) = (self.contact_off[k], self.contact_off[k + 1]);
-        let g = |name| &f64_slice(&self.grains, name)[g0..g1];
-        let c = |name| &f64_slice(&self.contacts, name)[c0..c1];
-        StepData {
-            step: m.step,
-            time: m.time,
-            strain: m.strain,
-            delta: m.delta,
-            diag: m.diag,
-            x: g("x"),
-            y: g("y"),
-            vx: g("vx"),
-            vy: g("vy"),
-            ci: &u32_slice(&self.contacts, "i")[c0..c1],
-            cj: &u32_slice(&self.contacts, "j")[c0..c1],
-            nx: c("nx"),
-            ny: c("ny"),
-            gap: c("gap"),
-            impulse: c("impulse"),
-            u_pre: c("normal_velocity_pre"),
-            image_x: &i32_slice(&self.contacts, "image_x")[c0..c1],
-            image_y: &i32_slice(&self.contacts, "image_y")[c0..c1],
-            was_active_prev: &self.was_prev[c0..c1],
-            has_prev: self.has_prev[k],
-        }
-    }
-}
-
-/// Builds [`Batch`]es from decoded steps, remembering the last step's contact pairs so that
-/// `was_active_prev` is right across chunk boundaries.
-#[derive(Default)]
-pub struct FrameBuilder {
-    prev: Option<(u64, Vec<u64>)>,
-}
-
-fn pair_key(i: u32, j: u32) -> u64 {
-    (u64::from(i) << 32) | u64::from(j)
-}
+const NO_GRAINS: &proto::Grains = &proto::Grains {
+    x: Vec::new(),
+    y: Vec::new(),
+    vx: Vec::new(),
+    vy: Vec::new(),
+};
+const NO_CONTACTS: &proto::Contacts = &proto::Contacts {
+    i: Vec::new(),
+    j: Vec::new(),
+    nx: Vec::new(),
+    ny: Vec::new(),
+    gap: Vec::new(),
+    impulse: Vec::new(),
+    normal_velocity_pre: Vec::new(),
+    image_x: Vec::new(),
+    image_y: Vec::new(),
+};
 
 fn col<T>(name: &str, v: Vec<T::Native>) -> Column
 where
@@ -200,10 +127,272 @@ where
         .into_column()
 }
 
+impl Batch {
+    /// Number of steps.
+    pub fn len(&self) -> usize {
+        self.steps.len()
+    }
+
+    /// Whether the batch holds no step.
+    pub fn is_empty(&self) -> bool {
+        self.steps.is_empty()
+    }
+
+    /// Step indices of the batch, in order.
+    pub fn step_indices(&self) -> impl Iterator<Item = u64> + '_ {
+        self.steps.iter().map(|s| s.step)
+    }
+
+    /// Total number of contacts over the batch's steps.
+    pub fn contact_rows(&self) -> usize {
+        self.contact_off.last().copied().unwrap_or(0)
+    }
+
+    /// The k-th step of the batch.
+    pub fn step(&self, k: usize) -> StepData<'_> {
+        let s = &self.steps[k];
+        let g = s.grains.as_ref().unwrap_or(NO_GRAINS);
+        let c = s.contacts.as_ref().unwrap_or(NO_CONTACTS);
+        let (c0, c1) = (self.contact_off[k], self.contact_off[k + 1]);
+        StepData {
+            step: s.step,
+            time: s.time,
+            strain: s.strain,
+            delta: s.lees_edwards_offset,
+            diag: s.diagnostics.unwrap_or_default(),
+            x: &g.x,
+            y: &g.y,
+            vx: &g.vx,
+            vy: &g.vy,
+            ci: &c.i,
+            cj: &c.j,
+            nx: &c.nx,
+            ny: &c.ny,
+            gap: &c.gap,
+            impulse: &c.impulse,
+            u_pre: &c.normal_velocity_pre,
+            image_x: &c.image_x,
+            image_y: &c.image_y,
+            was_active_prev: &self.was_prev[c0..c1],
+            has_prev: self.has_prev[k],
+        }
+    }
+
+    /// The `steps` frame: one row per step (see the module table).
+    pub fn steps_frame(&self) -> Result<DataFrame> {
+        let st = &self.steps;
+        let f = |name: &str, get: &dyn Fn(&proto::Step) -> f64| {
+            col::<Float64Type>(name, st.iter().map(get).collect())
+        };
+        let solver = |s: &proto::Step| s.solver.unwrap_or_default();
+        let diag = |s: &proto::Step| s.diagnostics.unwrap_or_default();
+        DataFrame::new(
+            st.len(),
+            vec![
+                col::<UInt64Type>("step", st.iter().map(|s| s.step).collect()),
+                f("time", &|s| s.time),
+                f("strain", &|s| s.strain),
+                f("lees_edwards_offset", &|s| s.lees_edwards_offset),
+                col::<UInt32Type>(
+                    "contacts",
+                    self.contact_off
+                        .windows(2)
+                        .map(|w| u32::try_from(w[1] - w[0]).unwrap_or(u32::MAX))
+                        .collect(),
+                ),
+                col::<UInt32Type>(
+                    "solver_sweeps",
+                    st.iter().map(|s| solver(s).sweeps).collect(),
+                ),
+                f("solver_residual", &|s| solver(s).residual),
+                BooleanChunked::from_iter_values(
+                    "solver_converged".into(),
+                    st.iter().map(|s| solver(s).converged),
+                )
+                .into_series()
+                .into_column(),
+                col::<UInt32Type>(
+                    "solver_candidates",
+                    st.iter().map(|s| solver(s).candidates).collect(),
+                ),
+                f("max_overlap", &|s| solver(s).max_overlap),
+                f("mean_overlap", &|s| solver(s).mean_overlap),
+                f("online_static_xx", &|s| diag(s).static_xx),
+                f("online_static_xy", &|s| diag(s).static_xy),
+                f("online_static_yy", &|s| diag(s).static_yy),
+                f("online_collisional_xx", &|s| diag(s).collisional_xx),
+                f("online_collisional_xy", &|s| diag(s).collisional_xy),
+                f("online_collisional_yy", &|s| diag(s).collisional_yy),
+                f("online_kinetic_energy", &|s| diag(s).kinetic_energy),
+            ],
+        )
+        .map_err(AnalysisError::polars("building the steps frame"))
+    }
+
+    /// The `grains` frame: one row per grain and step (see the module table).
+    pub fn grains_frame(&self) -> Result<DataFrame> {
+        let n = self.diameter.len();
+        let rows = n * self.len();
+        let per_step_u64 = |get: &dyn Fn(&proto::Step) -> u64| {
+            let mut v = Vec::with_capacity(rows);
+            for s in &self.steps {
+                v.extend(std::iter::repeat_n(get(s), n));
+            }
+            v
+        };
+        let per_step_f64 = |get: &dyn Fn(&proto::Step) -> f64| {
+            let mut v = Vec::with_capacity(rows);
+            for s in &self.steps {
+                v.extend(std::iter::repeat_n(get(s), n));
+            }
+            v
+        };
+        let repeat = |c: &[f64]| {
+            let mut v = Vec::with_capacity(rows);
+            for _ in &self.steps {
+                v.extend_from_slice(c);
+            }
+            v
+        };
+        let column = |get: &dyn Fn(&proto::Grains) -> &[f64]| {
+            let mut v = Vec::with_capacity(rows);
+            for s in &self.steps {
+                v.extend_from_slice(get(s.grains.as_ref().unwrap_or(NO_GRAINS)));
+            }
+            v
+        };
+        let ids: Vec<u32> = (0..n as u32).collect();
+        let mut g_id = Vec::with_capacity(rows);
+        for _ in &self.steps {
+            g_id.extend_from_slice(&ids);
+        }
+        DataFrame::new(
+            rows,
+            vec![
+                col::<UInt64Type>("step", per_step_u64(&|s| s.step)),
+                col::<Float64Type>("time", per_step_f64(&|s| s.time)),
+                col::<Float64Type>("strain", per_step_f64(&|s| s.strain)),
+                col::<UInt32Type>("grain", g_id),
+                col::<Float64Type>("diameter", repeat(&self.diameter)),
+                col::<Float64Type>("mass", repeat(&self.mass)),
+                col::<Float64Type>("x", column(&|g| &g.x)),
+                col::<Float64Type>("y", column(&|g| &g.y)),
+                col::<Float64Type>("vx", column(&|g| &g.vx)),
+                col::<Float64Type>("vy", column(&|g| &g.vy)),
+            ],
+        )
+        .map_err(AnalysisError::polars("building the grains frame"))
+    }
+
+    /// The `contacts` frame: one row per active contact and step (see the module table).
+    pub fn contacts_frame(&self) -> Result<DataFrame> {
+        let rows = self.contact_rows();
+        fn contacts(s: &proto::Step) -> &proto::Contacts {
+            s.contacts.as_ref().unwrap_or(NO_CONTACTS)
+        }
+        let mut c_step = Vec::with_capacity(rows);
+        for s in &self.steps {
+            c_step.extend(std::iter::repeat_n(s.step, contacts(s).i.len()));
+        }
+        let u32s = |get: &dyn Fn(&proto::Contacts) -> &[u32]| {
+            let mut v = Vec::with_capacity(rows);
+            for s in &self.steps {
+                v.extend_from_slice(get(contacts(s)));
+            }
+            v
+        };
+        let i32s = |get: &dyn Fn(&proto::Contacts) -> &[i32]| {
+            let mut v = Vec::with_capacity(rows);
+            for s in &self.steps {
+                v.extend_from_slice(get(contacts(s)));
+            }
+            v
+        };
+        let f64s = |get: &dyn Fn(&proto::Contacts) -> &[f64]| {
+            let mut v = Vec::with_capacity(rows);
+            for s in &self.steps {
+                v.extend_from_slice(get(contacts(s)));
+            }
+            v
+        };
+        let was_prev = (0..self.len()).flat_map(|k| {
+            let known = self.has_prev[k];
+            self.was_prev[self.contact_off[k]..self.contact_off[k + 1]]
+                .iter()
+                .map(move |&w| known.then_some(w))
+        });
+        DataFrame::new(
+            rows,
+            vec![
+                col::<UInt64Type>("step", c_step),
+                col::<UInt32Type>("i", u32s(&|c| &c.i)),
+                col::<UInt32Type>("j", u32s(&|c| &c.j)),
+                col::<Float64Type>("nx", f64s(&|c| &c.nx)),
+                col::<Float64Type>("ny", f64s(&|c| &c.ny)),
+                col::<Float64Type>("gap", f64s(&|c| &c.gap)),
+                col::<Float64Type>("impulse", f64s(&|c| &c.impulse)),
+                col::<Float64Type>("normal_velocity_pre", f64s(&|c| &c.normal_velocity_pre)),
+                col::<Int32Type>("image_x", i32s(&|c| &c.image_x)),
+                col::<Int32Type>("image_y", i32s(&|c| &c.image_y)),
+                BooleanChunked::from_iter_options("was_active_prev".into(), was_prev)
+                    .into_series()
+                    .into_column(),
+            ],
+        )
+        .map_err(AnalysisError::polars("building the contacts frame"))
+    }
+}
+
+/// Builds [`Batch`]es from decoded steps, remembering the last step's contact pairs so that
+/// `was_active_prev` is right across chunk boundaries.
+#[derive(Default)]
+pub struct FrameBuilder {
+    /// Step index of the remembered contacts.
+    prev_step: Option<u64>,
+    /// The previous step's partners j of each grain i (i < j), as offsets into `prev_j`.
+    prev_start: Vec<u32>,
+    prev_j: Vec<u32>,
+    /// Scratch for the counting sort.
+    fill: Vec<u32>,
+    /// Diameters and masses of the header, shared by the batches.
+    grains: Option<GrainConstants>,
+}
+
+/// Diameters and masses of the grains (shared by every batch of a run).
+type GrainConstants = (Arc<[f64]>, Arc<[f64]>);
+
 impl FrameBuilder {
-    /// Converts the steps of one chunk (in step order) into frames, checking every step
-    /// against the header.
-    pub fn build(&mut self, steps: Vec<proto::Step>, ctx: &RunContext) -> Result<Batch> {
+    /// Remembers the contacts of a step (grain pairs i < j < n) for the next one.
+    fn remember(&mut self, step: u64, n: usize, ci: &[u32], cj: &[u32]) {
+        self.prev_start.clear();
+        self.prev_start.resize(n + 1, 0);
+        for &i in ci {
+            self.prev_start[i as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.prev_start[k + 1] += self.prev_start[k];
+        }
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.prev_start[..n]);
+        self.prev_j.clear();
+        self.prev_j.resize(ci.len(), 0);
+        for (&i, &j) in ci.iter().zip(cj) {
+            let f = &mut self.fill[i as usize];
+            self.prev_j[*f as usize] = j;
+            *f += 1;
+        }
+        self.prev_step = Some(step);
+    }
+
+    fn was_active(&self, i: u32, j: u32) -> bool {
+        let i = i as usize;
+        let (a, b) = (self.prev_start[i] as usize, self.prev_start[i + 1] as usize);
+        self.prev_j[a..b].contains(&j)
+    }
+
+    /// Checks the steps of one chunk (in step order) against the header and attaches
+    /// `was_active_prev` to every contact.
+    pub fn build(&mut self, mut steps: Vec<proto::Step>, ctx: &RunContext) -> Result<Batch> {
         let n = ctx.n;
         let bad = |step: u64, what: String| AnalysisError::BadStep {
             path: ctx.path.clone(),
@@ -215,38 +404,12 @@ impl FrameBuilder {
             .iter()
             .map(|s| s.contacts.as_ref().map_or(0, |c| c.i.len()))
             .sum();
-        let ng_total = ns * n;
-        let mut g_step = Vec::with_capacity(ng_total);
-        let mut g_time = Vec::with_capacity(ng_total);
-        let mut g_strain = Vec::with_capacity(ng_total);
-        let mut g_id = Vec::with_capacity(ng_total);
-        let mut g_d = Vec::with_capacity(ng_total);
-        let mut g_m = Vec::with_capacity(ng_total);
-        let (mut x, mut y, mut vx, mut vy) = (
-            Vec::with_capacity(ng_total),
-            Vec::with_capacity(ng_total),
-            Vec::with_capacity(ng_total),
-            Vec::with_capacity(ng_total),
-        );
-        let mut c_step = Vec::with_capacity(nc_total);
-        let (mut ci, mut cj) = (Vec::with_capacity(nc_total), Vec::with_capacity(nc_total));
-        let (mut nx, mut ny, mut gap, mut imp, mut upre) = (
-            Vec::with_capacity(nc_total),
-            Vec::with_capacity(nc_total),
-            Vec::with_capacity(nc_total),
-            Vec::with_capacity(nc_total),
-            Vec::with_capacity(nc_total),
-        );
-        let (mut imx, mut imy) = (Vec::with_capacity(nc_total), Vec::with_capacity(nc_total));
         let mut was_prev = Vec::with_capacity(nc_total);
-        let mut was_prev_opt: Vec<Option<bool>> = Vec::with_capacity(nc_total);
         let mut has_prev = Vec::with_capacity(ns);
-        let mut meta = Vec::with_capacity(ns);
-        let mut grain_off = vec![0usize];
-        let mut contact_off = vec![0usize];
-        let grain_ids: Vec<u32> = (0..n as u32).collect();
-        for s in steps {
-            let g = s.grains.unwrap_or_default();
+        let mut contact_off = Vec::with_capacity(ns + 1);
+        contact_off.push(0);
+        for s in &mut steps {
+            let g = s.grains.get_or_insert_default();
             if [g.x.len(), g.y.len(), g.vx.len(), g.vy.len()]
                 .iter()
                 .any(|&l| l != n)
@@ -262,7 +425,7 @@ impl FrameBuilder {
                     ),
                 ));
             }
-            let c = s.contacts.unwrap_or_default();
+            let c = s.contacts.get_or_insert_default();
             let k = c.i.len();
             if [
                 c.j.len(),
@@ -292,158 +455,27 @@ impl FrameBuilder {
                     ),
                 ));
             }
-            let prev = self
-                .prev
-                .take()
-                .filter(|(ps, _)| s.step > 0 && *ps == s.step - 1);
-            has_prev.push(prev.is_some());
-            let mut keys: Vec<u64> =
-                c.i.iter()
-                    .zip(&c.j)
-                    .map(|(&i, &j)| pair_key(i, j))
-                    .collect();
-            for &key in &keys {
-                match &prev {
-                    Some((_, pk)) => {
-                        let w = pk.binary_search(&key).is_ok();
-                        was_prev.push(w);
-                        was_prev_opt.push(Some(w));
-                    }
-                    None => {
-                        was_prev.push(false);
-                        was_prev_opt.push(None);
-                    }
-                }
+            let known = s.step > 0 && self.prev_step == Some(s.step - 1);
+            has_prev.push(known);
+            if known {
+                was_prev.extend(c.i.iter().zip(&c.j).map(|(&i, &j)| self.was_active(i, j)));
+            } else {
+                was_prev.extend(std::iter::repeat_n(false, k));
             }
-            keys.sort_unstable();
-            self.prev = Some((s.step, keys));
-
-            g_step.extend(std::iter::repeat_n(s.step, n));
-            g_time.extend(std::iter::repeat_n(s.time, n));
-            g_strain.extend(std::iter::repeat_n(s.strain, n));
-            g_id.extend_from_slice(&grain_ids);
-            g_d.extend_from_slice(&ctx.diameter);
-            g_m.extend_from_slice(&ctx.mass);
-            x.extend_from_slice(&g.x);
-            y.extend_from_slice(&g.y);
-            vx.extend_from_slice(&g.vx);
-            vy.extend_from_slice(&g.vy);
-            c_step.extend(std::iter::repeat_n(s.step, k));
-            ci.extend_from_slice(&c.i);
-            cj.extend_from_slice(&c.j);
-            nx.extend_from_slice(&c.nx);
-            ny.extend_from_slice(&c.ny);
-            gap.extend_from_slice(&c.gap);
-            imp.extend_from_slice(&c.impulse);
-            upre.extend_from_slice(&c.normal_velocity_pre);
-            imx.extend_from_slice(&c.image_x);
-            imy.extend_from_slice(&c.image_y);
-            grain_off.push(x.len());
-            contact_off.push(ci.len());
-            meta.push(StepMeta {
-                step: s.step,
-                time: s.time,
-                strain: s.strain,
-                delta: s.lees_edwards_offset,
-                diag: s.diagnostics.unwrap_or_default(),
-                solver: s.solver.unwrap_or_default(),
-            });
+            self.remember(s.step, n, &c.i, &c.j);
+            contact_off.push(contact_off.last().copied().unwrap_or(0) + k);
         }
-        let steps_df = steps_frame(&meta, &contact_off)
-            .map_err(AnalysisError::polars("building the steps frame"))?;
-        let grains = DataFrame::new(
-            ng_total,
-            vec![
-                col::<UInt64Type>("step", g_step),
-                col::<Float64Type>("time", g_time),
-                col::<Float64Type>("strain", g_strain),
-                col::<UInt32Type>("grain", g_id),
-                col::<Float64Type>("diameter", g_d),
-                col::<Float64Type>("mass", g_m),
-                col::<Float64Type>("x", x),
-                col::<Float64Type>("y", y),
-                col::<Float64Type>("vx", vx),
-                col::<Float64Type>("vy", vy),
-            ],
-        )
-        .map_err(AnalysisError::polars("building the grains frame"))?;
-        let contacts = DataFrame::new(
-            nc_total,
-            vec![
-                col::<UInt64Type>("step", c_step),
-                col::<UInt32Type>("i", ci),
-                col::<UInt32Type>("j", cj),
-                col::<Float64Type>("nx", nx),
-                col::<Float64Type>("ny", ny),
-                col::<Float64Type>("gap", gap),
-                col::<Float64Type>("impulse", imp),
-                col::<Float64Type>("normal_velocity_pre", upre),
-                col::<Int32Type>("image_x", imx),
-                col::<Int32Type>("image_y", imy),
-                BooleanChunked::from_iter_options(
-                    "was_active_prev".into(),
-                    was_prev_opt.into_iter(),
-                )
-                .into_series()
-                .into_column(),
-            ],
-        )
-        .map_err(AnalysisError::polars("building the contacts frame"))?;
+        let (diameter, mass) = self
+            .grains
+            .get_or_insert_with(|| (ctx.diameter.clone().into(), ctx.mass.clone().into()))
+            .clone();
         Ok(Batch {
-            steps: steps_df,
-            grains,
-            contacts,
-            grain_off,
+            steps,
             contact_off,
             was_prev,
             has_prev,
-            meta,
+            diameter,
+            mass,
         })
     }
-}
-
-fn steps_frame(meta: &[StepMeta], contact_off: &[usize]) -> PolarsResult<DataFrame> {
-    let f = |name: &str, get: &dyn Fn(&StepMeta) -> f64| {
-        col::<Float64Type>(name, meta.iter().map(get).collect())
-    };
-    DataFrame::new(
-        meta.len(),
-        vec![
-            col::<UInt64Type>("step", meta.iter().map(|m| m.step).collect()),
-            f("time", &|m| m.time),
-            f("strain", &|m| m.strain),
-            f("lees_edwards_offset", &|m| m.delta),
-            col::<UInt32Type>(
-                "contacts",
-                contact_off
-                    .windows(2)
-                    .map(|w| u32::try_from(w[1] - w[0]).unwrap_or(u32::MAX))
-                    .collect(),
-            ),
-            col::<UInt32Type>(
-                "solver_sweeps",
-                meta.iter().map(|m| m.solver.sweeps).collect(),
-            ),
-            f("solver_residual", &|m| m.solver.residual),
-            BooleanChunked::from_iter_values(
-                "solver_converged".into(),
-                meta.iter().map(|m| m.solver.converged),
-            )
-            .into_series()
-            .into_column(),
-            col::<UInt32Type>(
-                "solver_candidates",
-                meta.iter().map(|m| m.solver.candidates).collect(),
-            ),
-            f("max_overlap", &|m| m.solver.max_overlap),
-            f("mean_overlap", &|m| m.solver.mean_overlap),
-            f("online_static_xx", &|m| m.diag.static_xx),
-            f("online_static_xy", &|m| m.diag.static_xy),
-            f("online_static_yy", &|m| m.diag.static_yy),
-            f("online_collisional_xx", &|m| m.diag.collisional_xx),
-            f("online_collisional_xy", &|m| m.diag.collisional_xy),
-            f("online_collisional_yy", &|m| m.diag.collisional_yy),
-            f("online_kinetic_energy", &|m| m.diag.kinetic_energy),
-        ],
-    )
 }

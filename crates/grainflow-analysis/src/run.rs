@@ -9,7 +9,7 @@ use grainflow_format::{Recording, proto};
 use polars::prelude::*;
 
 use crate::error::{AnalysisError, Result};
-use crate::frames::FrameBuilder;
+use crate::frames::{Batch, FrameBuilder};
 use crate::observable::{Scalar, SeriesSpec};
 use crate::options::{AnalysisOptions, RunContext};
 use crate::registry;
@@ -74,6 +74,35 @@ pub struct RunResult {
     pub seconds: f64,
     /// Bytes of the recording file.
     pub file_bytes: u64,
+    /// Where the wall time went.
+    pub timings: Timings,
+}
+
+/// Wall-clock seconds spent in each stage of [`analyze_run`]. Decoding (with the frame checks)
+/// of the next chunk runs concurrently with the observables on the current one, so the parts
+/// add up to more than the total; `wait` is the time the first chunk took, when nothing
+/// else could run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Timings {
+    /// Reading, decompressing, decoding and checking chunks (`FrameBuilder::build`).
+    pub decode: f64,
+    /// Decoding of the first chunk, before any observable could start.
+    pub wait: f64,
+    /// Wall time of the pipelined loop (decode ∥ observables), after the first chunk.
+    pub pipeline: f64,
+    /// Per observable (by name): `process` over all batches plus `finish`.
+    pub observables: Vec<(&'static str, f64)>,
+    /// Statistics and tables after the last batch (observables' `finish` included).
+    pub statistics: f64,
+}
+
+impl Timings {
+    fn new(names: impl Iterator<Item = &'static str>) -> Self {
+        Self {
+            observables: names.map(|n| (n, 0.0)).collect(),
+            ..Self::default()
+        }
+    }
 }
 
 impl RunResult {
@@ -121,44 +150,62 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
     let mut columns: Vec<Vec<Vec<Option<f64>>>> =
         specs.iter().map(|s| vec![Vec::new(); s.len()]).collect();
     let (mut steps, mut times, mut strains) = (Vec::new(), Vec::new(), Vec::new());
+    let mut timings = Timings::new(obs.iter().map(|o| o.name()));
+    // Pipeline: the next chunk is decoded and checked while the observables process this one.
     let mut builder = FrameBuilder::default();
-    for batch in rec.step_batches(ctx.range, opts.decode_window()) {
-        let b = builder.build(batch?, &ctx)?;
-        if b.is_empty() {
-            continue;
-        }
-        let sf = &b.steps;
-        steps.extend(
-            sf.column("step")
-                .and_then(|c| c.u64())
-                .map_err(AnalysisError::polars("steps"))?
-                .into_no_null_iter(),
+    let mut chunks = rec.step_batches(ctx.range, opts.decode_window());
+    let mut fetch = || -> (Option<Result<Batch>>, f64) {
+        let t = Instant::now();
+        let b = chunks.next().map(|r| {
+            r.map_err(AnalysisError::from)
+                .and_then(|s| builder.build(s, &ctx))
+        });
+        (b, t.elapsed().as_secs_f64())
+    };
+    let (mut next, t_first) = fetch();
+    timings.decode += t_first;
+    timings.wait += t_first;
+    while let Some(b) = next.take() {
+        let b = b?;
+        let t_wait = Instant::now();
+        let (processed, (following, t_decode)) = rayon::join(
+            || -> Result<()> {
+                if b.is_empty() {
+                    return Ok(());
+                }
+                for k in 0..b.len() {
+                    let sd = b.step(k);
+                    steps.push(sd.step);
+                    times.push(sd.time);
+                    strains.push(sd.strain);
+                }
+                for ((o, cols), t) in obs
+                    .iter_mut()
+                    .zip(columns.iter_mut())
+                    .zip(timings.observables.iter_mut())
+                {
+                    let t0 = Instant::now();
+                    let vals = o.process(&b, &ctx)?;
+                    t.1 += t0.elapsed().as_secs_f64();
+                    if vals.len() != cols.len() || vals.iter().any(|v| v.len() != b.len()) {
+                        return Err(AnalysisError::BadStep {
+                            path: ctx.path.clone(),
+                            step: steps.last().copied().unwrap_or(0),
+                            what: format!("observable {} returned a badly shaped batch", o.name()),
+                        });
+                    }
+                    for (c, v) in cols.iter_mut().zip(vals) {
+                        c.extend(v.into_iter().map(finite));
+                    }
+                }
+                Ok(())
+            },
+            &mut fetch,
         );
-        times.extend(
-            sf.column("time")
-                .and_then(|c| c.f64())
-                .map_err(AnalysisError::polars("steps"))?
-                .into_no_null_iter(),
-        );
-        strains.extend(
-            sf.column("strain")
-                .and_then(|c| c.f64())
-                .map_err(AnalysisError::polars("steps"))?
-                .into_no_null_iter(),
-        );
-        for (o, cols) in obs.iter_mut().zip(columns.iter_mut()) {
-            let vals = o.process(&b, &ctx)?;
-            if vals.len() != cols.len() || vals.iter().any(|v| v.len() != b.len()) {
-                return Err(AnalysisError::BadStep {
-                    path: ctx.path.clone(),
-                    step: steps.last().copied().unwrap_or(0),
-                    what: format!("observable {} returned a badly shaped batch", o.name()),
-                });
-            }
-            for (c, v) in cols.iter_mut().zip(vals) {
-                c.extend(v.into_iter().map(finite));
-            }
-        }
+        processed?;
+        timings.decode += t_decode;
+        timings.pipeline += t_wait.elapsed().as_secs_f64();
+        next = following;
     }
     if steps.is_empty() {
         return Err(AnalysisError::EmptySelection {
@@ -166,10 +213,13 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
             what: format!("no steps could be read in {}", ctx.range),
         });
     }
+    let t_finish = Instant::now();
     let mut scalars: Vec<Scalar> = Vec::new();
     let mut tables = Vec::new();
-    for o in &mut obs {
+    for (o, t) in obs.iter_mut().zip(timings.observables.iter_mut()) {
+        let t0 = Instant::now();
         let f = o.finish(&ctx)?;
+        t.1 += t0.elapsed().as_secs_f64();
         scalars.extend(f.scalars);
         tables.extend(f.tables);
         warnings.extend(f.warnings);
@@ -303,5 +353,9 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
         warnings,
         seconds: t0.elapsed().as_secs_f64(),
         file_bytes: rec.file_bytes(),
+        timings: Timings {
+            statistics: t_finish.elapsed().as_secs_f64(),
+            ..timings
+        },
     })
 }

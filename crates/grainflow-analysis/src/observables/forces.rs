@@ -35,6 +35,12 @@ pub const MIN_PAIR_FRACTION: f64 = 0.01;
 /// Total force on every grain of a step and whether it bears force.
 pub fn grain_forces(sd: &StepData<'_>, n: usize, dt: f64) -> (Vec<f64>, Vec<f64>, Vec<bool>) {
     let (mut fx, mut fy, mut bears) = (vec![0.0; n], vec![0.0; n], vec![false; n]);
+    add_forces(sd, dt, &mut fx, &mut fy, &mut bears);
+    (fx, fy, bears)
+}
+
+/// Adds the contact forces ±P n̂/Δt of a step to `fx`, `fy` and marks the grains that bear one.
+fn add_forces(sd: &StepData<'_>, dt: f64, fx: &mut [f64], fy: &mut [f64], bears: &mut [bool]) {
     for k in 0..sd.ci.len() {
         let (i, j) = (sd.ci[k] as usize, sd.cj[k] as usize);
         let f = sd.impulse[k] / dt;
@@ -46,7 +52,74 @@ pub fn grain_forces(sd: &StepData<'_>, n: usize, dt: f64) -> (Vec<f64>, Vec<f64>
         bears[i] = true;
         bears[j] = true;
     }
-    (fx, fy, bears)
+}
+
+/// Pairs per block of the C(ℓ) kernel (distances and bins first, then the accumulation).
+const BLOCK: usize = 64;
+
+/// The binning of C(ℓ): width, squared range, last bin index.
+struct Bins {
+    bin: f64,
+    r2max: f64,
+    last: usize,
+}
+
+/// Adds F_a·F_b and 1 to the distance bin of every pair a < b of the force-bearing grains in
+/// `s` (pairs beyond the range go to the extra bin `last + 1`), in the order a, then b; returns
+/// Σ |F_a|². `min_image` maps a raw difference to the minimum-image vector.
+fn accumulate_pairs(
+    s: &Scratch,
+    bins: &Bins,
+    ff: &mut [f64],
+    np: &mut [f64],
+    min_image: impl Fn(f64, f64) -> (f64, f64),
+) -> f64 {
+    let (bin, r2max, last) = (bins.bin, bins.r2max, bins.last);
+    let mut f2 = 0.0;
+    let nf = s.xs.len();
+    let (mut kbuf, mut dot) = ([0i32; BLOCK], [0.0f64; BLOCK]);
+    let (last_f, beyond) = (last as f64, (last + 1) as f64);
+    for a in 0..nf {
+        let (xa, ya, fxa, fya) = (s.xs[a], s.ys[a], s.gx[a], s.gy[a]);
+        f2 += fxa * fxa + fya * fya;
+        let mut b0 = a + 1;
+        while b0 < nf {
+            let len = BLOCK.min(nf - b0);
+            let pairs = s.xs[b0..b0 + len]
+                .iter()
+                .zip(&s.ys[b0..b0 + len])
+                .zip(s.gx[b0..b0 + len].iter().zip(&s.gy[b0..b0 + len]));
+            // Branch-free (vectorisable): the bin of each pair (`last + 1` beyond the range;
+            // the same index as `((√r² / bin) as usize).min(last)`) and F_a·F_b.
+            for ((k, d), ((&xb, &yb), (&gxb, &gyb))) in
+                kbuf.iter_mut().zip(dot.iter_mut()).zip(pairs)
+            {
+                let (dx, dy) = min_image(xb - xa, yb - ya);
+                let r2 = dx * dx + dy * dy;
+                let q = (r2.sqrt() / bin).min(last_f);
+                *k = (if r2 < r2max { q } else { beyond }) as i32;
+                *d = fxa * gxb + fya * gyb;
+            }
+            for (&k, &d) in kbuf[..len].iter().zip(&dot[..len]) {
+                ff[k as usize] += d;
+                np[k as usize] += 1.0;
+            }
+            b0 += len;
+        }
+    }
+    f2
+}
+
+/// Per-thread buffers of [`ForceCorrelation`], reused from one sampled step to the next.
+#[derive(Default)]
+struct Scratch {
+    fx: Vec<f64>,
+    fy: Vec<f64>,
+    bears: Vec<bool>,
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    gx: Vec<f64>,
+    gy: Vec<f64>,
 }
 
 /// The mean length of a correlation function tabulated at bin centres `ell` (bins of width
@@ -127,33 +200,52 @@ impl ForceCorrelation {
         }
     }
 
-    fn sample(&self, sd: &StepData<'_>, ctx: &RunContext) -> Sample {
-        let (fx, fy, bears) = grain_forces(sd, ctx.n, ctx.dt);
-        let idx: Vec<usize> = (0..ctx.n).filter(|&a| bears[a]).collect();
-        let (mut ff, mut np) = (vec![0.0; self.nbins], vec![0.0; self.nbins]);
+    fn sample(&self, sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> Sample {
+        let n = ctx.n;
+        s.fx.clear();
+        s.fx.resize(n, 0.0);
+        s.fy.clear();
+        s.fy.resize(n, 0.0);
+        s.bears.clear();
+        s.bears.resize(n, false);
+        add_forces(sd, ctx.dt, &mut s.fx, &mut s.fy, &mut s.bears);
+        // The force-bearing grains, contiguous, in grain order.
+        s.xs.clear();
+        s.ys.clear();
+        s.gx.clear();
+        s.gy.clear();
+        for a in (0..n).filter(|&a| s.bears[a]) {
+            s.xs.push(sd.x[a]);
+            s.ys.push(sd.y[a]);
+            s.gx.push(s.fx[a]);
+            s.gy.push(s.fy[a]);
+        }
+        // One extra bin collects the pairs beyond the range (discarded).
+        let (mut ff, mut np) = (vec![0.0; self.nbins + 1], vec![0.0; self.nbins + 1]);
         let rmax = self.nbins as f64 * self.bin;
         let r2max = rmax * rmax;
-        let mut f2 = 0.0;
-        for (p, &a) in idx.iter().enumerate() {
-            f2 += fx[a] * fx[a] + fy[a] * fy[a];
-            for &b in &idx[p + 1..] {
-                let (dx, dy, _) = ctx
-                    .bx
-                    .min_image(sd.x[b] - sd.x[a], sd.y[b] - sd.y[a], sd.delta);
-                let r2 = dx * dx + dy * dy;
-                if r2 < r2max {
-                    let k = ((r2.sqrt() / self.bin) as usize).min(self.nbins - 1);
-                    ff[k] += fx[a] * fx[b] + fy[a] * fy[b];
-                    np[k] += 1.0;
-                }
-            }
-        }
+        let (bx, delta, bin, last) = (ctx.bx, sd.delta, self.bin, self.nbins - 1);
+        let wrapped = bx.is_wrapped(&s.xs, &s.ys, delta);
+        let bins = Bins { bin, r2max, last };
+        let f2 = if wrapped {
+            accumulate_pairs(s, &bins, &mut ff, &mut np, |dx0, dy0| {
+                bx.min_image_wrapped(dx0, dy0, delta)
+            })
+        } else {
+            accumulate_pairs(s, &bins, &mut ff, &mut np, |dx0, dy0| {
+                let (dx, dy, _) = bx.min_image(dx0, dy0, delta);
+                (dx, dy)
+            })
+        };
+        let nf = s.xs.len();
+        ff.truncate(self.nbins);
+        np.truncate(self.nbins);
         Sample {
             block: ctx.block_of(sd.step),
             ff,
             np,
             f2,
-            nf: idx.len() as f64,
+            nf: nf as f64,
         }
     }
 
@@ -189,16 +281,20 @@ impl Observable for ForceCorrelation {
         self.init(ctx);
         let stride = ctx.opts.force_corr_stride;
         let start = ctx.range.start;
-        let ks: Vec<usize> = (0..batch.len()).collect();
-        let samples: Vec<Option<Sample>> = ks
+        let ks: Vec<usize> = (0..batch.len())
+            .filter(|&k| (batch.step(k).step - start).is_multiple_of(stride))
+            .collect();
+        let mut samples: Vec<Option<Sample>> = (0..batch.len()).map(|_| None).collect();
+        let this = &*self;
+        let done: Vec<(usize, Sample)> = ks
             .par_iter()
-            .map(|&k| {
-                let sd = batch.step(k);
-                (sd.step - start)
-                    .is_multiple_of(stride)
-                    .then(|| self.sample(&sd, ctx))
+            .map_init(Scratch::default, |scratch, &k| {
+                (k, this.sample(&batch.step(k), ctx, scratch))
             })
             .collect();
+        for (k, s) in done {
+            samples[k] = Some(s);
+        }
         let mut out: BatchValues = crate::observable::with_capacity(2, batch.len());
         for s in samples {
             let Some(s) = s else {

@@ -15,7 +15,7 @@
 use rayon::prelude::*;
 
 use crate::error::Result;
-use crate::frames::Batch;
+use crate::frames::{Batch, StepData};
 use crate::geometry::NeighbourGrid;
 use crate::observable::{BatchValues, Observable, SeriesSpec};
 use crate::options::RunContext;
@@ -24,8 +24,66 @@ use crate::options::RunContext;
 #[derive(Debug, Default)]
 pub struct VelocityCorrelation;
 
-fn pair_key(i: usize, j: usize) -> u64 {
-    ((i as u64) << 32) | j as u64
+/// Per-thread buffers, reused from one sampled step to the next.
+#[derive(Default)]
+struct Scratch {
+    dvx: Vec<f64>,
+    grid: NeighbourGrid,
+    /// The step's contact partners j of each grain i < j (CSR: `start[i]..start[i + 1]`).
+    start: Vec<u32>,
+    partner: Vec<u32>,
+    fill: Vec<u32>,
+}
+
+/// Σ (δv_a·n̂)(δv_b·n̂) and the number of pairs of one step.
+fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
+    let radius = ctx.opts.vcorr_radius;
+    let n = sd.x.len();
+    s.dvx.clear();
+    s.dvx.extend(
+        sd.vx
+            .iter()
+            .zip(sd.y)
+            .map(|(&v, &y)| v - ctx.bx.affine_vx(y)),
+    );
+    // Pairs that carried an impulse during the step (i < j, as the grid's a < b).
+    s.start.clear();
+    s.start.resize(n + 1, 0);
+    for &i in sd.ci {
+        s.start[i as usize + 1] += 1;
+    }
+    for k in 0..n {
+        s.start[k + 1] += s.start[k];
+    }
+    s.fill.clear();
+    s.fill.extend_from_slice(&s.start[..n]);
+    s.partner.clear();
+    s.partner.resize(sd.ci.len(), 0);
+    for (&i, &j) in sd.ci.iter().zip(sd.cj) {
+        let f = &mut s.fill[i as usize];
+        s.partner[*f as usize] = j;
+        *f += 1;
+    }
+    s.grid.build(&ctx.bx, sd.x, sd.y, radius);
+    let (dvx, start, partner) = (&s.dvx, &s.start, &s.partner);
+    let (mut sum, mut count) = (0.0, 0usize);
+    s.grid
+        .for_each_pair(&ctx.bx, sd.x, sd.y, sd.delta, radius, |a, b, dx, dy| {
+            let collided = &partner[start[a] as usize..start[a + 1] as usize];
+            if collided.contains(&(b as u32)) {
+                return;
+            }
+            let r = (dx * dx + dy * dy).sqrt();
+            if r == 0.0 {
+                return;
+            }
+            let (nx, ny) = (dx / r, dy / r);
+            let va = dvx[a] * nx + sd.vy[a] * ny;
+            let vb = dvx[b] * nx + sd.vy[b] * ny;
+            sum += va * vb;
+            count += 1;
+        });
+    (sum, count as f64)
 }
 
 impl Observable for VelocityCorrelation {
@@ -50,62 +108,21 @@ impl Observable for VelocityCorrelation {
     }
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
-        let radius = ctx.opts.vcorr_radius;
         let stride = ctx.opts.vcorr_stride;
         let start = ctx.range.start;
-        let steps: Vec<usize> = (0..batch.len()).collect();
-        let res: Vec<Option<(f64, f64)>> = steps
+        let sampled: Vec<usize> = (0..batch.len())
+            .filter(|&k| (batch.step(k).step - start).is_multiple_of(stride))
+            .collect();
+        let res: Vec<(usize, (f64, f64))> = sampled
             .par_iter()
-            .map(|&k| {
-                let sd = batch.step(k);
-                if !(sd.step - start).is_multiple_of(stride) {
-                    return None;
-                }
-                let dvx: Vec<f64> = sd
-                    .vx
-                    .iter()
-                    .zip(sd.y)
-                    .map(|(&v, &y)| v - ctx.bx.affine_vx(y))
-                    .collect();
-                let mut excluded: Vec<u64> = sd
-                    .ci
-                    .iter()
-                    .zip(sd.cj)
-                    .map(|(&i, &j)| pair_key(i as usize, j as usize))
-                    .collect();
-                excluded.sort_unstable();
-                let mut grid = NeighbourGrid::default();
-                grid.build(&ctx.bx, sd.x, sd.y, radius);
-                let (mut sum, mut count) = (0.0, 0usize);
-                grid.for_each_pair(&ctx.bx, sd.x, sd.y, sd.delta, radius, |a, b, dx, dy| {
-                    if excluded.binary_search(&pair_key(a, b)).is_ok() {
-                        return;
-                    }
-                    let r = (dx * dx + dy * dy).sqrt();
-                    if r == 0.0 {
-                        return;
-                    }
-                    let (nx, ny) = (dx / r, dy / r);
-                    let va = dvx[a] * nx + sd.vy[a] * ny;
-                    let vb = dvx[b] * nx + sd.vy[b] * ny;
-                    sum += va * vb;
-                    count += 1;
-                });
-                Some((sum, count as f64))
+            .map_init(Scratch::default, |scratch, &k| {
+                (k, sample(&batch.step(k), ctx, scratch))
             })
             .collect();
-        let mut out: BatchValues = crate::observable::with_capacity(2, batch.len());
-        for r in res {
-            match r {
-                Some((s, c)) => {
-                    out[0].push((c > 0.0).then(|| s / c));
-                    out[1].push(Some(c));
-                }
-                None => {
-                    out[0].push(None);
-                    out[1].push(None);
-                }
-            }
+        let mut out: BatchValues = crate::observable::empty_values(2, batch.len());
+        for (k, (s, c)) in res {
+            out[0][k] = (c > 0.0).then(|| s / c);
+            out[1][k] = Some(c);
         }
         Ok(out)
     }
