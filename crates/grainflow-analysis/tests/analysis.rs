@@ -364,8 +364,9 @@ fn force_correlation_uses_the_lees_edwards_minimum_image() {
 /// box: modes k = 2π(p, q)/L, |p|, |q| ≤ M/2, amplitude² ∝ the 2D spectrum of the exponential
 /// (1 + k²λ²)^{−3/2}, k = 0 removed), sampled at random grain positions; forces are put into
 /// the recording through contacts to a hub grain. ⟨ℓ⟩ must match the same estimator applied to
-/// the model covariance Σ_k S(k) J₀(kℓ) of this finite field (5 %), and the pure exponential's
-/// mean length over the lobe (15 %, the finite box and the mode cut-off bend the tail).
+/// the model covariance Σ_k S(k) J₀(kℓ) of this finite field over the same bins (5 %), and the
+/// pure exponential's mean length over the integration range (15 %, the finite box and the
+/// mode cut-off bend the tail).
 #[test]
 fn exponential_force_field_gives_its_decay_length() {
     let dir = tempfile::tempdir().unwrap();
@@ -455,15 +456,8 @@ fn exponential_force_field_gives_its_decay_length() {
         .unwrap()
         .into_no_null_iter()
         .collect();
-    let pairs: Vec<f64> = fc
-        .column("pairs")
-        .unwrap()
-        .f64()
-        .unwrap()
-        .into_no_null_iter()
-        .collect();
     let lobe: Vec<bool> = fc
-        .column("in_lobe")
+        .column("in_range")
         .unwrap()
         .bool()
         .unwrap()
@@ -493,8 +487,10 @@ fn exponential_force_field_gives_its_decay_length() {
             Some(c)
         })
         .collect();
-    let (want_model, _, _) =
-        grainflow_analysis::observables::forces::mean_length(&ell, bin, &model, &pairs).unwrap();
+    // The same estimator on the model, over the bins the measurement integrated.
+    let range: Vec<usize> = (0..ell.len()).filter(|&k| lobe[k]).collect();
+    let want_model =
+        grainflow_analysis::observables::forces::mean_length_over(&ell, &model, &range).unwrap();
     let a = ell
         .iter()
         .zip(&lobe)
@@ -783,6 +779,16 @@ fn gas(dir: &Path, name: &str, steps: u64, warmup: u64, e: f64, n: usize) -> Pat
     path
 }
 
+/// Isolated binary collisions at distance `d` (`synthetic::binary_pair_steps`): ⟨ℓ⟩ is the
+/// centre of the bin of `d`.
+fn pairs(dir: &Path, name: &str, steps: u64, warmup: u64, e: f64, d: f64) -> PathBuf {
+    let path = dir.join(name);
+    let h = synthetic::header(vec![1.0; 150], 20.0, 20.0, e, 1.0, 1e-3, steps, warmup);
+    let s: Vec<proto::Step> = synthetic::binary_pair_steps(&h, steps, d, 9).collect();
+    synthetic::write(&path, &h, s, small_chunks()).unwrap();
+    path
+}
+
 fn assert_no_nan(df: &DataFrame) {
     for c in df.columns() {
         if let Ok(v) = c.f64() {
@@ -897,8 +903,8 @@ fn empty_selections_and_missing_references_are_clear_errors() {
 #[test]
 fn n_c_is_two_on_the_reference_and_null_without_one() {
     let dir = tempfile::tempdir().unwrap();
-    let a = gas(dir.path(), "a.mcap", 40, 0, 0.92, 150);
-    let b = gas(dir.path(), "b.mcap", 40, 0, 0.5, 150);
+    let a = pairs(dir.path(), "a.mcap", 40, 0, 0.92, 1.02);
+    let b = pairs(dir.path(), "b.mcap", 40, 0, 0.5, 1.52);
     let o = AnalysisOptions {
         force_corr_stride: 2,
         ..opts()
@@ -917,13 +923,17 @@ fn n_c_is_two_on_the_reference_and_null_without_one() {
     let l1 = report.runs[1].value("mean_l").unwrap();
     let nc1 = report.runs[1].value("n_c").unwrap();
     assert!((nc1 - 2.0 * (l1 / l0).powi(2)).abs() < 1e-12);
+    // Binary collisions: ⟨ℓ⟩ is the centre of the contact bin (bins of 0.1 σ; C = −1 there
+    // and noise elsewhere, of which a few bins next to contact may be integrated: 2 %).
+    assert!((l0 - 1.05).abs() < 0.02 * 1.05, "⟨ℓ⟩ of the reference {l0}");
+    assert!((l1 - 1.55).abs() < 0.02 * 1.55, "⟨ℓ⟩ {l1}");
 }
 
 #[test]
 fn report_writes_tables_and_figures() {
     let dir = tempfile::tempdir().unwrap();
-    let a = gas(dir.path(), "r1.mcap", 40, 5, 0.92, 120);
-    let b = gas(dir.path(), "r2.mcap", 40, 5, 0.6, 120);
+    let a = pairs(dir.path(), "r1.mcap", 40, 5, 0.92, 1.0);
+    let b = pairs(dir.path(), "r2.mcap", 40, 5, 0.6, 1.3);
     let o = AnalysisOptions {
         figures: true,
         nc_reference: Some(NcReference::Recording(a.clone())),

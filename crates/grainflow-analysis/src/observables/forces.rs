@@ -122,47 +122,95 @@ struct Scratch {
     gy: Vec<f64>,
 }
 
-/// The mean length of a correlation function tabulated at bin centres `ell` (bins of width
-/// `bin`) over the lobe around its largest |C|; returns (⟨ℓ⟩, lower edge, upper edge of the
-/// lobe).
+/// How far C(ℓ) is followed: the integration of Eq. 7 stops before the first run of
+/// consecutive usable bins, together at least this long (σ) and at least [`NOISE_RUN_BINS`]
+/// bins, in which C is consistent with zero (|C| < [`NOISE_SIGMAS`] × its jackknife error).
+pub const NOISE_RUN_LENGTH: f64 = 0.5;
+/// See [`NOISE_RUN_LENGTH`].
+pub const NOISE_RUN_BINS: usize = 3;
+/// See [`NOISE_RUN_LENGTH`].
+pub const NOISE_SIGMAS: f64 = 3.0;
+
+/// The bins Eq. 7 integrates over: the usable bins (at least [`MIN_PAIRS`] pairs and
+/// [`MIN_PAIR_FRACTION`] of the mean, C defined) from the first one where C differs from zero
+/// (|C| ≥ [`NOISE_SIGMAS`] errors) up to the last one before C has decayed into noise (see
+/// [`NOISE_RUN_LENGTH`]), leaving out the bins of that range where C is consistent with zero;
+/// without errors, all usable bins. `None` when no bin is usable or C is consistent with zero
+/// everywhere.
+pub fn integration_bins(
+    bin: f64,
+    c: &[Option<f64>],
+    c_err: Option<&[Option<f64>]>,
+    pairs: &[f64],
+) -> Option<Vec<usize>> {
+    let populated: Vec<f64> = pairs.iter().copied().filter(|&p| p > 0.0).collect();
+    let mean_pairs = populated.iter().sum::<f64>() / populated.len().max(1) as f64;
+    let min_pairs = MIN_PAIRS.max(MIN_PAIR_FRACTION * mean_pairs);
+    let ok: Vec<usize> = (0..c.len())
+        .filter(|&k| pairs[k] >= min_pairs && c[k].is_some_and(f64::is_finite))
+        .collect();
+    let run_bins = NOISE_RUN_BINS.max((NOISE_RUN_LENGTH / bin).ceil() as usize);
+    let (mut start, mut end) = (0, ok.len());
+    if let Some(err) = c_err {
+        let noise = |k: usize| {
+            matches!((c[k], err.get(k).copied().flatten()),
+                (Some(v), Some(e)) if v.abs() < NOISE_SIGMAS * e)
+        };
+        // From the first bin where C is significant (contact: no pair is closer in a
+        // recording of hard disks, but synthetic data may hold such pairs).
+        start = ok.iter().position(|&k| !noise(k))?;
+        let mut run = 0;
+        for (p, &k) in ok.iter().enumerate().skip(start) {
+            run = if noise(k) { run + 1 } else { 0 };
+            if run == run_bins {
+                end = p + 1 - run_bins;
+                break;
+            }
+        }
+    }
+    let used: Vec<usize> = match c_err {
+        // Bins consistent with zero inside the range get no weight: |C| of noise is positive
+        // on average and would pull ⟨ℓ⟩ towards the middle of the range.
+        Some(err) => ok[start..end.max(start)]
+            .iter()
+            .copied()
+            .filter(|&k| {
+                matches!((c[k], err.get(k).copied().flatten()),
+                    (Some(v), Some(e)) if v.abs() >= NOISE_SIGMAS * e)
+            })
+            .collect(),
+        None => ok[start..end].to_vec(),
+    };
+    (!used.is_empty()).then_some(used)
+}
+
+/// ⟨ℓ⟩ of Eq. 7 over the bins `range` (indices into `ell`, `c`), with |C| as the weight:
+/// Σ ℓ_k |C_k| / Σ |C_k|. `None` if undefined.
+pub fn mean_length_over(ell: &[f64], c: &[Option<f64>], range: &[usize]) -> Option<f64> {
+    let (mut num, mut den) = (0.0, 0.0);
+    for &k in range {
+        let w = c[k]?.abs();
+        num += ell[k] * w;
+        den += w;
+    }
+    let l = num / den;
+    (den > 0.0 && l.is_finite()).then_some(l)
+}
+
+/// ⟨ℓ⟩ (Eq. 7) of a correlation function tabulated at bin centres `ell` (bins of width `bin`)
+/// with jackknife errors `c_err` (or `None`: no noise cut-off), over [`integration_bins`];
+/// returns (⟨ℓ⟩, lower edge, upper edge of the integration range).
 pub fn mean_length(
     ell: &[f64],
     bin: f64,
     c: &[Option<f64>],
+    c_err: Option<&[Option<f64>]>,
     pairs: &[f64],
 ) -> Option<(f64, f64, f64)> {
-    let populated: Vec<f64> = pairs.iter().copied().filter(|&p| p > 0.0).collect();
-    let mean_pairs = populated.iter().sum::<f64>() / populated.len().max(1) as f64;
-    let min_pairs = MIN_PAIRS.max(MIN_PAIR_FRACTION * mean_pairs);
-    let ok: Vec<usize> = (0..ell.len())
-        .filter(|&k| pairs[k] >= min_pairs && c[k].is_some_and(f64::is_finite))
-        .collect();
-    let (pi, peak) = ok
-        .iter()
-        .enumerate()
-        .map(|(p, &k)| (p, c[k].unwrap_or(0.0)))
-        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))?;
-    if peak == 0.0 {
-        return None;
-    }
-    let same = |k: usize| c[k].is_some_and(|v| v.signum() == peak.signum() && v != 0.0);
-    let mut lo = pi;
-    while lo > 0 && same(ok[lo - 1]) {
-        lo -= 1;
-    }
-    let mut hi = pi;
-    while hi + 1 < ok.len() && same(ok[hi + 1]) {
-        hi += 1;
-    }
-    let (mut num, mut den) = (0.0, 0.0);
-    for &k in &ok[lo..=hi] {
-        let v = c[k].unwrap_or(0.0);
-        num += ell[k] * v;
-        den += v;
-    }
-    let l = num / den;
-    l.is_finite()
-        .then_some((l, ell[ok[lo]] - 0.5 * bin, ell[ok[hi]] + 0.5 * bin))
+    let range = integration_bins(bin, c, c_err, pairs)?;
+    let l = mean_length_over(ell, c, &range)?;
+    let (first, last) = (*range.first()?, *range.last()?);
+    Some((l, ell[first] - 0.5 * bin, ell[last] + 0.5 * bin))
 }
 
 /// The force-correlation observable.
@@ -342,35 +390,42 @@ impl Observable for ForceCorrelation {
         let (ff, np) = (total(&self.ff, None), total(&self.np, None));
         let (f2, nf) = (sum_skip(&self.f2, None), sum_skip(&self.nf, None));
         let c = Self::table(&ff, &np, f2, nf);
-        let full = mean_length(&ell, self.bin, &c, &np);
-        let mut loo_c = Vec::with_capacity(nb);
-        let mut loo_l = Vec::with_capacity(nb);
-        for b in 0..nb {
-            let (ffb, npb) = (total(&self.ff, Some(b)), total(&self.np, Some(b)));
-            let cb = Self::table(
-                &ffb,
-                &npb,
-                sum_skip(&self.f2, Some(b)),
-                sum_skip(&self.nf, Some(b)),
-            );
-            loo_l.push(mean_length(&ell, self.bin, &cb, &npb).map(|m| m.0));
-            loo_c.push(cb);
-        }
+        let loo_c: Vec<Vec<Option<f64>>> = (0..nb)
+            .map(|b| {
+                Self::table(
+                    &total(&self.ff, Some(b)),
+                    &total(&self.np, Some(b)),
+                    sum_skip(&self.f2, Some(b)),
+                    sum_skip(&self.nf, Some(b)),
+                )
+            })
+            .collect();
         let c_err: Vec<Option<f64>> = (0..self.nbins)
             .map(|k| {
                 let v: Vec<Option<f64>> = loo_c.iter().map(|cb| cb[k]).collect();
                 crate::stats::jackknife_error(&v)
             })
             .collect();
+        // The integration range is chosen once, on all steps, and kept for the
+        // leave-one-block-out values (the jackknife error does not include its choice).
+        let range = integration_bins(self.bin, &c, Some(&c_err), &np);
+        let full = range.as_ref().and_then(|r| {
+            let l = mean_length_over(&ell, &c, r)?;
+            Some((l, ell[r[0]] - 0.5 * self.bin, ell[*r.last()?] + 0.5 * self.bin))
+        });
+        let loo_l: Vec<Option<f64>> = loo_c
+            .iter()
+            .map(|cb| range.as_ref().and_then(|r| mean_length_over(&ell, cb, r)))
+            .collect();
         let c_raw: Vec<Option<f64>> = ff
             .iter()
             .zip(&np)
             .map(|(&s, &n)| (n > 0.0).then(|| s / n))
             .collect();
-        let in_lobe: Vec<bool> = ell
-            .iter()
-            .map(|&l| full.is_some_and(|(_, a, b)| l > a && l < b))
-            .collect();
+        let mut in_range = vec![false; self.nbins];
+        for &k in range.iter().flatten() {
+            in_range[k] = true;
+        }
         let df = DataFrame::new(
             self.nbins,
             vec![
@@ -379,22 +434,31 @@ impl Observable for ForceCorrelation {
                 Column::new("c_err".into(), c_err),
                 Column::new("ff".into(), c_raw),
                 Column::new("pairs".into(), np),
-                Column::new("in_lobe".into(), in_lobe),
+                Column::new("in_range".into(), in_range),
             ],
         )
         .map_err(AnalysisError::polars("building the C(ℓ) table"))?;
         let mut warnings = Vec::new();
         if full.is_none() {
             warnings.push(format!(
-                "force correlation: no ⟨ℓ⟩ ({} sampled steps, {} force-bearing grain samples)",
+                "force correlation: no ⟨ℓ⟩ ({} sampled steps, {} force-bearing grain samples): \
+                 C(ℓ) is empty or consistent with zero from contact on; a longer run or a \
+                 smaller --force-corr-stride gives more samples",
                 self.sampled, nf
+            ));
+        } else if let Some((_, _, hi)) = full
+            && hi >= self.nbins as f64 * self.bin - 1e-9
+        {
+            warnings.push(format!(
+                "force correlation: C(ℓ) is still above its noise at half the box ({hi:.2} σ): \
+                 ⟨ℓ⟩ (and N_c) are limited by the box size; a larger N gives the full decay"
             ));
         }
         Ok(Finished {
             scalars: vec![Scalar {
                 name: "mean_l",
                 unit: "σ",
-                description: "mean force-correlation length ⟨ℓ⟩ = Σ ℓ C / Σ C over the lobe of C (Eq. 7)",
+                description: "mean force-correlation length ⟨ℓ⟩ = Σ ℓ |C| / Σ |C| from contact to where C(ℓ) is lost in its noise (Eq. 7)",
                 value: full.map(|m| m.0),
                 leave_one_out: loo_l,
             }],
@@ -415,20 +479,77 @@ mod tests {
 
     #[test]
     fn mean_length_of_an_exponential_is_its_decay_length_corrected_for_the_range() {
+        // Reference: ∫_a^b ℓ e^{−ℓ/λ} dℓ / ∫_a^b e^{−ℓ/λ} dℓ (midpoint rule, bins of 0.01 λ_min).
         let bin = 0.01;
         let ell: Vec<f64> = (0..2000).map(|k| (f64::from(k) + 0.5) * bin).collect();
+        let pairs = vec![100.0; ell.len()];
         for lambda in [0.5, 1.0, 2.5] {
             let c: Vec<Option<f64>> = ell.iter().map(|l| Some((-l / lambda).exp())).collect();
-            let pairs = vec![100.0; ell.len()];
-            let (l, a, b) = mean_length(&ell, bin, &c, &pairs).unwrap();
+            let (l, a, b) = mean_length(&ell, bin, &c, None, &pairs).unwrap();
+            assert_eq!((a, b), (0.0, 20.0));
             let e = expected(lambda, a, b);
             assert!((l - e).abs() < 1e-3 * e, "λ {lambda}: {l} vs {e}");
-            // Negative sign, with noise of the other sign after a gap: the lobe stops there.
-            let mut neg: Vec<Option<f64>> = c.iter().map(|v| v.map(|x| -x)).collect();
-            neg[1500] = Some(0.5);
-            let (l2, _, b2) = mean_length(&ell, bin, &neg, &pairs).unwrap();
-            assert!(b2 < ell[1500]);
-            assert!((l2 - expected(lambda, a, b2)).abs() < 1e-3 * l2);
+            // The overall sign does not matter.
+            let neg: Vec<Option<f64>> = c.iter().map(|v| v.map(|x| -x)).collect();
+            assert_eq!(mean_length(&ell, bin, &neg, None, &pairs).unwrap().0, l);
         }
+    }
+
+    #[test]
+    fn integration_follows_c_through_sign_changes_and_stops_in_the_noise() {
+        // A positive contact peak, a negative exponential tail (λ = 2) and, from ℓ = 8 on,
+        // noise of ±0.5 error bars: the range runs over the sign change and ends at ℓ = 8.
+        let bin = 0.1;
+        let ell: Vec<f64> = (0..150).map(|k| (f64::from(k) + 0.5) * bin).collect();
+        let pairs = vec![1000.0; ell.len()];
+        let c: Vec<Option<f64>> = ell
+            .iter()
+            .enumerate()
+            .map(|(k, &l)| {
+                Some(if l < 1.0 {
+                    0.3
+                } else if l < 8.0 {
+                    -(-l / 2.0).exp()
+                } else if k % 2 == 0 {
+                    1e-3
+                } else {
+                    -1e-3
+                })
+            })
+            .collect();
+        let err = vec![Some(1e-3 / 0.5); ell.len()];
+        let (l, a, b) = mean_length(&ell, bin, &c, Some(&err), &pairs).unwrap();
+        assert_eq!(a, 0.0);
+        assert!((b - 8.0).abs() < 1e-9, "upper edge {b}");
+        let want = mean_length_over(&ell, &c, &(0..80).collect::<Vec<_>>()).unwrap();
+        assert_eq!(l, want);
+        // Reference value: |C| = 0.3 on [0, 1), e^{−ℓ/2} on [1, 8) (midpoint sums of 0.1 σ).
+        let (mut num, mut den) = (0.0, 0.0);
+        for &l in &ell[..80] {
+            let w = if l < 1.0 { 0.3 } else { (-l / 2.0f64).exp() };
+            num += l * w;
+            den += w;
+        }
+        assert!((l - num / den).abs() < 1e-12, "{l} vs {}", num / den);
+        // A bin consistent with zero inside the range is not integrated.
+        let mut hole = c.clone();
+        hole[40] = Some(1e-4);
+        let r = integration_bins(bin, &hole, Some(&err), &pairs).unwrap();
+        assert!(!r.contains(&40) && r.contains(&41) && r.contains(&79));
+        // Noise everywhere: no length. Leading noise (pairs closer than contact in synthetic
+        // data) is skipped.
+        let flat = vec![Some(1e-3); ell.len()];
+        assert!(mean_length(&ell, bin, &flat, Some(&err), &pairs).is_none());
+        let mut late = c.clone();
+        for v in &mut late[..8] {
+            *v = Some(1e-3);
+        }
+        let (_, a2, b2) = mean_length(&ell, bin, &late, Some(&err), &pairs).unwrap();
+        assert!((a2 - 0.8).abs() < 1e-9 && (b2 - 8.0).abs() < 1e-9, "{a2} {b2}");
+        // Sparse bins are skipped, not counted as noise or integrated.
+        let mut sparse = pairs.clone();
+        sparse[5] = 1.0;
+        let r = integration_bins(bin, &c, Some(&err), &sparse).unwrap();
+        assert!(!r.contains(&5) && r.contains(&6));
     }
 }
