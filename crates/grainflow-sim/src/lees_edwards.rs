@@ -119,6 +119,8 @@ pub struct CellList {
     /// Grain ids ordered by cell, ascending id within a cell.
     items: Vec<u32>,
     cell_of: Vec<u32>,
+    /// Next free slot of each cell while filling `items` (kept to avoid an allocation per step).
+    fill: Vec<u32>,
     /// (column, row) of each grain's cell.
     cxy: Vec<(u32, u32)>,
     wx: Vec<f64>,
@@ -168,11 +170,12 @@ impl CellList {
         }
         self.items.clear();
         self.items.resize(n, 0);
-        let mut fill: Vec<u32> = self.start[..nc].to_vec();
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.start[..nc]);
         for i in 0..n {
             let c = self.cell_of[i] as usize;
-            self.items[fill[c] as usize] = i as u32;
-            fill[c] += 1;
+            self.items[self.fill[c] as usize] = i as u32;
+            self.fill[c] += 1;
         }
     }
 
