@@ -9,7 +9,9 @@
 //!   went (decode, each observable, statistics; see `grainflow_analysis::run::Timings`);
 //!   `VCORR_STRIDE` and `FORCE_STRIDE` override the strides, `SUMMARY=FILE` writes every
 //!   estimate as `name value error` lines (to compare two builds), `TABLES=DIR` writes
-//!   the run's tables (C(ℓ), cluster sizes, ...) as CSV.
+//!   the run's tables (C(ℓ), cluster sizes, ...) as CSV;
+//! - `report OUT REF RECS...` runs the full analysis (tables, figures, N_c normalised on
+//!   `REF`) of the recordings into `OUT` and prints ⟨ℓ⟩, N_c and p^s/p^bc per run.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -131,6 +133,35 @@ fn main() {
                 std::fs::write(file, text).unwrap();
             }
         }
-        _ => eprintln!("usage: bench synth|sim PATH STEPS | bench analyze PATH"),
+        "report" => {
+            // bench report OUT REF.mcap REC.mcap...: the full analysis with figures and N_c.
+            let out = PathBuf::from(args.get(2).map_or("report", String::as_str));
+            let reference = PathBuf::from(args.get(3).map_or("", String::as_str));
+            let runs: Vec<PathBuf> = args.iter().skip(4).map(PathBuf::from).collect();
+            let opts = AnalysisOptions {
+                nc_reference: Some(grainflow_analysis::NcReference::Recording(reference)),
+                ..AnalysisOptions::default()
+            };
+            let t = Instant::now();
+            let report = grainflow_analysis::analyze(&runs, &opts).unwrap();
+            report.write(&out).unwrap();
+            println!("{} runs in {:.1} s", runs.len(), t.elapsed().as_secs_f64());
+            for r in &report.runs {
+                let v = |k: &str| r.estimate(k).and_then(|e| e.value.zip(e.error));
+                println!(
+                    "{:<16} ν {:.2} e {:.2}: ⟨ℓ⟩ {:?} N_c {:?} p_s/p_bc {:?} warnings: {}",
+                    r.name,
+                    r.scene.packing_fraction,
+                    r.scene.restitution,
+                    v("mean_l"),
+                    v("n_c"),
+                    v("p_s_over_p_bc"),
+                    r.warnings.join(" | ")
+                );
+            }
+        }
+        _ => eprintln!(
+            "usage: bench synth|sim PATH STEPS | bench analyze PATH | bench report OUT REF REC..."
+        ),
     }
 }

@@ -395,19 +395,137 @@ pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<Path
     Ok(out)
 }
 
-/// N_c over (ν, 1 − e): one colour-coded cell per run (a map of the measured points, not
-/// interpolated isolines).
+/// Band boundaries for a colour map of values in `[lo, hi]` (lo > 0): the "nice" numbers
+/// 1, 1.5, 2, 3, 5, 7 × 10^k inside the range, or six equal bands when that gives fewer
+/// than three boundaries.
+pub fn contour_levels(lo: f64, hi: f64) -> Vec<f64> {
+    let mut levels = Vec::new();
+    if lo > 0.0 && hi > lo {
+        let mut decade = 10f64.powf(lo.log10().floor());
+        while decade <= hi {
+            for m in [1.0, 1.5, 2.0, 3.0, 5.0, 7.0] {
+                let v = m * decade;
+                if v > lo && v < hi {
+                    levels.push(v);
+                }
+            }
+            decade *= 10.0;
+        }
+    }
+    if levels.len() < 3 && hi > lo {
+        levels = (1..6)
+            .map(|k| lo + (hi - lo) * f64::from(k) / 6.0)
+            .collect();
+    }
+    levels
+}
+
+/// Three significant digits, without a trailing exponent for the usual N_c range.
+fn sig3(v: f64) -> String {
+    let digits = if v.abs() >= 100.0 {
+        0
+    } else if v.abs() >= 10.0 {
+        1
+    } else {
+        2
+    };
+    format!("{v:.digits$}")
+}
+
+/// Inverse-distance-weighted (power 2) interpolation of `pts` (x, y, value) at (x, y), in
+/// coordinates scaled by `(sx, sy)`; exact at the data points.
+pub fn idw(pts: &[(f64, f64, f64)], x: f64, y: f64, sx: f64, sy: f64) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for &(px, py, v) in pts {
+        let d2 = ((x - px) / sx).powi(2) + ((y - py) / sy).powi(2);
+        if d2 < 1e-24 {
+            return v;
+        }
+        num += v / d2;
+        den += 1.0 / d2;
+    }
+    num / den
+}
+
+/// Convex hull (counter-clockwise, Andrew's monotone chain) of points given as (x, y).
+fn convex_hull(mut p: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    p.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| {
+        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+    };
+    let mut h: Vec<(f64, f64)> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = h.len();
+        let it: Box<dyn Iterator<Item = &(f64, f64)>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &q in it {
+            while h.len() >= start + 2 && cross(h[h.len() - 2], h[h.len() - 1], q) <= 0.0 {
+                h.pop();
+            }
+            h.push(q);
+        }
+        h.pop();
+    }
+    h
+}
+
+/// Whether (x, y) lies in the convex polygon `hull` (counter-clockwise), with a relative
+/// tolerance; a degenerate hull (fewer than 3 corners, collinear data) contains everything.
+fn in_hull(hull: &[(f64, f64)], x: f64, y: f64, sx: f64, sy: f64) -> bool {
+    if hull.len() < 3 {
+        return true;
+    }
+    (0..hull.len()).all(|k| {
+        let (a, b) = (hull[k], hull[(k + 1) % hull.len()]);
+        ((b.0 - a.0) / sx) * ((y - a.1) / sy) - ((b.1 - a.1) / sy) * ((x - a.0) / sx) >= -1e-9
+    })
+}
+
+/// Colour of band `k` of `n` (blue → green → yellow → red).
+fn band_colour(k: usize, n: usize) -> RGBColor {
+    let t = if n > 1 {
+        k as f64 / (n - 1) as f64
+    } else {
+        0.5
+    };
+    let stops = [
+        (0.0, (49.0, 54.0, 149.0)),
+        (0.25, (69.0, 117.0, 180.0)),
+        (0.5, (171.0, 221.0, 164.0)),
+        (0.75, (253.0, 174.0, 97.0)),
+        (1.0, (215.0, 48.0, 39.0)),
+    ];
+    let i = stops
+        .iter()
+        .rposition(|s| s.0 <= t)
+        .unwrap_or(0)
+        .min(stops.len() - 2);
+    let (t0, c0) = stops[i];
+    let (t1, c1) = stops[i + 1];
+    let u = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+    let mix = |a: f64, b: f64| (a + (b - a) * u).round() as u8;
+    RGBColor(mix(c0.0, c1.0), mix(c0.1, c1.1), mix(c0.2, c1.2))
+}
+
+/// Fig. 1: filled contours of N_c over (ν, 1 − e), interpolated on a grid by inverse-distance
+/// weighting of log N_c (axes scaled to the data range) inside the convex hull of the runs,
+/// with band boundaries drawn as contour lines, the runs overlaid as labelled points and a
+/// colour bar. With a single run only the point is drawn.
 fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
     font();
     let pts: Vec<(f64, f64, f64)> = report
         .runs
         .iter()
         .filter_map(|r| {
-            Some((
-                r.scene.packing_fraction,
-                1.0 - r.scene.restitution,
-                r.value("n_c")?,
-            ))
+            let v = r.value("n_c")?;
+            (v > 0.0).then_some((r.scene.packing_fraction, 1.0 - r.scene.restitution, v))
         })
         .collect();
     if pts.is_empty() {
@@ -424,13 +542,21 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
         c0 = c0.min(c);
         c1 = c1.max(c);
     }
-    let (px, py) = (((x1 - x0) * 0.1).max(0.01), ((y1 - y0) * 0.1).max(0.02));
+    let (px, py) = (((x1 - x0) * 0.08).max(0.01), ((y1 - y0) * 0.08).max(0.02));
+    let (sx, sy) = ((x1 - x0).max(0.01), (y1 - y0).max(0.02));
+    let levels = contour_levels(c0, c1);
+    let nb = levels.len() + 1;
+    let band = |v: f64| levels.iter().filter(|&&l| v >= l).count();
+    let hull = convex_hull(pts.iter().map(|p| (p.0, p.1)).collect());
+    let log_pts: Vec<(f64, f64, f64)> = pts.iter().map(|&(x, y, c)| (x, y, c.ln())).collect();
+
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-    let mut chart = ChartBuilder::on(&root)
+    let (left, right) = root.split_horizontally(SIZE.0 - 120);
+    let mut chart = ChartBuilder::on(&left)
         .caption(
-            format!("Fig. 1: N_c over (ν, 1 − e), colour from {c0:.2} (blue) to {c1:.2} (red)"),
-            ("sans-serif", 20),
+            "Fig. 1: contours of N_c over (ν, 1 − e) (IDW of log N_c; points: runs)",
+            ("sans-serif", 18),
         )
         .margin(15)
         .x_label_area_size(45)
@@ -444,20 +570,137 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(|x| e(x.to_string()))?;
+    if pts.len() >= 2 && !levels.is_empty() {
+        let (gx, gy) = (160usize, 110usize);
+        let (hx, hy) = ((x1 - x0) / gx as f64, (y1 - y0) / gy as f64);
+        let (hx, hy) = (hx.max(1e-6), hy.max(1e-6));
+        let cell = |i: usize, j: usize| -> Option<usize> {
+            let (x, y) = (x0 + (i as f64 + 0.5) * hx, y0 + (j as f64 + 0.5) * hy);
+            in_hull(&hull, x, y, sx, sy).then(|| band(idw(&log_pts, x, y, sx, sy).exp()))
+        };
+        let grid: Vec<Vec<Option<usize>>> = (0..gx)
+            .map(|i| (0..gy).map(|j| cell(i, j)).collect())
+            .collect();
+        let mut rects = Vec::new();
+        let mut edges = Vec::new();
+        for i in 0..gx {
+            for j in 0..gy {
+                let Some(b) = grid[i][j] else { continue };
+                let (xa, ya) = (x0 + i as f64 * hx, y0 + j as f64 * hy);
+                rects.push(Rectangle::new(
+                    [(xa, ya), (xa + hx, ya + hy)],
+                    band_colour(b, nb).filled(),
+                ));
+                if i + 1 < gx && grid[i + 1][j].is_some_and(|o| o != b) {
+                    edges.push(vec![(xa + hx, ya), (xa + hx, ya + hy)]);
+                }
+                if j + 1 < gy && grid[i][j + 1].is_some_and(|o| o != b) {
+                    edges.push(vec![(xa, ya + hy), (xa + hx, ya + hy)]);
+                }
+            }
+        }
+        chart.draw_series(rects).map_err(|x| e(x.to_string()))?;
+        chart
+            .draw_series(
+                edges
+                    .into_iter()
+                    .map(|seg| PathElement::new(seg, BLACK.stroke_width(1))),
+            )
+            .map_err(|x| e(x.to_string()))?;
+    }
     chart
-        .draw_series(pts.iter().map(|&(x, y, c)| {
-            let t = if c1 > c0 { (c - c0) / (c1 - c0) } else { 0.5 };
-            let col = RGBColor((255.0 * t) as u8, 60, (255.0 * (1.0 - t)) as u8);
-            Circle::new((x, y), 12, col.filled())
-        }))
+        .draw_series(
+            pts.iter()
+                .map(|&(x, y, c)| Circle::new((x, y), 6, band_colour(band(c), nb).filled())),
+        )
         .map_err(|x| e(x.to_string()))?;
     chart
         .draw_series(
-            pts.iter().map(|&(x, y, c)| {
-                Text::new(format!("{c:.2}"), (x, y), ("sans-serif", 13).into_font())
-            }),
+            pts.iter()
+                .map(|&(x, y, _)| Circle::new((x, y), 6, BLACK.stroke_width(2))),
         )
+        .map_err(|x| e(x.to_string()))?;
+    chart
+        .draw_series(pts.iter().map(|&(x, y, c)| {
+            EmptyElement::at((x, y)) + Text::new(sig3(c), (8, -18), ("sans-serif", 14).into_font())
+        }))
+        .map_err(|x| e(x.to_string()))?;
+    // Colour bar: one box per band with its range.
+    let bar = right.margin(60, 60, 10, 10);
+    let (_, bh) = bar.dim_in_pixel();
+    let step = (bh as i32 / nb as i32).max(12);
+    for k in 0..nb {
+        let top = (bh as i32) - (k as i32 + 1) * step;
+        bar.draw(&Rectangle::new(
+            [(0, top), (24, top + step)],
+            band_colour(k, nb).filled(),
+        ))
+        .map_err(|x| e(x.to_string()))?;
+        let label = match (k.checked_sub(1).map(|i| levels[i]), levels.get(k)) {
+            (None, Some(h)) => format!("< {}", sig3(*h)),
+            (Some(l), Some(h)) => format!("{}–{}", sig3(l), sig3(*h)),
+            (Some(l), None) => format!("≥ {}", sig3(l)),
+            (None, None) => "all".to_owned(),
+        };
+        bar.draw(&Text::new(
+            label,
+            (30, top + step / 2 - 7),
+            ("sans-serif", 13).into_font(),
+        ))
+        .map_err(|x| e(x.to_string()))?;
+    }
+    right
+        .draw(&Text::new("N_c", (10, 30), ("sans-serif", 16).into_font()))
         .map_err(|x| e(x.to_string()))?;
     root.present().map_err(|x| e(x.to_string()))?;
     Ok(true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn contour_levels_are_nice_numbers_inside_the_range() {
+        assert_eq!(
+            contour_levels(1.8, 40.0),
+            vec![2.0, 3.0, 5.0, 7.0, 10.0, 15.0, 20.0, 30.0]
+        );
+        // A narrow range: six equal bands.
+        let l = contour_levels(2.0, 2.6);
+        assert_eq!(l.len(), 5);
+        assert!((l[0] - 2.1).abs() < 1e-12 && (l[4] - 2.5).abs() < 1e-12);
+        assert!(contour_levels(2.0, 2.0).is_empty());
+    }
+
+    #[test]
+    fn inverse_distance_weighting_is_exact_at_the_data_and_bounded_between() {
+        let pts = [
+            (0.5, 0.0, 2.0),
+            (0.8, 0.0, 40.0),
+            (0.5, 1.0, 4.0),
+            (0.8, 1.0, 100.0),
+        ];
+        for &(x, y, v) in &pts {
+            assert_eq!(idw(&pts, x, y, 0.3, 1.0), v);
+        }
+        let mid = idw(&pts, 0.65, 0.5, 0.3, 1.0);
+        // Equidistant from all four: their mean.
+        assert!((mid - 36.5).abs() < 1e-12, "{mid}");
+    }
+
+    #[test]
+    fn hull_contains_its_inside_only() {
+        let h = convex_hull(vec![
+            (0.0, 0.0),
+            (1.0, 0.0),
+            (1.0, 1.0),
+            (0.0, 1.0),
+            (0.5, 0.5),
+        ]);
+        assert_eq!(h.len(), 4);
+        assert!(in_hull(&h, 0.5, 0.5, 1.0, 1.0));
+        assert!(in_hull(&h, 1.0, 0.5, 1.0, 1.0));
+        assert!(!in_hull(&h, 1.1, 0.5, 1.0, 1.0));
+    }
 }

@@ -245,6 +245,7 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
     let mut estimates = Vec::new();
     let mut full: HashMap<String, f64> = HashMap::new();
     let mut loo: Vec<HashMap<String, f64>> = vec![HashMap::new(); blocks];
+    let mut unconverged: Vec<String> = Vec::new();
     for (spec, cols) in specs.iter().zip(&columns) {
         for (s, c) in spec.iter().zip(cols) {
             let mut bs = BlockSums::new(blocks);
@@ -271,10 +272,11 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
                 && !b.converged
                 && vals.len() >= 8
             {
-                warnings.push(format!(
-                    "{}: blocking found no plateau ({} samples); the error bar may be underestimated",
+                unconverged.push(format!(
+                    "{} ({} samples, blocks of {})",
                     s.name,
-                    vals.len()
+                    vals.len(),
+                    b.block_size
                 ));
             }
             estimates.push(Estimate {
@@ -286,6 +288,15 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
                 kind: crate::run::EstimateKind::Mean,
             });
         }
+    }
+    if !unconverged.is_empty() {
+        warnings.push(format!(
+            "blocking found no plateau for {}: their errors are the largest blocking estimate, \
+             a lower bound of the true standard error (the series is correlated over more than \
+             a quarter of the run); analyse a longer run (more strain after the warm-up) for \
+             converged error bars",
+            unconverged.join(", ")
+        ));
     }
     for s in &scalars {
         if let Some(v) = finite(s.value) {

@@ -190,6 +190,24 @@ mod tests {
     }
 
     #[test]
+    fn a_drifting_series_finds_no_plateau_and_reports_the_largest_blocking_error() {
+        // A linear trend: the block means keep their spread, the naive SE of level k grows
+        // like 2^{k/2}, the criterion 2^{3k} > 2n (SE_k/SE_0)⁴ is never met with ≥ 4 blocks.
+        let x: Vec<f64> = (0..4096).map(f64::from).collect();
+        let b = blocking(&x).unwrap();
+        assert!(!b.converged);
+        let mut data = x.clone();
+        let mut largest: f64 = 0.0;
+        while data.len() >= MIN_BLOCKS {
+            let (_, v) = mean_var(&data);
+            largest = largest.max((v / data.len() as f64).sqrt());
+            data = data.chunks_exact(2).map(|p| 0.5 * (p[0] + p[1])).collect();
+        }
+        assert_eq!(b.error, largest);
+        assert_eq!(b.block_size, 1024);
+    }
+
+    #[test]
     fn jackknife_of_the_mean_is_the_standard_error_of_block_means() {
         let loo = [Some(1.0), Some(2.0), Some(3.0), None];
         let e = jackknife_error(&loo).unwrap();

@@ -929,6 +929,49 @@ fn n_c_is_two_on_the_reference_and_null_without_one() {
     assert!((l1 - 1.55).abs() < 0.02 * 1.55, "⟨ℓ⟩ {l1}");
 }
 
+/// A temperature that grows through the run has no steady state: blocking finds no plateau,
+/// and the warning names the series, the error used (a lower bound) and the remedy.
+#[test]
+fn unconverged_error_bars_are_flagged_with_what_to_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("drift.mcap");
+    let n = 50;
+    let steps = 512u64;
+    let h = synthetic::header(vec![1.0; n], 10.0, 10.0, 0.9, 0.0, 1e-3, steps, 0);
+    let mut rng = Rng::new(3);
+    let s: Vec<proto::Step> = (0..steps)
+        .map(|k| {
+            let amp = 1.0 + k as f64 / 50.0;
+            let x: Vec<f64> = (0..n).map(|_| rng.uniform() * 10.0).collect();
+            let y: Vec<f64> = (0..n).map(|_| rng.uniform() * 10.0).collect();
+            let vx: Vec<f64> = (0..n).map(|_| amp * rng.normal()).collect();
+            let vy: Vec<f64> = (0..n).map(|_| amp * rng.normal()).collect();
+            synthetic::step(&h, k, x, y, vx, vy, &[])
+        })
+        .collect();
+    synthetic::write(&path, &h, s, small_chunks()).unwrap();
+    let run = analyze_run(&path, &opts()).unwrap();
+    let w = run
+        .warnings
+        .iter()
+        .find(|w| w.contains("no plateau"))
+        .unwrap_or_else(|| panic!("no blocking warning in {:?}", run.warnings));
+    assert!(w.contains("dv2 (512 samples"), "{w}");
+    assert!(w.contains("lower bound") && w.contains("longer run"), "{w}");
+    // The error is the largest blocking estimate, far above the naive standard error.
+    let e = run.estimate("dv2").unwrap().error.unwrap();
+    let dv2: Vec<f64> = run
+        .timeseries
+        .column("dv2")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    let b = grainflow_analysis::stats::blocking(&dv2).unwrap();
+    assert!(!b.converged && e == b.error, "{e} vs {b:?}");
+}
+
 #[test]
 fn report_writes_tables_and_figures() {
     let dir = tempfile::tempdir().unwrap();

@@ -411,7 +411,11 @@ impl Observable for ForceCorrelation {
         let range = integration_bins(self.bin, &c, Some(&c_err), &np);
         let full = range.as_ref().and_then(|r| {
             let l = mean_length_over(&ell, &c, r)?;
-            Some((l, ell[r[0]] - 0.5 * self.bin, ell[*r.last()?] + 0.5 * self.bin))
+            Some((
+                l,
+                ell[r[0]] - 0.5 * self.bin,
+                ell[*r.last()?] + 0.5 * self.bin,
+            ))
         });
         let loo_l: Vec<Option<f64>> = loo_c
             .iter()
@@ -545,7 +549,10 @@ mod tests {
             *v = Some(1e-3);
         }
         let (_, a2, b2) = mean_length(&ell, bin, &late, Some(&err), &pairs).unwrap();
-        assert!((a2 - 0.8).abs() < 1e-9 && (b2 - 8.0).abs() < 1e-9, "{a2} {b2}");
+        assert!(
+            (a2 - 0.8).abs() < 1e-9 && (b2 - 8.0).abs() < 1e-9,
+            "{a2} {b2}"
+        );
         // Sparse bins are skipped, not counted as noise or integrated.
         let mut sparse = pairs.clone();
         sparse[5] = 1.0;
