@@ -36,5 +36,7 @@ pub mod synthetic;
 
 pub use error::{AnalysisError, Result};
 pub use options::{AnalysisOptions, NcReference, RunContext, Selection};
+/// The polars version the frames and tables are built with (for reading them back).
+pub use polars;
 pub use report::{AnalysisReport, Written, analyze};
 pub use run::{Estimate, EstimateKind, RunResult, analyze_run};

@@ -86,6 +86,15 @@ impl AnalyzeArgs {
 pub fn run(args: &AnalyzeArgs) -> anyhow::Result<()> {
     let opts = args.options()?;
     let report = grainflow_analysis::analyze(&args.recordings, &opts).context("analysis failed")?;
+    // Warnings also go to stderr, so that they are seen with --json too.
+    for run in &report.runs {
+        for w in &run.warnings {
+            eprintln!("warning: {}: {w}", run.name);
+        }
+    }
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
     let written = report
         .write(&args.out)
         .with_context(|| format!("cannot write the results to {}", args.out.display()))?;

@@ -1,0 +1,391 @@
+//! `grainflow analyze` and `grainflow export` end to end: the binary on synthetic recordings
+//! with known content (isolated binary collisions, `grainflow_analysis::synthetic`), clean,
+//! truncated and broken inputs. Every failure must be a clear message and exit code 1, never a
+//! panic; a truncated recording is analysed up to its cut with a warning.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use grainflow_analysis::polars::prelude::*;
+use grainflow_analysis::synthetic;
+use grainflow_format::{WriterOptions, proto};
+
+fn grainflow(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_grainflow"))
+        .args(args)
+        .output()
+        .expect("run grainflow")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// A failed command: exit code 1, an `error:` line mentioning every `needles`, no panic.
+fn assert_clean_failure(o: &Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "stdout {} stderr {err}",
+        stdout(o)
+    );
+    assert!(err.starts_with("error:"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "{n:?} not in {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+/// 60 steps (10 of warm-up) of 40 grains in isolated pairs `separation` apart, in chunks of
+/// 7 steps.
+fn recording(dir: &Path, name: &str, e: f64, separation: f64) -> PathBuf {
+    let path = dir.join(name);
+    let h = synthetic::header(vec![1.0; 40], 12.0, 12.0, e, 1.0, 1e-3, 60, 10);
+    let steps: Vec<proto::Step> = synthetic::binary_pair_steps(&h, 60, separation, 5).collect();
+    let opts = WriterOptions {
+        flush_every_steps: 7,
+        ..WriterOptions::default()
+    };
+    synthetic::write(&path, &h, steps, opts).unwrap();
+    path
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn parquet(path: &Path) -> DataFrame {
+    let f = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    ParquetReader::new(f).finish().unwrap()
+}
+
+fn names(df: &DataFrame) -> Vec<String> {
+    df.get_column_names()
+        .iter()
+        .map(|c| c.as_str().to_owned())
+        .collect()
+}
+
+/// The summary columns documented in docs/analysis.md ("Outputs"), each with `_err` for the
+/// estimates.
+const SCENE: &[&str] = &[
+    "run",
+    "path",
+    "grain_count",
+    "packing_fraction",
+    "restitution",
+    "shear_rate",
+    "dt",
+    "box_x",
+    "box_y",
+    "first_step",
+    "last_step",
+    "steps_analysed",
+    "truncated",
+    "warnings",
+];
+const ESTIMATES: &[&str] = &[
+    "p_s",
+    "s_s",
+    "p_bc",
+    "s_bc",
+    "p_k",
+    "s_k",
+    "stress_check",
+    "dv2",
+    "p_star",
+    "contacts",
+    "z",
+    "new_contacts",
+    "omega",
+    "dv1dv2",
+    "f2",
+    "force_bearing",
+    "clusters",
+    "cluster_mean",
+    "cluster_mean_w",
+    "cluster_max",
+    "cluster_fraction",
+    "mean_l",
+    "p_s_over_p_bc",
+    "s_s_over_s_bc",
+    "chi",
+    "p_kt",
+    "p_s_over_p_star",
+    "p_bc_over_p_star",
+    "p_kt_over_p_star",
+    "p_kt_over_p_bc",
+    "vcorr",
+    "p_total",
+    "n_c",
+];
+
+#[test]
+fn analyze_writes_the_documented_tables_and_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = recording(dir.path(), "ref.mcap", 0.92, 1.02);
+    let other = recording(dir.path(), "wide.mcap", 0.5, 1.52);
+    let out = dir.path().join("out");
+    let o = grainflow(&[
+        "analyze",
+        s(&reference),
+        s(&other),
+        "--out",
+        s(&out),
+        "--nc-reference",
+        s(&reference),
+        "--force-corr-stride",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("n_c") && text.contains("wrote"), "{text}");
+
+    let summary = parquet(&out.join("summary.parquet"));
+    assert_eq!(summary.height(), 2);
+    let cols = names(&summary);
+    for c in SCENE {
+        assert!(cols.iter().any(|x| x == c), "summary lacks {c}: {cols:?}");
+    }
+    for c in ESTIMATES {
+        for name in [(*c).to_owned(), format!("{c}_err")] {
+            assert!(cols.contains(&name), "summary lacks {name}");
+        }
+    }
+    // The same columns in CSV and JSON; units of every column in columns.csv.
+    let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert_eq!(header, cols.iter().map(String::as_str).collect::<Vec<_>>());
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let rows = json.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    // N_c = 2 on the reference run by construction; isolated pairs 1.52 σ apart against
+    // 1.02 σ: 2 (1.55 / 1.05)² with the bin centres of 0.1 σ bins (2 % for noise bins).
+    assert_eq!(rows[0]["n_c"], 2.0);
+    let nc = rows[1]["n_c"].as_f64().unwrap();
+    let want = 2.0 * (1.55f64 / 1.05).powi(2);
+    assert!((nc - want).abs() < 0.04 * want, "N_c {nc} vs {want}");
+    let units = std::fs::read_to_string(out.join("columns.csv")).unwrap();
+    assert!(units.lines().any(|l| l.starts_with("p_s,m/t²")), "{units}");
+    assert_eq!(units.lines().count(), cols.len() + 1);
+
+    for run in ["ref", "wide"] {
+        let ts = parquet(&out.join(run).join("timeseries.parquet"));
+        // Warm-up (10 steps) skipped by default.
+        assert_eq!(ts.height(), 50);
+        let tc = names(&ts);
+        for c in [
+            "step", "time", "strain", "p_s", "p_bc", "dv2", "omega", "dv1dv2",
+        ] {
+            assert!(tc.iter().any(|x| x == c), "timeseries lacks {c}: {tc:?}");
+        }
+        let fc = parquet(&out.join(run).join("force_corr.parquet"));
+        assert_eq!(names(&fc), ["ell", "c", "c_err", "ff", "pairs", "in_range"]);
+        let binned = parquet(&out.join(run).join("timeseries_binned.parquet"));
+        assert!(names(&binned).starts_with(&["step_start".into(), "steps".into()]));
+        for f in [
+            "cluster_sizes.parquet",
+            "network_snapshot.parquet",
+            "timeseries.png",
+            "temperature.png",
+            "force_corr.png",
+            "network.png",
+        ] {
+            assert!(out.join(run).join(f).is_file(), "{run}/{f} missing");
+        }
+    }
+    for f in [
+        "fig3_ratios.png",
+        "fig4_pressures.png",
+        "fig5_nc.png",
+        "fig1_nc_map.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+}
+
+#[test]
+fn analyze_json_prints_the_summary_and_warnings_go_to_stderr() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = recording(dir.path(), "run.mcap", 0.92, 1.02);
+    let out = dir.path().join("out");
+    let o = grainflow(&[
+        "analyze",
+        s(&rec),
+        "--out",
+        s(&out),
+        "--json",
+        "--no-figures",
+        "--steps",
+        "20..40",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v[0]["first_step"], 20);
+    assert_eq!(v[0]["last_step"], 39);
+    assert_eq!(v[0]["steps_analysed"], 20);
+    // No N_c reference: n_c is null (never NaN) and the user is told.
+    assert!(v[0]["n_c"].is_null());
+    assert!(
+        stderr(&o).contains("warning: no N_c reference"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.join("fig1_nc_map.png").exists());
+}
+
+#[test]
+fn analyze_reports_bad_input_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = recording(dir.path(), "run.mcap", 0.92, 1.02);
+    let out = dir.path().join("out");
+    let missing = dir.path().join("missing.mcap");
+    assert_clean_failure(
+        &grainflow(&["analyze", s(&missing), "--out", s(&out)]),
+        &["missing.mcap"],
+    );
+    // An empty range names what was asked, what the file holds and the warm-up.
+    assert_clean_failure(
+        &grainflow(&["analyze", s(&rec), "--out", s(&out), "--steps", "100..200"]),
+        &["no steps left", "100..", "0..=59"],
+    );
+    assert_clean_failure(
+        &grainflow(&["analyze", s(&rec), "--out", s(&out), "--steps", "0..5"]),
+        &["warm-up ends at step 10", "--include-warmup"],
+    );
+    assert_clean_failure(
+        &grainflow(&[
+            "analyze",
+            s(&rec),
+            "--out",
+            s(&out),
+            "--nc-reference",
+            s(&missing),
+        ]),
+        &["N_c reference", "missing.mcap", "does not exist"],
+    );
+    assert_clean_failure(
+        &grainflow(&["analyze", s(&rec), "--out", s(&out), "--steps", "abc"]),
+        &["--steps", "A..B"],
+    );
+    assert_clean_failure(
+        &grainflow(&["analyze", s(&rec), "--out", s(&out), "--vcorr-radius=-1"]),
+        &["vcorr radius"],
+    );
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"not a recording").unwrap();
+    assert_clean_failure(
+        &grainflow(&["analyze", s(&junk), "--out", s(&out)]),
+        &["junk.mcap"],
+    );
+    // Nothing was written by the failed runs.
+    assert!(!out.join("summary.parquet").exists());
+}
+
+#[test]
+fn truncated_recordings_are_analysed_and_exported_up_to_the_cut_with_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = recording(dir.path(), "run.mcap", 0.92, 1.02);
+    let bytes = std::fs::read(&rec).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let out = dir.path().join("out");
+    let o = grainflow(&[
+        "analyze",
+        s(&cut),
+        "--out",
+        s(&out),
+        "--json",
+        "--no-figures",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("truncated recording"), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v[0]["truncated"], true);
+    let last = v[0]["last_step"].as_u64().unwrap();
+    assert!((10..59).contains(&last), "last step {last}");
+    assert!(v[0]["warnings"].as_str().unwrap().contains("truncated"));
+
+    let frames = dir.path().join("frames");
+    let o = grainflow(&["export", s(&cut), "--parquet", s(&frames)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning: truncated"), "{}", stderr(&o));
+    let steps = parquet(&frames.join("steps.parquet"));
+    assert_eq!(steps.height() as u64, last - 10 + 1);
+}
+
+#[test]
+fn export_writes_the_documented_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = recording(dir.path(), "run.mcap", 0.92, 1.02);
+    let frames = dir.path().join("frames");
+    let o = grainflow(&[
+        "export",
+        s(&rec),
+        "--parquet",
+        s(&frames),
+        "--steps",
+        "10..20",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("exported 10 steps"), "{}", stdout(&o));
+    let steps = parquet(&frames.join("steps.parquet"));
+    let grains = parquet(&frames.join("grains.parquet"));
+    let contacts = parquet(&frames.join("contacts.parquet"));
+    assert_eq!(steps.height(), 10);
+    assert_eq!(grains.height(), 10 * 40);
+    // 20 pairs in contact per step.
+    assert_eq!(contacts.height(), 10 * 20);
+    assert_eq!(names(&grains), grainflow_analysis::frames::GRAIN_COLUMNS);
+    assert_eq!(
+        names(&contacts),
+        grainflow_analysis::frames::CONTACT_COLUMNS
+    );
+    for c in [
+        "step",
+        "time",
+        "strain",
+        "lees_edwards_offset",
+        "contacts",
+        "online_static_xx",
+    ] {
+        assert!(names(&steps).iter().any(|x| x == c), "steps lacks {c}");
+    }
+    // The first exported step has no previous step read: was_active_prev is null there only.
+    let w = contacts.column("was_active_prev").unwrap().bool().unwrap();
+    assert_eq!(w.null_count(), 20);
+    assert_eq!(w.get(0), None);
+    assert!(w.get(20).is_some());
+    // Values: grain 1 sits 1.02 σ from grain 0 (isolated pairs).
+    let x: Vec<f64> = grains
+        .column("x")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    let y: Vec<f64> = grains
+        .column("y")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    assert!(((x[1] - x[0]).hypot(y[1] - y[0]) - 1.02).abs() < 1e-12);
+
+    let missing = dir.path().join("missing.mcap");
+    assert_clean_failure(
+        &grainflow(&["export", s(&missing), "--parquet", s(&frames)]),
+        &["missing.mcap"],
+    );
+    assert_clean_failure(
+        &grainflow(&["export", s(&rec), "--parquet", s(&frames), "--time", "5..6"]),
+        &["no steps left"],
+    );
+}
