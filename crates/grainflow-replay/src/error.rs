@@ -6,6 +6,10 @@ pub enum ReplayError {
     /// The recording could not be read.
     #[error(transparent)]
     Format(#[from] grainflow_format::FormatError),
+    /// The analysis crate refused the recording (unusable header, a step inconsistent with
+    /// it) while computing the series.
+    #[error(transparent)]
+    Analysis(#[from] grainflow_analysis::AnalysisError),
     /// The rerun SDK refused to create the stream (bad URL, no viewer binary, file not writable).
     #[error("rerun: {0}")]
     Rerun(String),

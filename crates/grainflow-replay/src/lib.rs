@@ -18,7 +18,7 @@
 //! | `/grains` | Points2D | grain centres, radii D/2 in σ, colours |
 //! | `/grains/images` | Points2D | periodic images within one diameter of the cell |
 //! | `/contacts` | LineStrips2D | centre-to-centre segments of active contacts, width ∝ force |
-//! | `/series/<name>` | Scalars | time series (see [`series`]) |
+//! | `/series/<name>` | Scalars | time series, the analysis crate's definitions (see [`series`]) |
 
 pub mod colour;
 pub mod error;
@@ -28,4 +28,5 @@ pub mod stream;
 
 pub use colour::ColourBy;
 pub use error::ReplayError;
-pub use stream::{ReplayOptions, ReplaySummary, Target, replay};
+pub use series::Series;
+pub use stream::{ReplayOptions, ReplaySummary, Target, Timings, replay};

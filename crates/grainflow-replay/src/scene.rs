@@ -1,7 +1,7 @@
 //! Geometry of one logged frame: the grain disks, their periodic images near the cell's edges,
 //! and the contact segments, all in scene units (σ).
 
-use grainflow_format::proto;
+use grainflow_analysis::frames::StepData;
 
 /// The box, from the run header.
 #[derive(Debug, Clone, Copy)]
@@ -46,41 +46,36 @@ pub fn images(
 
 /// Centre-to-centre segment of each active contact, from grain i along the solver's normal to
 /// j's image: length (D_i + D_j)/2 + gap (the mid-step geometry the impulse acted on).
-pub fn contact_segments(
-    c: &proto::Contacts,
-    x: &[f64],
-    y: &[f64],
-    diameter: &[f64],
-) -> Vec<[[f32; 2]; 2]> {
-    (0..c.i.len())
+pub fn contact_segments(sd: &StepData<'_>, diameter: &[f64]) -> Vec<[[f32; 2]; 2]> {
+    (0..sd.ci.len())
         .map(|k| {
-            let (i, j) = (c.i[k] as usize, c.j[k] as usize);
+            let (i, j) = (sd.ci[k] as usize, sd.cj[k] as usize);
             let len = 0.5
                 * (diameter.get(i).copied().unwrap_or(1.0)
                     + diameter.get(j).copied().unwrap_or(1.0))
-                + c.gap[k];
+                + sd.gap[k];
             let (xi, yi) = (
-                x.get(i).copied().unwrap_or(0.0),
-                y.get(i).copied().unwrap_or(0.0),
+                sd.x.get(i).copied().unwrap_or(0.0),
+                sd.y.get(i).copied().unwrap_or(0.0),
             );
             [
                 [xi as f32, yi as f32],
-                [(xi + len * c.nx[k]) as f32, (yi + len * c.ny[k]) as f32],
+                [(xi + len * sd.nx[k]) as f32, (yi + len * sd.ny[k]) as f32],
             ]
         })
         .collect()
 }
 
 /// Total contact force on each grain, |Σ ±P n̂| / Δt (j receives +P n̂, i receives −P n̂).
-pub fn force_magnitudes(c: &proto::Contacts, n: usize, dt: f64) -> Vec<f64> {
+pub fn force_magnitudes(sd: &StepData<'_>, n: usize, dt: f64) -> Vec<f64> {
     let mut fx = vec![0.0; n];
     let mut fy = vec![0.0; n];
-    for k in 0..c.i.len() {
-        let (i, j) = (c.i[k] as usize, c.j[k] as usize);
+    for k in 0..sd.ci.len() {
+        let (i, j) = (sd.ci[k] as usize, sd.cj[k] as usize);
         if i >= n || j >= n {
             continue;
         }
-        let (px, py) = (c.impulse[k] * c.nx[k] / dt, c.impulse[k] * c.ny[k] / dt);
+        let (px, py) = (sd.impulse[k] * sd.nx[k] / dt, sd.impulse[k] * sd.ny[k] / dt);
         fx[j] += px;
         fy[j] += py;
         fx[i] -= px;
@@ -112,20 +107,33 @@ mod tests {
 
     #[test]
     fn contact_forces_cancel_in_pairs() {
-        let c = proto::Contacts {
-            i: vec![0],
-            j: vec![1],
-            nx: vec![0.6],
-            ny: vec![0.8],
-            gap: vec![0.0],
-            impulse: vec![2.0],
-            normal_velocity_pre: vec![-1.0],
-            image_x: vec![0],
-            image_y: vec![0],
+        let (x, y) = ([1.0, 2.0, 0.0], [1.0, 1.0, 0.0]);
+        let zeros = [0.0; 3];
+        let sd = StepData {
+            step: 0,
+            time: 0.0,
+            strain: 0.0,
+            delta: 0.0,
+            diag: grainflow_format::proto::Diagnostics::default(),
+            x: &x,
+            y: &y,
+            vx: &zeros,
+            vy: &zeros,
+            ci: &[0],
+            cj: &[1],
+            nx: &[0.6],
+            ny: &[0.8],
+            gap: &[0.0],
+            impulse: &[2.0],
+            u_pre: &[-1.0],
+            image_x: &[0],
+            image_y: &[0],
+            was_active_prev: &[false],
+            has_prev: false,
         };
-        let f = force_magnitudes(&c, 3, 0.5);
+        let f = force_magnitudes(&sd, 3, 0.5);
         assert_eq!(f, vec![4.0, 4.0, 0.0]);
-        let seg = contact_segments(&c, &[1.0, 2.0, 0.0], &[1.0, 1.0, 0.0], &[1.0, 1.0, 1.0]);
+        let seg = contact_segments(&sd, &[1.0, 1.0, 1.0]);
         assert_eq!(seg, vec![[[1.0, 1.0], [1.6, 1.8]]]);
     }
 }

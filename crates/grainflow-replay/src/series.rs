@@ -1,21 +1,33 @@
 //! Time series logged beside the picture, one value per recorded step.
 //!
-//! | name | meaning | units |
-//! |---|---|---|
-//! | `p_s` | static pressure ½ tr Σ^s (paper Eq. 3), as recorded by the simulator | stress |
-//! | `p_bc` | collisional pressure ½ tr Σ^bc (Eq. 4), as recorded | stress |
-//! | `p_k` | kinetic pressure Σ m \|δv\|² / (2A) | stress |
-//! | `temperature` | granular temperature ⟨\|δv\|²⟩ per grain | velocity² |
-//! | `sweeps` | Gauss–Seidel sweeps of the step | count |
-//! | `max_overlap` | largest overlap at the end of the step | σ |
+//! The stresses and the temperature are the analysis crate's own per-step series (its
+//! [`Stress`] and [`Temperature`] observables run on the same polars batches as
+//! `grainflow analyze`), so a replay plots exactly the numbers of the analysis' time-series
+//! table; the solver statistics are the simulator's, as recorded.
+//!
+//! | name | meaning | source | units |
+//! |---|---|---|---|
+//! | `p_s` | static pressure ½ tr Σ^s (paper Eq. 3) | analysis `stress` → `p_s` | stress |
+//! | `p_bc` | collisional pressure ½ tr Σ^bc (Eq. 4) | analysis `stress` → `p_bc` | stress |
+//! | `p_k` | kinetic pressure Σ m \|δv\|² / (2A) | analysis `stress` → `p_k` | stress |
+//! | `temperature` | granular temperature δv² = ⟨\|δv\|²⟩ per grain | analysis `temperature` → `dv2` | velocity² |
+//! | `sweeps` | Gauss–Seidel sweeps of the step | recorded solver stats | count |
+//! | `max_overlap` | largest overlap at the end of the step | recorded solver stats | σ |
+//!
+//! A value the analysis leaves empty (not finite) is logged as NaN.
 
+use grainflow_analysis::frames::Batch;
+use grainflow_analysis::observable::Observable;
+use grainflow_analysis::observables::stress::Stress;
+use grainflow_analysis::observables::temperature::Temperature;
+use grainflow_analysis::{AnalysisError, RunContext};
 use grainflow_format::proto;
 
 /// Names of the series, in logging order.
 pub const NAMES: [&str; 6] = ["p_s", "p_bc", "p_k", "temperature", "sweeps", "max_overlap"];
 
 /// Collected series: step index, strain, and one column per name.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone)]
 pub struct Series {
     /// Step index of each row.
     pub step: Vec<i64>,
@@ -26,40 +38,85 @@ pub struct Series {
 }
 
 impl Series {
-    /// Appends the values of one step.
-    pub fn push(&mut self, s: &proto::Step, scene: &proto::ResolvedScene) {
-        let d = s.diagnostics.unwrap_or_default();
-        let solver = s.solver.unwrap_or_default();
-        let (p_k, temperature) = s.grains.as_ref().map_or((0.0, 0.0), |g| kinetic(g, scene));
-        let row = [
-            0.5 * (d.static_xx + d.static_yy),
-            0.5 * (d.collisional_xx + d.collisional_yy),
-            p_k,
-            temperature,
-            f64::from(solver.sweeps),
-            solver.max_overlap,
-        ];
-        self.step.push(i64::try_from(s.step).unwrap_or(i64::MAX));
-        self.strain.push(s.strain);
+    /// The column of series `name` (one of [`NAMES`]).
+    pub fn get(&self, name: &str) -> Option<&[f64]> {
+        NAMES
+            .iter()
+            .position(|n| *n == name)
+            .map(|k| self.values[k].as_slice())
+    }
+
+    /// Appends one row.
+    pub fn push(&mut self, step: u64, strain: f64, row: [f64; 6]) {
+        self.step.push(i64::try_from(step).unwrap_or(i64::MAX));
+        self.strain.push(strain);
         for (col, v) in self.values.iter_mut().zip(row) {
             col.push(v);
         }
     }
 }
 
-/// Kinetic pressure Σ m |δv|² / (2A) and temperature ⟨|δv|²⟩ with δv = v − γ̇ (y − box_y/2) x̂.
-fn kinetic(g: &proto::Grains, scene: &proto::ResolvedScene) -> (f64, f64) {
-    let n = g.x.len();
-    if n == 0 {
-        return (0.0, 0.0);
+/// Evaluates the analysis crate's stress and temperature observables on a batch and returns,
+/// per step of the batch, the first four series of [`NAMES`] (the solver statistics are
+/// added by the caller from the recorded steps).
+pub struct Evaluator {
+    stress: Stress,
+    temperature: Temperature,
+    /// Output column of `p_s`, `p_bc`, `p_k` in the stress observable's series.
+    stress_cols: [usize; 3],
+    /// Output column of `dv2` in the temperature observable's series.
+    dv2_col: usize,
+}
+
+fn column_of(obs: &dyn Observable, name: &str) -> usize {
+    obs.series()
+        .iter()
+        .position(|s| s.name == name)
+        .unwrap_or_else(|| {
+            panic!(
+                "the analysis' {} observable has no series {name}",
+                obs.name()
+            )
+        })
+}
+
+impl Default for Evaluator {
+    fn default() -> Self {
+        let (stress, temperature) = (Stress, Temperature);
+        Self {
+            stress_cols: ["p_s", "p_bc", "p_k"].map(|n| column_of(&stress, n)),
+            dv2_col: column_of(&temperature, "dv2"),
+            stress,
+            temperature,
+        }
     }
-    let (mut mv2, mut v2) = (0.0, 0.0);
-    for k in 0..n {
-        let dvx = g.vx[k] - scene.shear_rate * (g.y[k] - 0.5 * scene.box_y);
-        let sq = dvx * dvx + g.vy[k] * g.vy[k];
-        mv2 += scene.mass.get(k).copied().unwrap_or(0.0) * sq;
-        v2 += sq;
+}
+
+impl Evaluator {
+    /// `[p_s, p_bc, p_k, temperature]` of every step of `batch`, in order.
+    pub fn evaluate(
+        &mut self,
+        batch: &Batch,
+        ctx: &RunContext,
+    ) -> Result<Vec<[f64; 4]>, AnalysisError> {
+        let st = self.stress.process(batch, ctx)?;
+        let te = self.temperature.process(batch, ctx)?;
+        let get = |col: &[Option<f64>], k: usize| col.get(k).copied().flatten().unwrap_or(f64::NAN);
+        Ok((0..batch.len())
+            .map(|k| {
+                [
+                    get(&st[self.stress_cols[0]], k),
+                    get(&st[self.stress_cols[1]], k),
+                    get(&st[self.stress_cols[2]], k),
+                    get(&te[self.dv2_col], k),
+                ]
+            })
+            .collect())
     }
-    let area = scene.box_x * scene.box_y;
-    (mv2 / (2.0 * area), v2 / n as f64)
+}
+
+/// The recorded solver statistics of a step: `[sweeps, max_overlap]`.
+pub fn solver_row(s: &proto::Step) -> [f64; 2] {
+    let solver = s.solver.unwrap_or_default();
+    [f64::from(solver.sweeps), solver.max_overlap]
 }

@@ -2,8 +2,11 @@
 
 use std::collections::VecDeque;
 use std::path::PathBuf;
+use std::time::Instant;
 
+use grainflow_analysis::frames::{FrameBuilder, StepData};
 use grainflow_analysis::observables::networks::UnionFind;
+use grainflow_analysis::{AnalysisOptions, RunContext, Selection};
 use grainflow_format::{Recording, StepRange, proto};
 use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, TimeSeriesView, Vertical};
 use rerun::{Boxes2D, LineStrips2D, Points2D, RecordingStream, Scalars, TimeColumn};
@@ -67,9 +70,40 @@ pub struct ReplaySummary {
     pub span: (u64, u64),
     /// Set when the recording was truncated (the replay stops at the truncation).
     pub truncated: Option<String>,
+    /// The time series as logged (see [`series`]).
+    pub series: Series,
+    /// Where the wall time went.
+    pub timings: Timings,
+}
+
+/// Wall time of the stages of a replay, in seconds (simple timers, for the benchmark).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Timings {
+    /// Reading and decoding the recording's chunks.
+    pub decode: f64,
+    /// Building the analysis crate's polars batches.
+    pub frames: f64,
+    /// Evaluating the series (the analysis' stress and temperature observables).
+    pub series: f64,
+    /// Preparing and logging the frames (network labels, colours, images, segments).
+    pub log: f64,
+    /// Logging the series columns and waiting for the stream to flush (encoding, writing).
+    pub flush: f64,
+}
+
+impl Timings {
+    /// Sum of the stages.
+    pub fn total(&self) -> f64 {
+        self.decode + self.frames + self.series + self.log + self.flush
+    }
 }
 
 /// Replays `rec` to `target`.
+///
+/// Steps are read chunk by chunk and turned into the analysis crate's polars batches; the
+/// series come from the analysis' observables on those batches (see [`series`]), the frames
+/// from the same batches. A truncated recording replays up to its last complete chunk and
+/// says so in [`ReplaySummary::truncated`].
 pub fn replay(
     rec: &Recording,
     target: &Target,
@@ -95,6 +129,15 @@ pub fn replay(
         Some(s) => (s, false),
         None => (count.div_ceil(opts.max_frames.max(1)).max(1), true),
     };
+    let window = opts.network_window.max(1);
+    let read = StepRange::new(first.saturating_sub(window - 1), last + 1);
+    let analysis = AnalysisOptions {
+        selection: Selection::Steps(read.start, read.end),
+        include_warmup: true,
+        figures: false,
+        ..AnalysisOptions::default()
+    };
+    let ctx = RunContext::new(rec, &analysis)?;
     let stream = open(target)?;
     let scene = rec.header().scene.clone().unwrap_or_default();
     let cell = Cell {
@@ -104,35 +147,49 @@ pub fn replay(
     log_static(&stream, &scene)?;
     send_blueprint(&stream)?;
 
-    let window = opts.network_window.max(1);
     let mut recent: VecDeque<Vec<(u32, u32)>> = VecDeque::with_capacity(window as usize);
     let mut series = Series::default();
+    let mut evaluator = series::Evaluator::default();
+    let mut builder = FrameBuilder::default();
+    let mut timings = Timings::default();
     let mut frames = 0;
-    let read_from = first.saturating_sub(window - 1);
-    for step in rec.steps(StepRange::new(read_from, last + 1)) {
-        let step = step?;
-        let pairs = step
-            .contacts
-            .as_ref()
-            .map(|c| c.i.iter().copied().zip(c.j.iter().copied()).collect())
-            .unwrap_or_default();
-        if recent.len() == window as usize {
-            recent.pop_front();
+    let mut batches = rec.step_batches(read, analysis.decode_window());
+    loop {
+        let t = Instant::now();
+        let Some(steps) = batches.next() else { break };
+        let steps = steps?;
+        timings.decode += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let solver: Vec<[f64; 2]> = steps.iter().map(series::solver_row).collect();
+        let batch = builder.build(steps, &ctx)?;
+        timings.frames += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let values = evaluator.evaluate(&batch, &ctx)?;
+        timings.series += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        for (k, (v, s)) in values.iter().zip(&solver).enumerate() {
+            let sd = batch.step(k);
+            if recent.len() == window as usize {
+                recent.pop_front();
+            }
+            recent.push_back(sd.ci.iter().copied().zip(sd.cj.iter().copied()).collect());
+            if sd.step < first {
+                continue;
+            }
+            series.push(sd.step, sd.strain, [v[0], v[1], v[2], v[3], s[0], s[1]]);
+            if (sd.step - first).is_multiple_of(stride) {
+                log_frame(&stream, &sd, &ctx, cell, opts.colour_by, &recent)?;
+                frames += 1;
+            }
         }
-        recent.push_back(pairs);
-        if step.step < first {
-            continue;
-        }
-        series.push(&step, &scene);
-        if (step.step - first).is_multiple_of(stride) {
-            log_frame(&stream, &step, &scene, cell, opts.colour_by, &recent)?;
-            frames += 1;
-        }
+        timings.log += t.elapsed().as_secs_f64();
     }
+    let t = Instant::now();
     log_series(&stream, &series)?;
     stream
         .flush_blocking()
         .map_err(|e| ReplayError::Rerun(e.to_string()))?;
+    timings.flush += t.elapsed().as_secs_f64();
     Ok(ReplaySummary {
         frames,
         stride,
@@ -140,6 +197,8 @@ pub fn replay(
         steps: series.step.len() as u64,
         span: (first, last),
         truncated: rec.truncation().map(ToString::to_string),
+        series,
+        timings,
     })
 }
 
@@ -203,75 +262,49 @@ fn send_blueprint(stream: &RecordingStream) -> Result<(), ReplayError> {
 
 fn log_frame(
     stream: &RecordingStream,
-    step: &proto::Step,
-    scene: &proto::ResolvedScene,
+    sd: &StepData<'_>,
+    ctx: &RunContext,
     cell: Cell,
     colour_by: ColourBy,
     recent: &VecDeque<Vec<(u32, u32)>>,
 ) -> Result<(), ReplayError> {
-    let g = step.grains.clone().unwrap_or_default();
-    let contacts = step.contacts.clone().unwrap_or_default();
-    let n = g.x.len();
-    stream.set_time_sequence("step", i64::try_from(step.step).unwrap_or(i64::MAX));
-    stream.set_duration_secs("strain", step.strain);
-    let forces = scene::force_magnitudes(&contacts, n, scene.dt);
+    let n = sd.x.len();
+    stream.set_time_sequence("step", i64::try_from(sd.step).unwrap_or(i64::MAX));
+    stream.set_duration_secs("strain", sd.strain);
     let colours = match colour_by {
-        ColourBy::Network => {
-            // The analysis crate's definition (paper Fig. 2): grains connected when in contact
-            // at any step of the window; components of ≥ 2 grains are networks.
-            let mut uf = UnionFind::new(n);
-            for pairs in recent {
-                for &(i, j) in pairs {
-                    if (i as usize) < n && (j as usize) < n {
-                        uf.union(i as usize, j as usize);
-                    }
-                }
-            }
-            let (labels, sizes) = uf.labels();
-            // Colour a network by its smallest grain index, which is stable from frame to frame
-            // (the analysis numbers networks by size, which is not).
-            let mut first = vec![u32::MAX; sizes.len()];
-            for (g, &l) in labels.iter().enumerate() {
-                if let Ok(l) = usize::try_from(l) {
-                    first[l] = first[l].min(g as u32);
-                }
-            }
-            labels
-                .iter()
-                .map(|&l| {
-                    usize::try_from(l)
-                        .map_or_else(|_| colour::idle(), |l| colour::network_colour(first[l]))
-                })
-                .collect()
-        }
+        ColourBy::Network => network_colours(n, recent),
         ColourBy::Speed => {
             let speed: Vec<f64> = (0..n)
-                .map(|k| (g.vx[k] - scene.shear_rate * (g.y[k] - 0.5 * scene.box_y)).hypot(g.vy[k]))
+                .map(|k| (sd.vx[k] - ctx.bx.affine_vx(sd.y[k])).hypot(sd.vy[k]))
                 .collect();
             colour::by_magnitude(&speed, 3.0 * rms(&speed))
         }
-        ColourBy::Force => colour::by_magnitude(&forces, 3.0 * rms(&forces)),
+        ColourBy::Force => {
+            let forces = scene::force_magnitudes(sd, n, ctx.dt);
+            colour::by_magnitude(&forces, 3.0 * rms(&forces))
+        }
     };
-    let flip = |p: [f32; 2]| [p[0], (scene.box_y as f32) - p[1]];
+    let box_y = cell.box_y as f32;
+    let flip = |p: [f32; 2]| [p[0], box_y - p[1]];
     let positions: Vec<[f32; 2]> =
-        g.x.iter()
-            .zip(&g.y)
+        sd.x.iter()
+            .zip(sd.y)
             .map(|(x, y)| flip([*x as f32, *y as f32]))
             .collect();
+    let margin = ctx.diameter.iter().copied().fold(0.0, f64::max);
+    let (img_pos, img_of) = scene::images(cell, sd.delta, sd.x, sd.y, margin);
+    let img_pos: Vec<[f32; 2]> = img_pos.into_iter().map(flip).collect();
+    let img_radii: Vec<f32> = img_of
+        .iter()
+        .map(|&k| (0.5 * ctx.diameter.get(k as usize).copied().unwrap_or(1.0)) as f32)
+        .collect();
+    let img_colours: Vec<rerun::Color> = img_of.iter().map(|&k| colours[k as usize]).collect();
     stream.log(
         "grains",
         &Points2D::update_fields()
             .with_positions(positions)
-            .with_colors(colours.clone()),
+            .with_colors(colours),
     )?;
-    let margin = scene.diameter.iter().copied().fold(0.0, f64::max);
-    let (img_pos, img_of) = scene::images(cell, step.lees_edwards_offset, &g.x, &g.y, margin);
-    let img_pos: Vec<[f32; 2]> = img_pos.into_iter().map(flip).collect();
-    let img_radii: Vec<f32> = img_of
-        .iter()
-        .map(|&k| (0.5 * scene.diameter.get(k as usize).copied().unwrap_or(1.0)) as f32)
-        .collect();
-    let img_colours: Vec<rerun::Color> = img_of.iter().map(|&k| colours[k as usize]).collect();
     stream.log(
         "grains/images",
         &Points2D::new(img_pos)
@@ -279,13 +312,12 @@ fn log_frame(
             .with_colors(img_colours),
     )?;
     // Force chains: line width ∝ contact force, 0.15 σ at the mean force.
-    let segments: Vec<[[f32; 2]; 2]> =
-        scene::contact_segments(&contacts, &g.x, &g.y, &scene.diameter)
-            .into_iter()
-            .map(|[a, b]| [flip(a), flip(b)])
-            .collect();
-    let mean_impulse = contacts.impulse.iter().sum::<f64>() / contacts.impulse.len().max(1) as f64;
-    let widths: Vec<f32> = contacts
+    let segments: Vec<[[f32; 2]; 2]> = scene::contact_segments(sd, &ctx.diameter)
+        .into_iter()
+        .map(|[a, b]| [flip(a), flip(b)])
+        .collect();
+    let mean_impulse = sd.impulse.iter().sum::<f64>() / sd.impulse.len().max(1) as f64;
+    let widths: Vec<f32> = sd
         .impulse
         .iter()
         .map(|p| {
@@ -303,6 +335,34 @@ fn log_frame(
             .with_colors([rerun::Color::from_rgb(30, 30, 30)]),
     )?;
     Ok(())
+}
+
+/// Network colours (the analysis crate's definition, paper Fig. 2): grains connected when in
+/// contact at any step of the window; components of ≥ 2 grains are networks, each coloured by
+/// its smallest grain index, which is stable from frame to frame (the analysis numbers
+/// networks by size, which is not); grains in no contact are grey.
+fn network_colours(n: usize, recent: &VecDeque<Vec<(u32, u32)>>) -> Vec<rerun::Color> {
+    let mut uf = UnionFind::new(n);
+    for pairs in recent {
+        for &(i, j) in pairs {
+            if (i as usize) < n && (j as usize) < n {
+                uf.union(i as usize, j as usize);
+            }
+        }
+    }
+    let (labels, sizes) = uf.labels();
+    let mut first = vec![u32::MAX; sizes.len()];
+    for (g, &l) in labels.iter().enumerate() {
+        if let Ok(l) = usize::try_from(l) {
+            first[l] = first[l].min(g as u32);
+        }
+    }
+    labels
+        .iter()
+        .map(|&l| {
+            usize::try_from(l).map_or_else(|_| colour::idle(), |l| colour::network_colour(first[l]))
+        })
+        .collect()
 }
 
 fn rms(v: &[f64]) -> f64 {
