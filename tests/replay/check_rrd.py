@@ -1,10 +1,11 @@
 """Reads a grainflow replay (.rrd) with the matching Python rerun-sdk and checks it against the
 recording it came from: `rerun rrd verify` passes, the entity paths are the documented ones, the
 number of logged frames is as expected, the static grain radii equal D/2 from the recording's
-header, and (optionally) which grains share a network colour at a given step.
+header, (optionally) every series has one point per replayed step, and (optionally) which
+grains share a network colour at a given step.
 
 Usage:
-  python check_rrd.py REPLAY.rrd RECORDING.mcap --frames N
+  python check_rrd.py REPLAY.rrd RECORDING.mcap --frames N [--series-points M]
         [--clusters "0,1,2;4,5" --idle "3" --at-step 2]
 Exits non-zero with a message naming the first mismatch.
 """
@@ -47,6 +48,7 @@ def main() -> None:
     ap.add_argument("rrd", type=Path)
     ap.add_argument("mcap", type=Path)
     ap.add_argument("--frames", type=int, required=True)
+    ap.add_argument("--series-points", type=int, default=None)
     ap.add_argument("--clusters", default="")
     ap.add_argument("--idle", default="")
     ap.add_argument("--at-step", type=int, default=0)
@@ -64,9 +66,12 @@ def main() -> None:
     radii = None
     frame_steps = set()
     colours_at = None
+    series_points = {}
     for chunk in store.stream():
         path = chunk.entity_path
         entities.add(path)
+        if path.startswith("/series/") and not chunk.is_static:
+            series_points.setdefault(path, set()).update(column(chunk, "step").to_pylist())
         if path == "/grains" and chunk.is_static:
             radii = np.array(column(chunk, "Points2D:radii").to_pylist()[0])
         elif path == "/grains":
@@ -82,6 +87,11 @@ def main() -> None:
     missing = {f"/series/{s}" for s in SERIES} - entities
     if missing:
         fail(f"series missing: {sorted(missing)}")
+    if a.series_points is not None:
+        for name in sorted(SERIES):
+            got = len(series_points.get(f"/series/{name}", ()))
+            if got != a.series_points:
+                fail(f"/series/{name} has {got} points, expected {a.series_points}")
     if len(frame_steps) != a.frames:
         fail(f"{len(frame_steps)} logged frames, expected {a.frames}")
     if radii is None or len(radii) != len(diameters) or not np.array_equal(radii, (diameters / 2).astype(np.float32)):
