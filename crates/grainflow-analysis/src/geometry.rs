@@ -31,17 +31,18 @@ impl LeBox {
         (dx1 + kx * self.lx, dy, ky as i32)
     }
 
-    /// Whether positions lie in `[0, L_x) × [0, L_y)` and δ in `[0, L_x)`, the precondition of
-    /// [`LeBox::min_image_wrapped`] (recordings store wrapped positions).
+    /// Whether positions lie in `[0, L_x] × [0, L_y]` and δ in `[0, L_x]`, the precondition of
+    /// [`LeBox::min_image_wrapped`] (recordings store wrapped positions; the closed upper end
+    /// admits a coordinate that wrapping rounded up to L, e.g. −10⁻¹⁷ + L).
     pub fn is_wrapped(&self, x: &[f64], y: &[f64], delta: f64) -> bool {
-        (0.0..self.lx).contains(&delta)
-            && x.iter().all(|x| (0.0..self.lx).contains(x))
-            && y.iter().all(|y| (0.0..self.ly).contains(y))
+        (0.0..=self.lx).contains(&delta)
+            && x.iter().all(|x| (0.0..=self.lx).contains(x))
+            && y.iter().all(|y| (0.0..=self.ly).contains(y))
     }
 
-    /// [`LeBox::min_image`] (without k_y) for differences of wrapped positions at δ ∈ [0, L_x)
-    /// (see [`LeBox::is_wrapped`]): the raw difference lies in (−L_y, L_y) in y and, after the
-    /// shift, in (−2L_x, 2L_x) in x, where the roundings are sums of comparisons with
+    /// [`LeBox::min_image`] (without k_y) for differences of wrapped positions at δ ∈ [0, L_x]
+    /// (see [`LeBox::is_wrapped`]): the raw difference lies in [−L_y, L_y] in y and, after the
+    /// shift, in [−2L_x, 2L_x] in x, where the roundings are sums of comparisons with
     /// multiples of L/2. Without branches or divisions (the hot pair loops). The same vector
     /// as `min_image` except for pairs within an ulp of exactly half a box apart, where the
     /// minimum image is ambiguous anyway (both images are equally far in that direction).
@@ -181,7 +182,7 @@ impl NeighbourGrid {
                 // search around x_a − k_y δ in their own coordinates.
                 let v = x[a] - ky * delta;
                 let xs = if wrapped {
-                    // v ∈ (−L_x, 2L_x): the same value as rem_euclid, without fmod.
+                    // v ∈ [−L_x, 2L_x]: the same cell as rem_euclid, without fmod.
                     if v < 0.0 {
                         v + bx.lx
                     } else if v >= bx.lx {
@@ -321,7 +322,14 @@ mod tests {
             bx.min_image_wrapped(0.5 * bx.lx, 0.5 * bx.ly, 0.0),
             (dx, dy)
         );
-        assert!(!bx.is_wrapped(&[bx.lx], &[0.0], 0.0));
+        // Coordinates at the closed upper end, where rounding can put a wrapped value.
+        assert!(bx.is_wrapped(&[bx.lx], &[bx.ly], bx.lx));
+        for (dx0, dy0, d) in [(bx.lx, bx.ly, bx.lx), (-bx.lx, -bx.ly, bx.lx), (bx.lx, 0.0, 0.0)] {
+            let (dx, dy, _) = bx.min_image(dx0, dy0, d);
+            assert_eq!(bx.min_image_wrapped(dx0, dy0, d), (dx, dy), "{dx0} {dy0} {d}");
+        }
+        assert!(!bx.is_wrapped(&[-1e-300], &[0.0], 0.0));
+        assert!(!bx.is_wrapped(&[0.0], &[0.0], bx.lx * 1.5));
     }
 
     #[test]

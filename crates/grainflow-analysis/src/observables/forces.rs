@@ -125,7 +125,10 @@ struct Scratch {
 /// How far C(ℓ) is followed: the integration of Eq. 7 stops before the first run of
 /// consecutive usable bins, together at least this long (σ) and at least [`NOISE_RUN_BINS`]
 /// bins, in which C is consistent with zero (|C| < [`NOISE_SIGMAS`] × its jackknife error).
-pub const NOISE_RUN_LENGTH: f64 = 0.5;
+/// One grain diameter, so that the sign changes between the first neighbour shells (where
+/// C "fluctuates at small distance", as the paper puts it) do not end the integration before
+/// the exponential tail.
+pub const NOISE_RUN_LENGTH: f64 = 1.0;
 /// See [`NOISE_RUN_LENGTH`].
 pub const NOISE_RUN_BINS: usize = 3;
 /// See [`NOISE_RUN_LENGTH`].
