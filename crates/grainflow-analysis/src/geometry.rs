@@ -324,9 +324,17 @@ mod tests {
         );
         // Coordinates at the closed upper end, where rounding can put a wrapped value.
         assert!(bx.is_wrapped(&[bx.lx], &[bx.ly], bx.lx));
-        for (dx0, dy0, d) in [(bx.lx, bx.ly, bx.lx), (-bx.lx, -bx.ly, bx.lx), (bx.lx, 0.0, 0.0)] {
+        for (dx0, dy0, d) in [
+            (bx.lx, bx.ly, bx.lx),
+            (-bx.lx, -bx.ly, bx.lx),
+            (bx.lx, 0.0, 0.0),
+        ] {
             let (dx, dy, _) = bx.min_image(dx0, dy0, d);
-            assert_eq!(bx.min_image_wrapped(dx0, dy0, d), (dx, dy), "{dx0} {dy0} {d}");
+            assert_eq!(
+                bx.min_image_wrapped(dx0, dy0, d),
+                (dx, dy),
+                "{dx0} {dy0} {d}"
+            );
         }
         assert!(!bx.is_wrapped(&[-1e-300], &[0.0], 0.0));
         assert!(!bx.is_wrapped(&[0.0], &[0.0], bx.lx * 1.5));

@@ -7,12 +7,14 @@
 //!   grains of the same step, with ℓ = |r_b' − r_a| the minimum-image distance (Lees–Edwards
 //!   aware), binned in bins of `corr_bin` σ up to half the smaller box side. The bin mean is over
 //!   pairs (not weighted by the pair density). C(0) = 1 by the normalisation.
-//! - ⟨ℓ⟩ (Eq. 7) = Σ ℓ C(ℓ) / Σ C(ℓ) over the *lobe* of C around its largest |C|: the
-//!   contiguous bins (empty and sparse bins, see [`MIN_PAIRS`], are skipped) that
-//!   have the sign of C at that peak. For the total force the peak is at contact and negative
-//!   (action–reaction: ΣF = 0 forces Σ_{a≠b} F_a·F_b = −Σ|F_a|²); the ratio is independent of
-//!   the overall sign. For C(ℓ) = A e^{−ℓ/λ} over [a, b] it gives λ + (a e^{−a/λ} − b e^{−b/λ})
-//!   / (e^{−a/λ} − e^{−b/λ}) (tested).
+//! - ⟨ℓ⟩ (Eq. 7) = Σ ℓ |C(ℓ)| / Σ |C(ℓ)| over [`integration_bins`]: from contact (the first
+//!   bin where C differs from zero) to where C is lost in its noise (a run of one grain
+//!   diameter of bins consistent with zero at [`NOISE_SIGMAS`] jackknife errors), bins
+//!   consistent with zero inside that range left out. C changes sign between the first
+//!   neighbour shells on dense data (action–reaction makes it negative at contact for binary
+//!   collisions, Σ_{a≠b} F_a·F_b = −Σ|F_a|²), hence |C| as the weight (the paper plots |C|).
+//!   For C(ℓ) = A e^{−ℓ/λ} over [a, b] it gives λ + (a e^{−a/λ} − b e^{−b/λ}) /
+//!   (e^{−a/λ} − e^{−b/λ}) (tested). See `docs/observables.md` for why not the first lobe.
 //! - N_c = 2 (⟨ℓ⟩ / ⟨ℓ⟩_ref)² with the reference run named by the user (cross-run, in
 //!   [`crate::report`]).
 //!
