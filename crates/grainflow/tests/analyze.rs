@@ -41,11 +41,11 @@ fn assert_clean_failure(o: &Output, needles: &[&str]) {
     assert!(!err.contains("panicked"), "{err}");
 }
 
-/// 60 steps (10 of warm-up) of 40 grains in isolated pairs `separation` apart, in chunks of
+/// 60 steps (10 of warm-up) of 150 grains in isolated pairs `separation` apart, in chunks of
 /// 7 steps.
 fn recording(dir: &Path, name: &str, e: f64, separation: f64) -> PathBuf {
     let path = dir.join(name);
-    let h = synthetic::header(vec![1.0; 40], 12.0, 12.0, e, 1.0, 1e-3, 60, 10);
+    let h = synthetic::header(vec![1.0; 150], 20.0, 20.0, e, 1.0, 1e-3, 60, 10);
     let steps: Vec<proto::Step> = synthetic::binary_pair_steps(&h, 60, separation, 5).collect();
     let opts = WriterOptions {
         flush_every_steps: 7,
@@ -339,9 +339,9 @@ fn export_writes_the_documented_frames() {
     let grains = parquet(&frames.join("grains.parquet"));
     let contacts = parquet(&frames.join("contacts.parquet"));
     assert_eq!(steps.height(), 10);
-    assert_eq!(grains.height(), 10 * 40);
-    // 20 pairs in contact per step.
-    assert_eq!(contacts.height(), 10 * 20);
+    assert_eq!(grains.height(), 10 * 150);
+    // 75 pairs in contact per step.
+    assert_eq!(contacts.height(), 10 * 75);
     assert_eq!(names(&grains), grainflow_analysis::frames::GRAIN_COLUMNS);
     assert_eq!(
         names(&contacts),
@@ -359,9 +359,9 @@ fn export_writes_the_documented_frames() {
     }
     // The first exported step has no previous step read: was_active_prev is null there only.
     let w = contacts.column("was_active_prev").unwrap().bool().unwrap();
-    assert_eq!(w.null_count(), 20);
+    assert_eq!(w.null_count(), 75);
     assert_eq!(w.get(0), None);
-    assert!(w.get(20).is_some());
+    assert!(w.get(75).is_some());
     // Values: grain 1 sits 1.02 σ from grain 0 (isolated pairs).
     let x: Vec<f64> = grains
         .column("x")
