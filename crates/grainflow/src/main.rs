@@ -4,6 +4,7 @@
 //! (`thiserror`) and reported here with context (`anyhow`).
 
 mod analyze;
+mod bench;
 mod export;
 mod inspect;
 mod pipeline;
@@ -35,6 +36,8 @@ enum Command {
     Export(export::ExportArgs),
     /// Watch a recording in the rerun viewer (or save it as .rrd).
     Replay(replay::ReplayArgs),
+    /// Regenerate the speed and accuracy reports (docs/bench): sim, kernel, error, stability.
+    Bench(bench::BenchArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -46,6 +49,7 @@ fn main() -> std::process::ExitCode {
         Command::Analyze(args) => analyze::run(args),
         Command::Export(args) => export::run(args),
         Command::Replay(args) => replay::run(args),
+        Command::Bench(args) => bench::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,0 +1,95 @@
+//! `grainflow bench`: the reproducible speed and accuracy reports behind `docs/performance.md`
+//! (issues 3 and 6). Every report is a Markdown file (plus JSON data and PNG plots) written to
+//! `--out` (default `docs/bench`), headed by the command that regenerates it and the machine it
+//! ran on. Timings are wall-clock, release build, one simulation per thread.
+//!
+//! - `sim`: throughput at N = 1000 over ν × e in steady state, scaling with N, recording
+//!   overhead, independent runs on 2 threads;
+//! - `kernel`: the contact update against this machine's limits (micro-benchmark);
+//! - `error`: speed against error over a grid of Δt·γ̇ and solver tolerance;
+//! - `stability`: the hard cases of rigid-grain solvers;
+//! - `all`: the four in turn.
+
+mod error;
+mod kernel;
+mod plot;
+mod probe;
+mod report;
+mod sim;
+mod stability;
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+
+/// Arguments of `grainflow bench`.
+#[derive(Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    what: What,
+    /// Directory the reports (Markdown, JSON, PNG) are written to.
+    #[arg(long, default_value = "docs/bench", global = true)]
+    out: PathBuf,
+    /// Small systems and short runs: checks that the command works in seconds; the numbers are
+    /// not for publication (the report says so).
+    #[arg(long, global = true)]
+    quick: bool,
+    /// `error` only: re-draw error.md and error.png from the error.json an earlier run wrote
+    /// to `--out`, without simulating.
+    #[arg(long, global = true)]
+    from_data: bool,
+    /// Threads running independent simulations at once (error study, stability suite).
+    #[arg(long, default_value_t = 2, global = true, value_parser = clap::value_parser!(u32).range(1..=64))]
+    jobs: u32,
+}
+
+#[derive(Subcommand, Clone, Copy, PartialEq, Eq)]
+enum What {
+    /// Simulator throughput (N = 1000, ν × e), scaling with N, recording overhead, threads.
+    Sim,
+    /// Contact-update micro-benchmark against the machine's throughput and latency limits.
+    Kernel,
+    /// Speed against error: grid of Δt·γ̇ × tolerance on two reference scenes.
+    Error,
+    /// Stability on the hard cases of rigid-grain solvers.
+    Stability,
+    /// Everything above, in turn.
+    All,
+}
+
+/// Settings every report shares.
+pub(crate) struct Ctx {
+    pub out: PathBuf,
+    pub quick: bool,
+    pub jobs: usize,
+}
+
+/// Runs `grainflow bench`.
+pub fn run(args: &BenchArgs) -> Result<()> {
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
+    let ctx = Ctx {
+        out: args.out.clone(),
+        quick: args.quick,
+        jobs: args.jobs as usize,
+    };
+    let all = args.what == What::All;
+    if all || args.what == What::Kernel {
+        kernel::run(&ctx)?;
+    }
+    if all || args.what == What::Sim {
+        sim::run(&ctx)?;
+    }
+    if all || args.what == What::Stability {
+        stability::run(&ctx)?;
+    }
+    if all || args.what == What::Error {
+        if args.from_data {
+            error::render_from_data(&ctx)?;
+        } else {
+            error::run(&ctx)?;
+        }
+    }
+    Ok(())
+}

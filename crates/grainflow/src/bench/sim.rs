@@ -1,0 +1,363 @@
+//! `grainflow bench sim`: simulator throughput in steady state (issue 3's table), scaling
+//! with N, recording overhead, and independent runs on two threads.
+//!
+//! Steady state: every run is first sheared over a warm-up strain that is not timed, then
+//! timed over a measured strain. Contact updates are counted exactly (Σ over steps of
+//! sweeps × contacts in the system).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use grainflow_format::RecordingWriter;
+use grainflow_sim::record::{McapSink, run_header, writer_options};
+use grainflow_sim::{FnSink, NullSink, ResolvedScene, StepSink, StepView, World, run_until};
+
+use super::Ctx;
+use super::plot::{self, Series};
+use super::report::{self, Spec, Table, sig};
+
+/// Timed part of one run.
+#[derive(Clone, Copy, Debug, Default)]
+struct Timed {
+    wall: f64,
+    steps: u64,
+    sweeps: u64,
+    updates: u64,
+    contacts: u64,
+    unconverged: u64,
+    max_overlap: f64,
+}
+
+/// Warms `world` up to step `warm` untimed, then times it to step `until`.
+fn timed(world: &mut World, warm: u64, until: u64) -> Result<Timed> {
+    run_until(world, warm, 0, &mut NullSink, None)?;
+    let mut t = Timed::default();
+    let start = Instant::now();
+    run_until(
+        world,
+        until,
+        0,
+        &mut FnSink(|s: &StepView<'_>| {
+            t.steps += 1;
+            t.sweeps += u64::from(s.solver.sweeps);
+            t.updates += u64::from(s.solver.sweeps) * u64::from(s.solver.candidates);
+            t.contacts += s.contacts.i.len() as u64;
+            t.unconverged += u64::from(!s.solver.converged);
+            t.max_overlap = t.max_overlap.max(s.solver.max_overlap);
+        }),
+        None,
+    )?;
+    t.wall = start.elapsed().as_secs_f64();
+    Ok(t)
+}
+
+fn steps(strain: f64, dt: f64) -> u64 {
+    (strain / dt).round() as u64
+}
+
+/// Runs the benchmark and writes `sim.md` and `scaling.png`.
+pub fn run(ctx: &Ctx) -> Result<()> {
+    let q = ctx.quick;
+    let mut md = report::header(
+        "Simulator throughput",
+        &format!("grainflow bench sim{}", if q { " --quick" } else { "" }),
+        q,
+    );
+    let dt = 1e-3;
+
+    // 1. N = 1000 over ν × e.
+    let (n, warm, meas) = if q {
+        (200, 0.02, 0.02)
+    } else {
+        (1000, 0.5, 0.25)
+    };
+    md.push_str(&format!(
+        "## Throughput at N = {n}\n\nBidisperse 1.4, Δt·γ̇ = 10⁻³, tolerance 10⁻⁶, one thread, no \
+         recording. Warm-up strain {warm} (untimed), then {meas} strain timed. Contact updates = \
+         Σ sweeps × contacts in the solver's system.\n\n"
+    ));
+    let mut t = Table::new(&[
+        "ν",
+        "e",
+        "packing (s)",
+        "steps/s",
+        "grain-steps/s",
+        "contact updates/s",
+        "sweeps/step",
+        "contacts/step",
+        "s per unit strain",
+        "max overlap (σ)",
+    ]);
+    for nu in [0.5, 0.7, 0.8, 0.82] {
+        for e in [0.0, 0.5, 0.92] {
+            let scene = Spec::sheared(n, nu, e, dt, warm + meas).resolve()?;
+            let t0 = Instant::now();
+            let mut w = World::new(&scene)?;
+            let pack = t0.elapsed().as_secs_f64();
+            let r = timed(&mut w, steps(warm, dt), scene.total_steps)?;
+            eprintln!(
+                "sim: ν = {nu}, e = {e}: {:.0} steps/s",
+                r.steps as f64 / r.wall
+            );
+            t.row(vec![
+                format!("{nu}"),
+                format!("{e}"),
+                sig(pack, 2),
+                sig(r.steps as f64 / r.wall, 3),
+                sig(r.steps as f64 * n as f64 / r.wall, 3),
+                sig(r.updates as f64 / r.wall, 3),
+                sig(r.sweeps as f64 / r.steps as f64, 3),
+                sig(r.contacts as f64 / r.steps as f64, 3),
+                sig(r.wall / meas, 3),
+                sig(r.max_overlap, 2),
+            ]);
+        }
+    }
+    md.push_str(&t.markdown());
+
+    // 2. Scaling with N.
+    let (ns, warm, meas): (Vec<usize>, f64, f64) = if q {
+        (vec![100, 200, 400], 0.01, 0.01)
+    } else {
+        (vec![250, 1000, 4000, 16000], 0.2, 0.05)
+    };
+    md.push_str(&format!(
+        "\n## Scaling with N\n\nν = 0.8, e = 0.5, Δt·γ̇ = 10⁻³, warm-up strain {warm}, {meas} \
+         strain timed.\n\n"
+    ));
+    let mut t = Table::new(&[
+        "N",
+        "steps/s",
+        "grain-steps/s",
+        "contact updates/s",
+        "sweeps/step",
+        "s per unit strain",
+    ]);
+    let mut cost = Vec::new();
+    let mut sweeps = Vec::new();
+    for &n in &ns {
+        let scene = Spec::sheared(n, 0.8, 0.5, dt, warm + meas).resolve()?;
+        let mut w = World::new(&scene)?;
+        let r = timed(&mut w, steps(warm, dt), scene.total_steps)?;
+        eprintln!("sim: N = {n}: {:.0} steps/s", r.steps as f64 / r.wall);
+        let spst = r.sweeps as f64 / r.steps as f64;
+        t.row(vec![
+            n.to_string(),
+            sig(r.steps as f64 / r.wall, 3),
+            sig(r.steps as f64 * n as f64 / r.wall, 3),
+            sig(r.updates as f64 / r.wall, 3),
+            sig(spst, 3),
+            sig(r.wall / meas, 3),
+        ]);
+        cost.push((n as f64, r.wall / meas));
+        sweeps.push((n as f64, spst));
+    }
+    md.push_str(&t.markdown());
+    let (a_cost, a_sweeps) = (slope(&cost), slope(&sweeps));
+    md.push_str(&format!(
+        "\nLeast-squares log–log slopes: cost per unit strain ∝ N^{a_cost:.2}, sweeps per step ∝ \
+         N^{a_sweeps:.2} (so the cost per sweep and grain is ∝ N^{:.2}).\n\n![scaling](scaling.png)\n",
+        a_cost - a_sweeps - 1.0
+    ));
+    plot::loglog(
+        &ctx.out.join("scaling.png"),
+        &format!("Cost per unit strain against N (slope {a_cost:.2})"),
+        "N (grains)",
+        "wall seconds per unit strain",
+        &[Series {
+            name: "ν = 0.8, e = 0.5, Δt·γ̇ = 1e-3".into(),
+            points: cost.clone(),
+            line: true,
+        }],
+    )?;
+
+    // 3. Recording overhead.
+    md.push_str(&recording_overhead(ctx)?);
+
+    // 4. Independent runs on two threads.
+    md.push_str(&threads(ctx)?);
+    report::write(&ctx.out, "sim.md", &md)?;
+    Ok(())
+}
+
+/// Least-squares slope of log y against log x.
+fn slope(p: &[(f64, f64)]) -> f64 {
+    let n = p.len() as f64;
+    let (mx, my) = p.iter().fold((0.0, 0.0), |a, &(x, y)| {
+        (a.0 + x.ln() / n, a.1 + y.ln() / n)
+    });
+    let (sxy, sxx) = p.iter().fold((0.0, 0.0), |a, &(x, y)| {
+        (
+            a.0 + (x.ln() - mx) * (y.ln() - my),
+            a.1 + (x.ln() - mx).powi(2),
+        )
+    });
+    sxy / sxx
+}
+
+/// A temporary file path removed on drop.
+struct TempPath(PathBuf);
+impl Drop for TempPath {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+fn record_run(
+    world: &World,
+    scene: &ResolvedScene,
+    text: &str,
+    until: u64,
+    level: Option<i32>,
+    path: &TempPath,
+) -> Result<(f64, u64)> {
+    let mut w = world.clone();
+    let start = Instant::now();
+    match level {
+        None => {
+            run_until(&mut w, until, 0, &mut NullSink, None)?;
+        }
+        Some(l) => {
+            let mut o = writer_options(scene);
+            o.compression_level = l;
+            let writer = RecordingWriter::create(&path.0, &run_header(scene, text), o)?;
+            let mut sink = McapSink::new(writer);
+            sink.step(&w.view())?;
+            run_until(&mut w, until, 0, &mut sink, None)?;
+            sink.finish()?;
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let bytes = if level.is_some() {
+        std::fs::metadata(&path.0)
+            .with_context(|| format!("{}", path.0.display()))?
+            .len()
+    } else {
+        0
+    };
+    Ok((wall, bytes))
+}
+
+fn recording_overhead(ctx: &Ctx) -> Result<String> {
+    let (n, warm, meas) = if ctx.quick {
+        (200, 0.02, 0.05)
+    } else {
+        (1000, 0.3, 0.5)
+    };
+    let dt = 1e-3;
+    let mut md = format!(
+        "\n## Recording overhead\n\nSame state (N = {n}, after {warm} strain), the same {meas} \
+         strain run without a sink and into an MCAP recording (every step, the format's default \
+         4 MiB chunks, zstd on one background thread) at three compression levels; each \
+         configuration run three times interleaved, best time kept.\n\n"
+    );
+    let mut t = Table::new(&["scene", "sink", "wall (s)", "× no recording", "bytes/step"]);
+    for (nu, e) in [(0.8, 0.5), (0.7, 0.92)] {
+        let spec = Spec::sheared(n, nu, e, dt, warm + meas);
+        let text = spec.toml();
+        let scene = spec.resolve()?;
+        let mut world = World::new(&scene)?;
+        run_until(&mut world, steps(warm, dt), 0, &mut NullSink, None)?;
+        let path = TempPath(std::env::temp_dir().join(format!(
+            "grainflow-bench-{}-{nu}-{e}.mcap",
+            std::process::id()
+        )));
+        let configs: [(&str, Option<i32>); 4] = [
+            ("none", None),
+            ("zstd 3 (default)", Some(3)),
+            ("zstd 1", Some(1)),
+            ("uncompressed", Some(0)),
+        ];
+        let mut best = [(f64::INFINITY, 0u64); 4];
+        for _ in 0..3 {
+            for (k, (_, level)) in configs.iter().enumerate() {
+                let (wall, bytes) =
+                    record_run(&world, &scene, &text, scene.total_steps, *level, &path)?;
+                if wall < best[k].0 {
+                    best[k] = (wall, bytes);
+                }
+            }
+        }
+        let nsteps = scene.total_steps - steps(warm, dt) + 1;
+        for (k, (name, level)) in configs.iter().enumerate() {
+            t.row(vec![
+                format!("ν = {nu}, e = {e}"),
+                (*name).into(),
+                sig(best[k].0, 3),
+                sig(best[k].0 / best[0].0, 3),
+                if level.is_some() {
+                    sig(best[k].1 as f64 / nsteps as f64, 3)
+                } else {
+                    "—".into()
+                },
+            ]);
+        }
+    }
+    md.push_str(&t.markdown());
+    Ok(md)
+}
+
+fn threads(ctx: &Ctx) -> Result<String> {
+    let (n, strain) = if ctx.quick { (200, 0.02) } else { (1000, 0.2) };
+    let specs: Vec<Spec> = (1..=2)
+        .map(|seed| {
+            let mut s = Spec::sheared(n, 0.8, 0.5, 1e-3, strain);
+            s.seed = seed;
+            s
+        })
+        .collect();
+    let scenes: Vec<ResolvedScene> = specs.iter().map(Spec::resolve).collect::<Result<_>>()?;
+    let worlds: Vec<World> = scenes.iter().map(World::new).collect::<Result<_, _>>()?;
+    let run_one = |w: &World, s: &ResolvedScene| -> Result<World> {
+        let mut w = w.clone();
+        run_until(&mut w, s.total_steps, 0, &mut NullSink, None)?;
+        Ok(w)
+    };
+    let t0 = Instant::now();
+    let seq: Vec<World> = worlds
+        .iter()
+        .zip(&scenes)
+        .map(|(w, s)| run_one(w, s))
+        .collect::<Result<_>>()?;
+    let t_seq = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let par: Vec<World> = std::thread::scope(|sc| {
+        let hs: Vec<_> = worlds
+            .iter()
+            .zip(&scenes)
+            .map(|(w, s)| sc.spawn(move || run_one(w, s)))
+            .collect();
+        hs.into_iter()
+            .map(|h| h.join().expect("bench thread panicked"))
+            .collect::<Result<Vec<_>>>()
+    })?;
+    let t_par = t0.elapsed().as_secs_f64();
+    let same = seq.iter().zip(&par).all(|(a, b)| {
+        let (a, b) = (a.view(), b.view());
+        a.grains
+            .x
+            .iter()
+            .zip(b.grains.x)
+            .all(|(p, q)| p.to_bits() == q.to_bits())
+            && a.grains
+                .vx
+                .iter()
+                .zip(b.grains.vx)
+                .all(|(p, q)| p.to_bits() == q.to_bits())
+    });
+    Ok(format!(
+        "\n## Threads\n\nThe engine is single-threaded: one step's sweeps are sequential \
+         (Gauss–Seidel), and at N ≤ 16 000 the pair search is a few per cent of a dense step, so \
+         splitting it would not pay for the synchronisation on 2 cores. What parallelises is \
+         independent runs (seeds, grid points of `grainflow bench error`, scenes of a study), \
+         and analysis/compression next to a run. Two runs (N = {n}, {strain} strain, seeds 1 \
+         and 2): sequential {} s, on two threads at once {} s, speed-up **{}** on this machine \
+         (2 cores; other jobs share them). Final states of the threaded runs bitwise equal to the \
+         sequential ones: **{}**.\n",
+        sig(t_seq, 3),
+        sig(t_par, 3),
+        sig(t_seq / t_par, 3),
+        if same { "yes" } else { "NO" }
+    ))
+}
