@@ -8,9 +8,9 @@
 //!   aware), binned in bins of `corr_bin` σ up to half the smaller box side. The bin mean is over
 //!   pairs (not weighted by the pair density). C(0) = 1 by the normalisation.
 //! - ⟨ℓ⟩ (Eq. 7) = Σ ℓ |C(ℓ)| / Σ |C(ℓ)| over [`integration_bins`]: from contact (the first
-//!   bin where C differs from zero) to where C is lost in its noise (a run of one grain
-//!   diameter of bins consistent with zero at [`NOISE_SIGMAS`] jackknife errors), bins
-//!   consistent with zero inside that range left out. C changes sign between the first
+//!   bin where C differs from zero) to where C is lost in its noise (the first window of one
+//!   grain diameter whose χ² of C against its jackknife errors is that of noise, see
+//!   [`NOISE_RUN_LENGTH`]). C changes sign between the first
 //!   neighbour shells on dense data (action–reaction makes it negative at contact for binary
 //!   collisions, Σ_{a≠b} F_a·F_b = −Σ|F_a|²), hence |C| as the weight (the paper plots |C|).
 //!   For C(ℓ) = A e^{−ℓ/λ} over [a, b] it gives λ + (a e^{−a/λ} − b e^{−b/λ}) /
@@ -124,24 +124,26 @@ struct Scratch {
     gy: Vec<f64>,
 }
 
-/// How far C(ℓ) is followed: the integration of Eq. 7 stops before the first run of
+/// How far C(ℓ) is followed: the integration of Eq. 7 stops at the first window of
 /// consecutive usable bins, together at least this long (σ) and at least [`NOISE_RUN_BINS`]
-/// bins, in which C is consistent with zero (|C| < [`NOISE_SIGMAS`] × its jackknife error).
-/// One grain diameter, so that the sign changes between the first neighbour shells (where
-/// C "fluctuates at small distance", as the paper puts it) do not end the integration before
-/// the exponential tail.
+/// bins, in which C is consistent with zero: χ² = Σ (C_k / err_k)² below
+/// w + [`NOISE_SIGMAS`] √(2w) for w bins (its mean and standard deviation for pure noise).
+/// One grain diameter, so that the sign changes between the first neighbour shells (where C
+/// "fluctuates at small distance", as the paper puts it) do not end the integration before the
+/// exponential tail; χ² over a window rather than single bins, so that a weak but coherent tail
+/// (each bin within its noise, together not) is followed, and a window whose C changes sign is
+/// not mistaken for noise.
 pub const NOISE_RUN_LENGTH: f64 = 1.0;
 /// See [`NOISE_RUN_LENGTH`].
 pub const NOISE_RUN_BINS: usize = 3;
-/// See [`NOISE_RUN_LENGTH`].
+/// See [`NOISE_RUN_LENGTH`]; also the threshold |C| ≥ 3 err of the first bin.
 pub const NOISE_SIGMAS: f64 = 3.0;
 
 /// The bins Eq. 7 integrates over: the usable bins (at least [`MIN_PAIRS`] pairs and
 /// [`MIN_PAIR_FRACTION`] of the mean, C defined) from the first one where C differs from zero
-/// (|C| ≥ [`NOISE_SIGMAS`] errors) up to the last one before C has decayed into noise (see
-/// [`NOISE_RUN_LENGTH`]), leaving out the bins of that range where C is consistent with zero;
-/// without errors, all usable bins. `None` when no bin is usable or C is consistent with zero
-/// everywhere.
+/// (|C| ≥ [`NOISE_SIGMAS`] jackknife errors: contact) up to the last one before the first
+/// window in which C is lost in its noise (see [`NOISE_RUN_LENGTH`]). Without errors, all
+/// usable bins. `None` when no bin is usable or no bin differs from zero.
 pub fn integration_bins(
     bin: f64,
     c: &[Option<f64>],
@@ -154,39 +156,32 @@ pub fn integration_bins(
     let ok: Vec<usize> = (0..c.len())
         .filter(|&k| pairs[k] >= min_pairs && c[k].is_some_and(f64::is_finite))
         .collect();
-    let run_bins = NOISE_RUN_BINS.max((NOISE_RUN_LENGTH / bin).ceil() as usize);
-    let (mut start, mut end) = (0, ok.len());
-    if let Some(err) = c_err {
-        let noise = |k: usize| {
-            matches!((c[k], err.get(k).copied().flatten()),
-                (Some(v), Some(e)) if v.abs() < NOISE_SIGMAS * e)
-        };
-        // From the first bin where C is significant (contact: no pair is closer in a
-        // recording of hard disks, but synthetic data may hold such pairs).
-        start = ok.iter().position(|&k| !noise(k))?;
-        let mut run = 0;
-        for (p, &k) in ok.iter().enumerate().skip(start) {
-            run = if noise(k) { run + 1 } else { 0 };
-            if run == run_bins {
-                end = p + 1 - run_bins;
-                break;
-            }
+    let Some(err) = c_err else {
+        return (!ok.is_empty()).then_some(ok);
+    };
+    // (C/err)² of a bin; a bin without an error counts as signal.
+    let z2 = |k: usize| -> f64 {
+        match (c[k], err.get(k).copied().flatten()) {
+            (Some(v), Some(e)) if e > 0.0 => (v / e).powi(2),
+            (Some(0.0), _) => 0.0,
+            _ => f64::INFINITY,
+        }
+    };
+    let start = ok
+        .iter()
+        .position(|&k| z2(k) >= NOISE_SIGMAS * NOISE_SIGMAS)?;
+    let w = NOISE_RUN_BINS.max((NOISE_RUN_LENGTH / bin).ceil() as usize);
+    let mut end = ok.len();
+    for p in start + 1..ok.len() {
+        let window = &ok[p..(p + w).min(ok.len())];
+        let n = window.len() as f64;
+        let chi2: f64 = window.iter().map(|&k| z2(k)).sum();
+        if chi2 < n + NOISE_SIGMAS * (2.0 * n).sqrt() {
+            end = p;
+            break;
         }
     }
-    let used: Vec<usize> = match c_err {
-        // Bins consistent with zero inside the range get no weight: |C| of noise is positive
-        // on average and would pull ⟨ℓ⟩ towards the middle of the range.
-        Some(err) => ok[start..end.max(start)]
-            .iter()
-            .copied()
-            .filter(|&k| {
-                matches!((c[k], err.get(k).copied().flatten()),
-                    (Some(v), Some(e)) if v.abs() >= NOISE_SIGMAS * e)
-            })
-            .collect(),
-        None => ok[start..end].to_vec(),
-    };
-    (!used.is_empty()).then_some(used)
+    Some(ok[start..end].to_vec())
 }
 
 /// ⟨ℓ⟩ of Eq. 7 over the bins `range` (indices into `ell`, `c`), with |C| as the weight:
@@ -507,7 +502,7 @@ mod tests {
     #[test]
     fn integration_follows_c_through_sign_changes_and_stops_in_the_noise() {
         // A positive contact peak, a negative exponential tail (λ = 2) and, from ℓ = 8 on,
-        // noise of ±0.5 error bars: the range runs over the sign change and ends at ℓ = 8.
+        // noise of mean zero: the range runs over the sign change and ends at ℓ = 8.
         let bin = 0.1;
         let ell: Vec<f64> = (0..150).map(|k| (f64::from(k) + 0.5) * bin).collect();
         let pairs = vec![1000.0; ell.len()];
@@ -526,38 +521,49 @@ mod tests {
                 })
             })
             .collect();
-        let err = vec![Some(1e-3 / 0.5); ell.len()];
+        let err = vec![Some(2e-3); ell.len()];
         let (l, a, b) = mean_length(&ell, bin, &c, Some(&err), &pairs).unwrap();
         assert_eq!(a, 0.0);
-        assert!((b - 8.0).abs() < 1e-9, "upper edge {b}");
-        let want = mean_length_over(&ell, &c, &(0..80).collect::<Vec<_>>()).unwrap();
-        assert_eq!(l, want);
-        // Reference value: |C| = 0.3 on [0, 1), e^{−ℓ/2} on [1, 8) (midpoint sums of 0.1 σ).
+        // The window test ends the range within its own length before the noise starts
+        // (where the tail bins in the window no longer outweigh the noise).
+        // A window across the sign change (mean ≈ 0) is not noise: the range goes on.
+        assert!(b > 7.0 - 1e-9 && b < 8.0 + 1e-9, "upper edge {b}");
+        // Reference value: |C| = 0.3 on [0, 1), e^{−ℓ/2} up to b (midpoint sums of 0.1 σ).
         let (mut num, mut den) = (0.0, 0.0);
-        for &l in &ell[..80] {
+        for &l in ell.iter().filter(|&&l| l < b) {
             let w = if l < 1.0 { 0.3 } else { (-l / 2.0f64).exp() };
             num += l * w;
             den += w;
         }
         assert!((l - num / den).abs() < 1e-12, "{l} vs {}", num / den);
-        // A bin consistent with zero inside the range is not integrated.
-        let mut hole = c.clone();
-        hole[40] = Some(1e-4);
-        let r = integration_bins(bin, &hole, Some(&err), &pairs).unwrap();
-        assert!(!r.contains(&40) && r.contains(&41) && r.contains(&79));
         // Noise everywhere: no length. Leading noise (pairs closer than contact in synthetic
         // data) is skipped.
-        let flat = vec![Some(1e-3); ell.len()];
+        let flat: Vec<Option<f64>> = (0..150)
+            .map(|k| Some(if k % 2 == 0 { 1e-3 } else { -1e-3 }))
+            .collect();
         assert!(mean_length(&ell, bin, &flat, Some(&err), &pairs).is_none());
         let mut late = c.clone();
-        for v in &mut late[..8] {
-            *v = Some(1e-3);
-        }
+        late[..8].copy_from_slice(&flat[..8]);
         let (_, a2, b2) = mean_length(&ell, bin, &late, Some(&err), &pairs).unwrap();
         assert!(
-            (a2 - 0.8).abs() < 1e-9 && (b2 - 8.0).abs() < 1e-9,
+            (a2 - 0.8).abs() < 1e-9 && (b2 - b).abs() < 1e-9,
             "{a2} {b2}"
         );
+        // A weak tail, every bin within 3 errors of zero but coherent: followed to its end.
+        let weak: Vec<Option<f64>> = ell
+            .iter()
+            .map(|&l| {
+                Some(if l < 1.0 {
+                    0.3
+                } else if l < 6.0 {
+                    -4e-3
+                } else {
+                    0.0
+                })
+            })
+            .collect();
+        let (_, _, b3) = mean_length(&ell, bin, &weak, Some(&err), &pairs).unwrap();
+        assert!(b3 > 5.0 - 1e-9 && b3 < 6.0 + 1e-9, "weak tail ends at {b3}");
         // Sparse bins are skipped, not counted as noise or integrated.
         let mut sparse = pairs.clone();
         sparse[5] = 1.0;
