@@ -85,7 +85,10 @@ pub struct Timings {
     pub frames: f64,
     /// Evaluating the series (the analysis' stress and temperature observables).
     pub series: f64,
-    /// Preparing and logging the frames (network labels, colours, images, segments).
+    /// Preparing the frames: network labels, colours, periodic images, contact segments.
+    pub draw: f64,
+    /// Building the frames' rerun archetypes (serialised to arrow on construction) and logging
+    /// them.
     pub log: f64,
     /// Logging the series columns and waiting for the stream to flush (encoding, writing).
     pub flush: f64,
@@ -94,7 +97,7 @@ pub struct Timings {
 impl Timings {
     /// Sum of the stages.
     pub fn total(&self) -> f64 {
-        self.decode + self.frames + self.series + self.log + self.flush
+        self.decode + self.frames + self.series + self.draw + self.log + self.flush
     }
 }
 
@@ -166,7 +169,6 @@ pub fn replay(
         let t = Instant::now();
         let values = evaluator.evaluate(&batch, &ctx)?;
         timings.series += t.elapsed().as_secs_f64();
-        let t = Instant::now();
         for (k, (v, s)) in values.iter().zip(&solver).enumerate() {
             let sd = batch.step(k);
             if recent.len() == window as usize {
@@ -178,11 +180,18 @@ pub fn replay(
             }
             series.push(sd.step, sd.strain, [v[0], v[1], v[2], v[3], s[0], s[1]]);
             if (sd.step - first).is_multiple_of(stride) {
-                log_frame(&stream, &sd, &ctx, cell, opts.colour_by, &recent)?;
+                log_frame(
+                    &stream,
+                    &sd,
+                    &ctx,
+                    cell,
+                    opts.colour_by,
+                    &recent,
+                    &mut timings,
+                )?;
                 frames += 1;
             }
         }
-        timings.log += t.elapsed().as_secs_f64();
     }
     let t = Instant::now();
     log_series(&stream, &series)?;
@@ -267,10 +276,10 @@ fn log_frame(
     cell: Cell,
     colour_by: ColourBy,
     recent: &VecDeque<Vec<(u32, u32)>>,
+    timings: &mut Timings,
 ) -> Result<(), ReplayError> {
+    let t = Instant::now();
     let n = sd.x.len();
-    stream.set_time_sequence("step", i64::try_from(sd.step).unwrap_or(i64::MAX));
-    stream.set_duration_secs("strain", sd.strain);
     let colours = match colour_by {
         ColourBy::Network => network_colours(n, recent),
         ColourBy::Speed => {
@@ -299,18 +308,6 @@ fn log_frame(
         .map(|&k| (0.5 * ctx.diameter.get(k as usize).copied().unwrap_or(1.0)) as f32)
         .collect();
     let img_colours: Vec<rerun::Color> = img_of.iter().map(|&k| colours[k as usize]).collect();
-    stream.log(
-        "grains",
-        &Points2D::update_fields()
-            .with_positions(positions)
-            .with_colors(colours),
-    )?;
-    stream.log(
-        "grains/images",
-        &Points2D::new(img_pos)
-            .with_radii(img_radii)
-            .with_colors(img_colours),
-    )?;
     // Force chains: line width ∝ contact force, 0.15 σ at the mean force.
     let segments: Vec<[[f32; 2]; 2]> = scene::contact_segments(sd, &ctx.diameter)
         .into_iter()
@@ -328,12 +325,24 @@ fn log_frame(
             }
         })
         .collect();
-    stream.log(
-        "contacts",
-        &LineStrips2D::new(segments)
-            .with_radii(widths)
-            .with_colors([rerun::Color::from_rgb(30, 30, 30)]),
-    )?;
+    timings.draw += t.elapsed().as_secs_f64();
+    // rerun serialises to arrow when an archetype is built, so building belongs to `log`.
+    let t = Instant::now();
+    let grains = Points2D::update_fields()
+        .with_positions(positions)
+        .with_colors(colours);
+    let images = Points2D::new(img_pos)
+        .with_radii(img_radii)
+        .with_colors(img_colours);
+    let chains = LineStrips2D::new(segments)
+        .with_radii(widths)
+        .with_colors([rerun::Color::from_rgb(30, 30, 30)]);
+    stream.set_time_sequence("step", i64::try_from(sd.step).unwrap_or(i64::MAX));
+    stream.set_duration_secs("strain", sd.strain);
+    stream.log("grains", &grains)?;
+    stream.log("grains/images", &images)?;
+    stream.log("contacts", &chains)?;
+    timings.log += t.elapsed().as_secs_f64();
     Ok(())
 }
 
