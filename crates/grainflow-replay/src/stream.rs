@@ -39,7 +39,7 @@ pub struct ReplayOptions {
     /// Window of the contact networks, in steps (the frame's step and the k − 1 before it).
     pub network_window: u64,
     /// With an automatic stride, the most frames to log (keeps the .rrd at a sensible size:
-    /// about 60 kB per frame at N = 1000).
+    /// about 19 kB per frame at N = 1000, so at most ≈ 40 MB; docs/replay.md).
     pub max_frames: u64,
 }
 
