@@ -41,7 +41,7 @@ impl Default for WriterOptions {
     fn default() -> Self {
         Self {
             chunk_size: 4 << 20,
-            compression_level: 3,
+            compression_level: 1,
             compression_threads: 1,
             flush_every_steps: 1000,
             flush_interval: None,

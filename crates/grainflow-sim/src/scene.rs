@@ -95,7 +95,7 @@ pub struct TimeScene {
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SolverScene {
-    /// Relative tolerance of the "quad" norm (default 1e-6).
+    /// Relative tolerance of the "quad" norm (default 1e-4; see docs/performance.md).
     pub tolerance: Option<f64>,
     /// Maximum Gauss–Seidel sweeps per step (default 5000).
     pub max_sweeps: Option<u64>,
@@ -563,7 +563,7 @@ impl Scene {
         let s = &self.solver;
         let tolerance = range(
             "solver.tolerance",
-            s.tolerance.unwrap_or(1e-6),
+            s.tolerance.unwrap_or(1e-4),
             0.0,
             true,
             1.0,

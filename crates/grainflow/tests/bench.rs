@@ -30,7 +30,7 @@ fn stability_report_has_every_case_and_nothing_non_finite() {
     assert_eq!(rows.len(), 8, "eight hard cases:\n{md}");
     for r in rows {
         let cells: Vec<&str> = r.split('|').map(str::trim).collect();
-        assert_eq!(cells[9], "no", "non-finite values in: {r}");
+        assert_eq!(cells[10], "no", "non-finite values in: {r}");
     }
 }
 

@@ -332,6 +332,7 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
             let mut worst: f64 = 0.0;
             let mut worst_cfg: f64 = 0.0;
             let mut worst_any: f64 = 0.0;
+            let mut worst_any_cfg: f64 = 0.0;
             for (k, m) in o.means.iter().enumerate() {
                 let (Some((m, e)), Some((r, er))) = (m, reference.means[k]) else {
                     cells.push("—".into());
@@ -344,6 +345,9 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
                 let rel = (m - r) / r.abs();
                 let unc = (e * e + er * er).sqrt() / r.abs();
                 worst_any = worst_any.max(rel.abs());
+                if CONFIGURATIONAL.contains(&OBSERVABLES[k]) {
+                    worst_any_cfg = worst_any_cfg.max(rel.abs());
+                }
                 if rel.abs() > 2.0 * unc {
                     worst = worst.max(rel.abs());
                     if CONFIGURATIONAL.contains(&OBSERVABLES[k]) {
@@ -370,14 +374,16 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
                     o,
                     worst,
                     worst_cfg,
+                    100.0 * worst_any_cfg.max(1e-4),
                 ));
             }
         }
         md.push_str(&t.markdown());
-        // Pareto front: points no other point beats in both cost and error.
+        // Pareto front of the configurational error: points no other point beats in both
+        // cost and error.
         for p in &all_pts {
-            if !all_pts.iter().any(|q| q.0 < p.0 && q.1 < p.1) {
-                front.push((p.0, p.1));
+            if !all_pts.iter().any(|q| q.0 < p.0 && q.5 < p.5) {
+                front.push((p.0, p.5));
             }
         }
         front.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -413,23 +419,32 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
         }
         md.push('\n');
         plot_series.push(Series {
-            name: format!("{} (ν = {}, e = {})", s.name, s.nu, s.e),
+            name: format!("{} (ν = {}, e = {}): all five", s.name, s.nu, s.e),
             points: all_pts.iter().map(|p| (p.0, p.1)).collect(),
             line: false,
+            hollow: true,
         });
         plot_series.push(Series {
-            name: format!("{} Pareto front", s.name),
+            name: format!("{}: p^s, s^s, δv²", s.name),
+            points: all_pts.iter().map(|p| (p.0, p.5)).collect(),
+            line: false,
+            hollow: false,
+        });
+        plot_series.push(Series {
+            name: format!("{}: Pareto front of p^s, s^s, δv²", s.name),
             points: front,
             line: true,
+            hollow: false,
         });
     }
     md.push_str("## Choice\n\n");
     md.push_str(&recommend);
     md.push_str(
         "\n![error against cost](error.png)\n\nThe plot shows, per point, the largest relative \
-         error of the five observables (resolved or not, so an upper estimate where the \
-         difference is within the statistical noise) against wall seconds per unit strain; the \
-         lines join the Pareto-optimal points.\n",
+         error (resolved or not, so an upper estimate where the difference is within the \
+         statistical noise) against wall seconds per unit strain: hollow circles over all five \
+         observables, filled over p^s, s^s and δv²; the lines join the Pareto-optimal points of \
+         the latter.\n",
     );
     report::write(&ctx.out, "error.md", &md)?;
     plot::loglog(

@@ -9,9 +9,11 @@
 //!   a grain, so the processor can overlap consecutive updates completely;
 //! - **chained** (latency limit): every row shares grain 0, so each update waits for the last.
 //!
-//! Every sweep starts from the same state (rows and bodies copied back; real rows from the
-//! step's converged state, synthetic ones from zero impulses so that every update changes
-//! the impulse) and the copy's own time, measured alone, is subtracted. Memory bandwidth for the rows'
+//! Every sweep starts from the same state (rows and bodies copied back: real rows from the
+//! step's converged state with the velocities perturbed by 10⁻³ of their rms, so that every
+//! impulse-carrying contact corrects its impulse as in the sweeps of a solve; synthetic rows
+//! from zero impulses, with the real step's fraction of separating rows clamped at zero) and
+//! the copy's own time, measured alone, is subtracted. Memory bandwidth for the rows'
 //! footprint and for a buffer far larger than the caches is measured with a plain summing loop.
 
 use std::hint::black_box;
@@ -56,7 +58,9 @@ fn best_time(min_secs: f64, reps: usize, mut f: impl FnMut()) -> (f64, usize) {
     (best, inner)
 }
 
-fn synthetic(n: usize, m: usize, chained: bool) -> (Vec<Row>, Vec<Body>) {
+/// Synthetic rows: a fraction `idle` of them separating (clamped at P = 0, no store), as in
+/// the real step; the others approaching, so that every sweep changes their impulse.
+fn synthetic(n: usize, m: usize, chained: bool, idle: f64) -> (Vec<Row>, Vec<Body>) {
     let mut rows = Vec::with_capacity(m);
     let mut state = 0x9e37_79b9_7f4a_7c15u64;
     let mut rnd = || {
@@ -79,8 +83,8 @@ fn synthetic(n: usize, m: usize, chained: bool) -> (Vec<Row>, Vec<Body>) {
             ny: a.sin(),
             mu: 0.5,
             inv_mu: 2.0,
-            // Approaching targets: every update raises the impulse from 0.
-            b: 0.5 + rnd(),
+            // Approaching targets raise the impulse from 0; separating ones stay clamped.
+            b: if rnd() < idle { -10.0 } else { 0.5 + rnd() },
             p: 0.0,
         });
     }
@@ -146,13 +150,40 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             pad: 0.0,
         })
         .collect();
+    // The converged state, velocities perturbed by 10⁻³ of their rms: every contact that
+    // carries an impulse corrects it (as in the sweeps of a solve), separating ones stay
+    // clamped at zero. The synthetic sets get the same fraction of clamped rows.
+    let idle = real.iter().filter(|r| r.p == 0.0).count() as f64 / m as f64;
+    let rms = (bodies
+        .iter()
+        .map(|b| b.vx * b.vx + b.vy * b.vy)
+        .sum::<f64>()
+        / n as f64)
+        .sqrt();
+    let mut state = 12_345u64;
+    let bodies: Vec<Body> = bodies
+        .iter()
+        .map(|b| {
+            let mut r = || {
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1);
+                ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2e-3 * rms
+            };
+            Body {
+                vx: b.vx + r(),
+                vy: b.vy + r(),
+                ..*b
+            }
+        })
+        .collect();
     let t_colour = reset_sweep_time(&real, &bodies);
     let mut by_pair = real.clone();
     by_pair.sort_by_key(|r| (r.i, r.j));
     let t_pair = reset_sweep_time(&by_pair, &bodies);
-    let (ri, bi) = synthetic(n, m, false);
+    let (ri, bi) = synthetic(n, m, false, idle);
     let t_indep = reset_sweep_time(&ri, &bi);
-    let (rc, bc) = synthetic(n, m, true);
+    let (rc, bc) = synthetic(n, m, true, idle);
     let t_chain = reset_sweep_time(&rc, &bc);
     let footprint = m * std::mem::size_of::<Row>() + n * std::mem::size_of::<Body>();
     let bw_cache = read_bandwidth(footprint.next_power_of_two());
@@ -183,8 +214,10 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     );
     md.push_str(&format!(
         "Rows: {m} contacts of a steady-state step (N = {n}, ν = 0.8, e = 0, Δt·γ̇ = 10⁻³, after \
-         strain {}); footprint {} KiB (rows {} B each, bodies {} B each), which fits in L2.\n\n",
+         strain {}), {:.0} % of them separating (clamped at P = 0); footprint {} KiB (rows {} B \
+         each, bodies {} B each), which fits in L2.\n\n",
         spec.length,
+        100.0 * idle,
         footprint / 1024,
         std::mem::size_of::<Row>(),
         std::mem::size_of::<Body>()

@@ -14,6 +14,8 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// Join the points with a line (else markers only).
     pub line: bool,
+    /// Markers drawn as rings instead of discs.
+    pub hollow: bool,
 }
 
 /// Draws `series` on log–log axes into a 1000 × 700 PNG.
@@ -63,7 +65,7 @@ pub fn loglog(
         .draw()
         .map_err(|e| err(e.to_string()))?;
     for (k, s) in series.iter().enumerate() {
-        let colour = Palette99::pick(k / 2 * 2 + usize::from(s.line)).to_rgba();
+        let colour = Palette99::pick(k).to_rgba();
         let p: Vec<(f64, f64)> = s
             .points
             .iter()
@@ -79,15 +81,21 @@ pub fn loglog(
                     PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
                 });
         } else {
+            let style = if s.hollow {
+                colour.stroke_width(2)
+            } else {
+                colour.filled()
+            };
             chart
-                .draw_series(p.iter().map(|&q| Circle::new(q, 4, colour.filled())))
+                .draw_series(p.iter().map(|&q| Circle::new(q, 4, style)))
                 .map_err(|e| err(e.to_string()))?
                 .label(s.name.as_str())
-                .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, style));
         }
     }
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .label_font(("sans-serif", 14))

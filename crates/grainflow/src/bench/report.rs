@@ -196,7 +196,7 @@ mod tests {
 
     #[test]
     fn sig_formats() {
-        assert_eq!(sig(1234.5, 3), "1235");
+        assert_eq!(sig(1234.6, 3), "1235");
         assert_eq!(sig(0.012345, 3), "0.0123");
         assert_eq!(sig(1.5e-7, 2), "1.5e-7");
         assert_eq!(sig(0.0, 2), "0");

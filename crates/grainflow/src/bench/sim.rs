@@ -169,6 +169,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             name: "ν = 0.8, e = 0.5, Δt·γ̇ = 1e-3".into(),
             points: cost.clone(),
             line: true,
+            hollow: false,
         }],
     )?;
 
@@ -265,8 +266,8 @@ fn recording_overhead(ctx: &Ctx) -> Result<String> {
         )));
         let configs: [(&str, Option<i32>); 4] = [
             ("none", None),
-            ("zstd 3 (default)", Some(3)),
-            ("zstd 1", Some(1)),
+            ("zstd 1 (default)", Some(1)),
+            ("zstd 3", Some(3)),
             ("uncompressed", Some(0)),
         ];
         let mut best = [(f64::INFINITY, 0u64); 4];

@@ -42,6 +42,8 @@ struct Outcome {
     cluster_crossings: u64,
     crossing_overlap: f64,
     wall: f64,
+    /// Step index of the first step that did not converge.
+    first_unconverged: Option<u64>,
     failure: Option<String>,
     wraps: f64,
 }
@@ -121,6 +123,9 @@ fn run_case(c: &Case) -> Result<Outcome> {
         &mut FnSink(|s: &StepView<'_>| {
             o.steps += 1;
             o.converged += u64::from(s.solver.converged);
+            if !s.solver.converged && o.first_unconverged.is_none() {
+                o.first_unconverged = Some(s.step);
+            }
             o.max_overlap = o.max_overlap.max(s.solver.max_overlap);
             let gr = &s.grains;
             if !(gr
@@ -219,6 +224,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         "offset wraps",
         "steps",
         "converged",
+        "first unconverged at strain (time)",
         "max overlap (σ)",
         "drift",
         "non-finite",
@@ -237,9 +243,16 @@ pub fn run(ctx: &Ctx) -> Result<()> {
                 "{:.2} %",
                 100.0 * o.converged as f64 / o.steps.max(1) as f64
             ),
+            o.first_unconverged
+                .map_or("—".into(), |k| sig(k as f64 * c.spec.dt, 3)),
             sig(o.max_overlap, 2),
-            o.drift
-                .map_or("—".into(), |d| format!("{:+.2} %", 100.0 * d)),
+            o.drift.map_or("—".into(), |d| {
+                if d.abs() < 10.0 {
+                    format!("{:+.2} %", 100.0 * d)
+                } else {
+                    format!("× {}", sig(1.0 + d, 2))
+                }
+            }),
             if o.non_finite || o.failure.is_some() {
                 format!("**yes** {}", o.failure.unwrap_or_default())
             } else {
