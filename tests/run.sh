@@ -12,3 +12,6 @@ cargo run --quiet -p grainflow-format --example interop_fixture -- "$target/inte
 # The replay written by grainflow-replay's fixture test is read back by the matching rerun-sdk.
 .venv/bin/python tests/replay/check_rrd.py "$target/tmp/replay/clusters.rrd" "$target/tmp/replay/clusters.mcap" \
     --frames 12 --clusters "0,1,2;4,5" --idle 3 --at-step 2
+# The committed sample recording, replayed by the replay's fixture test, read back the same way.
+.venv/bin/python tests/replay/check_rrd.py "$target/tmp/replay/sample.rrd" recordings/sample-nu080-e050.mcap \
+    --frames 31 --series-points 301
