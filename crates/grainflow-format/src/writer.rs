@@ -155,16 +155,27 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
     /// Appends one step. The message's log_time is the step index.
     pub fn write_step(&mut self, step: &StepView<'_>) -> Result<()> {
-        self.buf.clear();
-        step.encode(&mut self.buf)?;
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        let r = step
+            .encode(&mut buf)
+            .and_then(|()| self.write_encoded_step(step.step, &buf));
+        self.buf = buf;
+        r
+    }
+
+    /// Appends one step already encoded as a `grainflow.v1.Step` message (`StepView::encode`),
+    /// with step index `step` as its log_time: lets a caller encode on one thread and write on
+    /// another, with the same bytes in the file as [`write_step`](Self::write_step).
+    pub fn write_encoded_step(&mut self, step: u64, message: &[u8]) -> Result<()> {
         let header = MessageHeader {
             channel_id: self.step_channel,
             sequence: self.sequence,
-            log_time: step.step,
-            publish_time: step.step,
+            log_time: step,
+            publish_time: step,
         };
         self.inner
-            .write_to_known_channel(&header, &self.buf)
+            .write_to_known_channel(&header, message)
             .map_err(|e| self.mcap_err(e))?;
         self.sequence = self.sequence.wrapping_add(1);
         self.steps_since_flush += 1;
@@ -176,6 +187,11 @@ impl<W: Write + Seek> RecordingWriter<W> {
             self.flush()?;
         }
         Ok(())
+    }
+
+    /// The file (or the name given for a non-file sink) being written.
+    pub fn path(&self) -> &Path {
+        &self.path
     }
 
     /// Appends an owned step message (used when copying recordings).

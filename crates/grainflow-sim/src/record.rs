@@ -11,6 +11,8 @@
 
 use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::thread::JoinHandle;
 use std::time::Duration;
 
 use grainflow_format::{FormatError, Recording, RecordingWriter, StepRange, WriterOptions, proto};
@@ -117,37 +119,105 @@ pub fn writer_options(scene: &ResolvedScene) -> WriterOptions {
     o
 }
 
+/// Steps in flight between the simulation and the writer thread (bounds the memory a slow
+/// disk can make the sink hold: 64 × one step's message).
+const IN_FLIGHT: usize = 64;
+
 /// A sink writing every step into a grainflow recording.
-pub struct McapSink<W: Write + Seek> {
-    writer: RecordingWriter<W>,
+///
+/// Each step is encoded on the caller's thread (a copy into a protobuf buffer) and handed to a
+/// writer thread that does the MCAP framing, the zstd compression and the file I/O, so that
+/// recording overlaps simulation on a second core. The file holds exactly the bytes a direct
+/// [`RecordingWriter::write_step`] would write, in the same order.
+pub struct McapSink<W: Write + Seek + Send + 'static> {
+    tx: Option<SyncSender<(u64, Vec<u8>)>>,
+    spare: Receiver<Vec<u8>>,
+    writer: Option<JoinHandle<Result<W, FormatError>>>,
+    path: PathBuf,
 }
 
-impl<W: Write + Seek> McapSink<W> {
-    /// Wraps an open writer.
-    pub fn new(writer: RecordingWriter<W>) -> Self {
-        McapSink { writer }
+impl<W: Write + Seek + Send + 'static> McapSink<W> {
+    /// Starts the writer thread on an open writer.
+    pub fn new(mut writer: RecordingWriter<W>) -> Result<Self, FormatError> {
+        let path = writer.path().to_owned();
+        let (tx, rx) = sync_channel::<(u64, Vec<u8>)>(IN_FLIGHT);
+        let (back, spare) = sync_channel::<Vec<u8>>(IN_FLIGHT);
+        let handle = std::thread::Builder::new()
+            .name("grainflow-recorder".into())
+            .spawn(move || {
+                for (step, buf) in rx {
+                    writer.write_encoded_step(step, &buf)?;
+                    let _ = back.try_send(buf);
+                }
+                writer.finish()
+            })
+            .map_err(|source| FormatError::Io {
+                path: path.clone(),
+                source,
+            })?;
+        Ok(McapSink {
+            tx: Some(tx),
+            spare,
+            writer: Some(handle),
+            path,
+        })
     }
-    /// Writes the summary and returns the underlying writer's sink.
-    pub fn finish(self) -> Result<W, FormatError> {
-        self.writer.finish()
+
+    /// Waits for the writer thread, writes the summary and returns the underlying sink.
+    pub fn finish(mut self) -> Result<W, FormatError> {
+        self.tx = None;
+        self.join()
     }
-    /// The wrapped writer (e.g. to copy steps).
-    pub fn writer_mut(&mut self) -> &mut RecordingWriter<W> {
-        &mut self.writer
+
+    fn join(&mut self) -> Result<W, FormatError> {
+        self.tx = None;
+        match self.writer.take().map(JoinHandle::join) {
+            Some(Ok(r)) => r,
+            Some(Err(_)) => Err(self.thread_error("the recording thread panicked")),
+            None => Err(self.thread_error("the recording thread already stopped on an error")),
+        }
+    }
+
+    fn thread_error(&self, what: &str) -> FormatError {
+        FormatError::Io {
+            path: self.path.clone(),
+            source: std::io::Error::other(what.to_string()),
+        }
     }
 }
 
-impl<W: Write + Seek> StepSink for McapSink<W> {
+impl<W: Write + Seek + Send + 'static> StepSink for McapSink<W> {
     type Error = FormatError;
     fn step(&mut self, s: &StepView<'_>) -> Result<(), FormatError> {
-        self.writer.write_step(s)
+        let mut buf = self.spare.try_recv().unwrap_or_default();
+        buf.clear();
+        s.encode(&mut buf)?;
+        let sent = self.tx.as_ref().is_some_and(|tx| tx.send((s.step, buf)).is_ok());
+        if sent {
+            Ok(())
+        } else {
+            // The writer thread stopped: report its error.
+            match self.join() {
+                Err(e) => Err(e),
+                Ok(_) => Err(self.thread_error("the recording thread stopped early")),
+            }
+        }
+    }
+}
+
+impl<W: Write + Seek + Send + 'static> Drop for McapSink<W> {
+    fn drop(&mut self) {
+        // Unfinished (an error path): still close the file cleanly.
+        if self.writer.is_some() {
+            let _ = self.join();
+        }
     }
 }
 
 /// Runs `world` to `until` into `sink`, then finishes the recording whether or not the run
 /// failed (so that a failed run leaves a cleanly closed file holding every step up to the
 /// failure).
-fn run_and_finish<W: Write + Seek>(
+fn run_and_finish<W: Write + Seek + Send + 'static>(
     world: &mut World,
     scene: &ResolvedScene,
     mut sink: McapSink<W>,
@@ -167,7 +237,7 @@ fn run_and_finish<W: Write + Seek>(
 }
 
 /// Records a fresh run of `scene` into any seekable sink (files: [`record_to_file`]).
-pub fn record<W: Write + Seek>(
+pub fn record<W: Write + Seek + Send + 'static>(
     scene: &ResolvedScene,
     scene_toml: &str,
     out: W,
@@ -175,7 +245,7 @@ pub fn record<W: Write + Seek>(
 ) -> Result<(RunSummary, World), RecordError> {
     let mut world = World::new(scene)?;
     let writer = RecordingWriter::new(out, &run_header(scene, scene_toml), writer_options(scene))?;
-    let mut sink = McapSink::new(writer);
+    let mut sink = McapSink::new(writer)?;
     emit_current(&world, &mut sink)?;
     let summary = run_and_finish(&mut world, scene, sink, progress)?;
     Ok((summary, world))
@@ -191,7 +261,7 @@ pub fn record_to_file(
     let mut world = World::new(scene)?;
     let writer =
         RecordingWriter::create(path, &run_header(scene, scene_toml), writer_options(scene))?;
-    let mut sink = McapSink::new(writer);
+    let mut sink = McapSink::new(writer)?;
     emit_current(&world, &mut sink)?;
     run_and_finish(&mut world, scene, sink, progress)
 }
@@ -295,7 +365,7 @@ pub fn resume(
     tmp.push(".resume-tmp");
     let tmp = PathBuf::from(tmp);
     let writer = RecordingWriter::create(&tmp, &header, writer_options(&scene))?;
-    let mut sink = McapSink::new(writer);
+    let mut sink = McapSink::new(writer)?;
     for (expected, s) in (0u64..).zip(rec.steps(StepRange::new(0, last.step + 1))) {
         let s = s?;
         if s.step != expected {
@@ -304,7 +374,7 @@ pub fn resume(
                 s.step
             )));
         }
-        sink.writer_mut().write_step_message(&s)?;
+        sink.step(&StepView::of(&s))?;
     }
     drop(rec);
     let run = run_and_finish(&mut world, &scene, sink, progress)?;

@@ -73,7 +73,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         (1000, 0.5, 0.25)
     };
     md.push_str(&format!(
-        "## Throughput at N = {n}\n\nBidisperse 1.4, Δt·γ̇ = 10⁻³, tolerance 10⁻⁶, one thread, no \
+        "## Throughput at N = {n}\n\nBidisperse 1.4, Δt·γ̇ = 10⁻³, tolerance 10⁻⁴ (the defaults), one thread, no \
          recording. Warm-up strain {warm} (untimed), then {meas} strain timed. Contact updates = \
          Σ sweeps × contacts in the solver's system.\n\n"
     ));
@@ -223,7 +223,7 @@ fn record_run(
             let mut o = writer_options(scene);
             o.compression_level = l;
             let writer = RecordingWriter::create(&path.0, &run_header(scene, text), o)?;
-            let mut sink = McapSink::new(writer);
+            let mut sink = McapSink::new(writer)?;
             sink.step(&w.view())?;
             run_until(&mut w, until, 0, &mut sink, None)?;
             sink.finish()?;
