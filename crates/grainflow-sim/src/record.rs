@@ -192,7 +192,10 @@ impl<W: Write + Seek + Send + 'static> StepSink for McapSink<W> {
         let mut buf = self.spare.try_recv().unwrap_or_default();
         buf.clear();
         s.encode(&mut buf)?;
-        let sent = self.tx.as_ref().is_some_and(|tx| tx.send((s.step, buf)).is_ok());
+        let sent = self
+            .tx
+            .as_ref()
+            .is_some_and(|tx| tx.send((s.step, buf)).is_ok());
         if sent {
             Ok(())
         } else {

@@ -27,7 +27,7 @@ pub struct Spec {
 }
 
 impl Spec {
-    /// N grains, bidisperse 1.4, γ̇ = 1, tolerance 10⁻⁶, seed 1.
+    /// N grains, bidisperse 1.4, γ̇ = 1, the default tolerance 10⁻⁴, seed 1.
     pub fn sheared(n: usize, nu: f64, e: f64, dt: f64, strain: f64) -> Spec {
         Spec {
             n,
@@ -35,7 +35,7 @@ impl Spec {
             e,
             dt,
             length: strain,
-            tolerance: 1e-6,
+            tolerance: 1e-4,
             max_sweeps: 5000,
             seed: 1,
             shear_rate: 1.0,

@@ -210,7 +210,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         ctx.quick,
     );
     md.push_str(
-        "Tolerance 10⁻⁶, at most 5000 sweeps per step, bidisperse 1.4 unless stated. Drift: for \
+        "Tolerance 10⁻⁴ (the default), at most 5000 sweeps per step, bidisperse 1.4 unless stated. Drift: for \
          the unsheared elastic box, the relative change of the kinetic energy over the run \
          (exactly conserved by the continuous dynamics); for sheared cases, the relative change \
          of δv² between the second and the last tenth of the run (≈ 0 in a steady state, growing \
