@@ -178,6 +178,9 @@ pub fn run(ctx: &Ctx) -> Result<()> {
 
     // 4. Independent runs on two threads.
     md.push_str(&threads(ctx)?);
+
+    // 5. The pipeline on one recording: simulate + record, analyse, replay.
+    md.push_str(&pipeline(ctx)?);
     report::write(&ctx.out, "sim.md", &md)?;
     Ok(())
 }
@@ -360,5 +363,66 @@ fn threads(ctx: &Ctx) -> Result<String> {
         sig(t_par, 3),
         sig(t_seq / t_par, 3),
         if same { "yes" } else { "NO" }
+    ))
+}
+
+/// Simulation (with and without recording), analysis and replay of the same run, timed in one
+/// process one after the other.
+fn pipeline(ctx: &Ctx) -> Result<String> {
+    let (n, warm, meas) = if ctx.quick { (200, 0.02, 0.05) } else { (1000, 0.3, 1.0) };
+    let dt = 1e-3;
+    let spec = Spec::sheared(n, 0.8, 0.5, dt, warm + meas);
+    let text = spec.toml();
+    let scene = spec.resolve()?;
+    let mut world = World::new(&scene)?;
+    run_until(&mut world, steps(warm, dt), 0, &mut NullSink, None)?;
+    let stem = std::env::temp_dir().join(format!("grainflow-bench-pipeline-{}", std::process::id()));
+    let rec_path = TempPath(stem.with_extension("mcap"));
+    let rrd_path = TempPath(stem.with_extension("rrd"));
+    let (t_null, _) = record_run(&world, &scene, &text, scene.total_steps, None, &rec_path)?;
+    let (t_rec, bytes) = record_run(&world, &scene, &text, scene.total_steps, Some(1), &rec_path)?;
+    let recorded = scene.total_steps - steps(warm, dt) + 1;
+
+    let opts = grainflow_analysis::AnalysisOptions::default();
+    let t0 = Instant::now();
+    let run = grainflow_analysis::analyze_run(&rec_path.0, &opts)?;
+    let t_an = t0.elapsed().as_secs_f64();
+    let analysed = run.steps_analysed;
+
+    let rec = grainflow_format::Recording::open(&rec_path.0)?;
+    let t0 = Instant::now();
+    let rs = grainflow_replay::replay(
+        &rec,
+        &grainflow_replay::Target::Save(rrd_path.0.clone()),
+        &grainflow_replay::ReplayOptions::default(),
+    )?;
+    let t_re = t0.elapsed().as_secs_f64();
+    let rrd_bytes = std::fs::metadata(&rrd_path.0).map_or(0, |m| m.len());
+
+    let mut t = Table::new(&["stage", "wall (s)", "steps/s", "× simulation with recording"]);
+    for (name, wall, count) in [
+        ("simulate, no recording", t_null, recorded),
+        ("simulate + record (zstd 1)", t_rec, recorded),
+        ("analyse (all observables, 2 threads)", t_an, analysed),
+        ("replay to .rrd (default stride)", t_re, rs.steps),
+    ] {
+        t.row(vec![
+            name.into(),
+            sig(wall, 3),
+            sig(count as f64 / wall, 3),
+            sig(wall / t_rec, 3),
+        ]);
+    }
+    Ok(format!(
+        "\n## Simulate, analyse, replay\n\nOne recording (N = {n}, ν = 0.8, e = 0.5, {recorded} \
+         steps after {warm} strain, {} bytes/step), then `analyze_run` with the default options \
+         (velocity correlation every 5 steps, C(ℓ) every 10) and `replay` to an .rrd with the \
+         default options ({} frames, stride {}, {} bytes/frame), one after the other in this \
+         process.\n\n{}",
+        sig(bytes as f64 / recorded as f64, 3),
+        rs.frames,
+        rs.stride,
+        sig(rrd_bytes as f64 / rs.frames.max(1) as f64, 3),
+        t.markdown()
     ))
 }
