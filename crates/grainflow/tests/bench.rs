@@ -59,3 +59,23 @@ fn bad_flags_are_rejected_with_the_allowed_range() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("--jobs") && err.contains("1..=64"), "{err}");
 }
+
+#[test]
+fn sim_report_has_every_section_and_threaded_runs_match() {
+    let dir = tempfile::tempdir().unwrap();
+    let md = bench("sim", dir.path());
+    for section in [
+        "## Throughput at N",
+        "## Scaling with N",
+        "## Recording overhead",
+        "## Threads",
+        "## Simulate, analyse, replay",
+    ] {
+        assert!(md.contains(section), "section {section} missing:\n{md}");
+    }
+    assert!(
+        md.contains("bitwise equal to the sequential ones: **yes**"),
+        "threaded runs must reproduce the sequential ones:\n{md}"
+    );
+    assert!(dir.path().join("scaling.png").exists());
+}
