@@ -369,14 +369,19 @@ fn threads(ctx: &Ctx) -> Result<String> {
 /// Simulation (with and without recording), analysis and replay of the same run, timed in one
 /// process one after the other.
 fn pipeline(ctx: &Ctx) -> Result<String> {
-    let (n, warm, meas) = if ctx.quick { (200, 0.02, 0.05) } else { (1000, 0.3, 1.0) };
+    let (n, warm, meas) = if ctx.quick {
+        (200, 0.02, 0.05)
+    } else {
+        (1000, 0.3, 1.0)
+    };
     let dt = 1e-3;
     let spec = Spec::sheared(n, 0.8, 0.5, dt, warm + meas);
     let text = spec.toml();
     let scene = spec.resolve()?;
     let mut world = World::new(&scene)?;
     run_until(&mut world, steps(warm, dt), 0, &mut NullSink, None)?;
-    let stem = std::env::temp_dir().join(format!("grainflow-bench-pipeline-{}", std::process::id()));
+    let stem =
+        std::env::temp_dir().join(format!("grainflow-bench-pipeline-{}", std::process::id()));
     let rec_path = TempPath(stem.with_extension("mcap"));
     let rrd_path = TempPath(stem.with_extension("rrd"));
     let (t_null, _) = record_run(&world, &scene, &text, scene.total_steps, None, &rec_path)?;
@@ -399,7 +404,12 @@ fn pipeline(ctx: &Ctx) -> Result<String> {
     let t_re = t0.elapsed().as_secs_f64();
     let rrd_bytes = std::fs::metadata(&rrd_path.0).map_or(0, |m| m.len());
 
-    let mut t = Table::new(&["stage", "wall (s)", "steps/s", "× simulation with recording"]);
+    let mut t = Table::new(&[
+        "stage",
+        "wall (s)",
+        "steps/s",
+        "× simulation with recording",
+    ]);
     for (name, wall, count) in [
         ("simulate, no recording", t_null, recorded),
         ("simulate + record (zstd 1)", t_rec, recorded),
