@@ -105,3 +105,49 @@ fn resume_refuses_a_different_scene() {
     assert_eq!(r.run.steps, 0);
     assert_eq!(encoded_steps(&path), before);
 }
+
+#[test]
+fn the_recorder_thread_writes_the_bytes_of_a_direct_write() {
+    // McapSink encodes on the simulation thread and writes on its own thread; the file must
+    // be byte for byte what writing each step directly with RecordingWriter gives (same
+    // messages, same order, same chunking), or recordings would depend on thread timing.
+    use grainflow_format::RecordingWriter;
+    use grainflow_sim::record::{run_header, writer_options};
+    use grainflow_sim::{FnSink, World, run_until};
+    let text = "seed = 4\n[grains]\ncount = 60\n[flow]\npacking_fraction = 0.75\nrestitution = 0.5\n\
+                [time]\nstrain = 0.3\n[record]\nflush_every_steps = 37\n";
+    let scene = Scene::from_toml(text).unwrap().resolve().unwrap();
+    // The threaded file, through the public API.
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("threaded.mcap");
+    record_to_file(&scene, text, &a, None).unwrap();
+    // The same run written directly, step by step.
+    let b = dir.path().join("direct.mcap");
+    let mut w =
+        RecordingWriter::create(&b, &run_header(&scene, text), writer_options(&scene)).unwrap();
+    let mut world = World::new(&scene).unwrap();
+    w.write_step(&world.view()).unwrap();
+    let mut err = None;
+    run_until(
+        &mut world,
+        scene.total_steps,
+        0,
+        &mut FnSink(|s: &grainflow_sim::StepView<'_>| {
+            if let Err(e) = w.write_step(s) {
+                err.get_or_insert(e);
+            }
+        }),
+        None,
+    )
+    .unwrap();
+    assert!(err.is_none());
+    w.finish().unwrap();
+    let (fa, fb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert!(fa.len() > 10_000, "a real recording ({} bytes)", fa.len());
+    assert!(
+        fa == fb,
+        "threaded and direct recordings differ ({} vs {} bytes)",
+        fa.len(),
+        fb.len()
+    );
+}
