@@ -16,7 +16,9 @@ use crate::run::RunResult;
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn font() {
+/// Registers the embedded font as "sans-serif" for plotters (once per process); every figure
+/// drawn in this workspace calls it first.
+pub fn register_font() {
     REGISTER.call_once(|| {
         // The font is embedded and valid; a failure would only lose the labels.
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
@@ -79,7 +81,7 @@ pub fn line_chart(
     log_y: bool,
     points: bool,
 ) -> Result<bool> {
-    font();
+    register_font();
     let Some(((x0, x1), (y0, y1))) = bounds(lines, log_y) else {
         return Ok(false);
     };
@@ -240,7 +242,7 @@ pub fn run_figures(run: &RunResult, dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 fn network_png(path: &Path, run: &RunResult, snap: &DataFrame) -> Result<()> {
-    font();
+    register_font();
     let e = fig_err(path);
     let (lx, ly) = (run.scene.box_x, run.scene.box_y);
     let w = 900u32;
@@ -519,7 +521,7 @@ fn band_colour(k: usize, n: usize) -> RGBColor {
 /// with band boundaries drawn as contour lines, the runs overlaid as labelled points and a
 /// colour bar. With a single run only the point is drawn.
 fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
-    font();
+    register_font();
     let pts: Vec<(f64, f64, f64)> = report
         .runs
         .iter()

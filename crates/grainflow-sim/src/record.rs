@@ -165,7 +165,6 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
 
     /// Waits for the writer thread, writes the summary and returns the underlying sink.
     pub fn finish(mut self) -> Result<W, FormatError> {
-        self.tx = None;
         self.join()
     }
 

@@ -9,8 +9,6 @@
 //! relative error and its statistical uncertainty √(σ² + σ_ref²)/|ref|. A difference within
 //! twice that uncertainty is *not resolved* and printed in parentheses.
 
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -176,43 +174,23 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         ),
         ctx.quick,
     );
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Outcome>> = Mutex::new(Vec::new());
-    let first_error: Mutex<Option<anyhow::Error>> = Mutex::new(None);
     let t0 = Instant::now();
-    std::thread::scope(|sc| {
-        for _ in 0..ctx.jobs.min(points.len()) {
-            sc.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&(s, dt, tol)) = points.get(k) else {
-                        break;
-                    };
-                    match run_point(n, &scenes[s], dt, tol) {
-                        Ok(o) => {
-                            eprintln!(
-                                "[{:>5.0} s] {} Δt·γ̇ = {dt:e}, tol = {tol:e}: {:.2} s/strain, {:.1} sweeps/step{}",
-                                t0.elapsed().as_secs_f64(),
-                                o.scene,
-                                o.seconds_per_strain,
-                                o.sweeps_per_step,
-                                o.failure.as_deref().map(|f| format!(" — FAILED: {f}")).unwrap_or_default()
-                            );
-                            results.lock().unwrap().push(o);
-                        }
-                        Err(e) => {
-                            first_error.lock().unwrap().get_or_insert(e);
-                            break;
-                        }
-                    }
-                }
-            });
-        }
+    let runs = super::parallel_map(ctx.jobs, &points, |&(s, dt, tol)| {
+        let o = run_point(n, &scenes[s], dt, tol)?;
+        eprintln!(
+            "[{:>5.0} s] {} Δt·γ̇ = {dt:e}, tol = {tol:e}: {:.2} s/strain, {:.1} sweeps/step{}",
+            t0.elapsed().as_secs_f64(),
+            o.scene,
+            o.seconds_per_strain,
+            o.sweeps_per_step,
+            o.failure
+                .as_deref()
+                .map(|f| format!(" — FAILED: {f}"))
+                .unwrap_or_default()
+        );
+        Ok::<_, anyhow::Error>(o)
     });
-    if let Some(e) = first_error.into_inner().unwrap() {
-        return Err(e);
-    }
-    let mut results = results.into_inner().unwrap();
+    let mut results = runs.into_iter().collect::<Result<Vec<Outcome>>>()?;
     results.sort_by(|a, b| {
         (&a.scene, -a.dt, -a.tolerance)
             .partial_cmp(&(&b.scene, -b.dt, -b.tolerance))

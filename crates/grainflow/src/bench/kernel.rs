@@ -20,6 +20,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use anyhow::Result;
+use grainflow_sim::rng::Rng;
 use grainflow_sim::solver::{Body, Row, sweep};
 use grainflow_sim::{NullSink, World, run_until};
 
@@ -62,13 +63,8 @@ fn best_time(min_secs: f64, reps: usize, mut f: impl FnMut()) -> (f64, usize) {
 /// the real step; the others approaching, so that every sweep changes their impulse.
 fn synthetic(n: usize, m: usize, chained: bool, idle: f64) -> (Vec<Row>, Vec<Body>) {
     let mut rows = Vec::with_capacity(m);
-    let mut state = 0x9e37_79b9_7f4a_7c15u64;
-    let mut rnd = || {
-        state = state
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = Rng::new(1, 0);
+    let mut rnd = || rng.uniform();
     for k in 0..m {
         let (i, j) = if chained {
             (0, 1 + k % (n - 1))
@@ -160,21 +156,13 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         .sum::<f64>()
         / n as f64)
         .sqrt();
-    let mut state = 12_345u64;
+    let mut rng = Rng::new(2, 0);
     let bodies: Vec<Body> = bodies
         .iter()
-        .map(|b| {
-            let mut r = || {
-                state = state
-                    .wrapping_mul(6_364_136_223_846_793_005)
-                    .wrapping_add(1);
-                ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2e-3 * rms
-            };
-            Body {
-                vx: b.vx + r(),
-                vy: b.vy + r(),
-                ..*b
-            }
+        .map(|b| Body {
+            vx: b.vx + (rng.uniform() - 0.5) * 2e-3 * rms,
+            vy: b.vy + (rng.uniform() - 0.5) * 2e-3 * rms,
+            ..*b
         })
         .collect();
     let t_colour = reset_sweep_time(&real, &bodies);

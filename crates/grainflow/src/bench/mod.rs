@@ -65,6 +65,36 @@ pub(crate) struct Ctx {
     pub jobs: usize,
 }
 
+/// `f` over `items` on `jobs` threads (each thread takes the next item when it is done), the
+/// results in item order. The runs are independent, so they are bitwise those of a sequential
+/// loop.
+pub(crate) fn parallel_map<T: Sync, R: Send>(
+    jobs: usize,
+    items: &[T],
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let out: std::sync::Mutex<Vec<Option<R>>> =
+        std::sync::Mutex::new((0..items.len()).map(|_| None).collect());
+    std::thread::scope(|sc| {
+        for _ in 0..jobs.clamp(1, items.len().max(1)) {
+            sc.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(item) = items.get(k) else { break };
+                    let r = f(item);
+                    out.lock().expect("no worker panicked")[k] = Some(r);
+                }
+            });
+        }
+    });
+    out.into_inner()
+        .expect("no worker panicked")
+        .into_iter()
+        .map(|r| r.expect("every item ran"))
+        .collect()
+}
+
 /// Runs `grainflow bench`.
 pub fn run(args: &BenchArgs) -> Result<()> {
     std::fs::create_dir_all(&args.out)

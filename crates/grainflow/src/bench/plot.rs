@@ -5,9 +5,6 @@ use std::path::Path;
 use anyhow::{Result, anyhow};
 use plotters::prelude::*;
 
-/// The analysis crate's embedded font (DejaVu Sans), so that no system font is needed.
-static FONT: &[u8] = include_bytes!("../../../grainflow-analysis/assets/DejaVuSans.ttf");
-
 /// One data set.
 pub struct Series {
     pub name: String,
@@ -26,10 +23,8 @@ pub fn loglog(
     ylabel: &str,
     series: &[Series],
 ) -> Result<()> {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
-    });
+    // The analysis crate's embedded font (DejaVu Sans): no system font needed.
+    grainflow_analysis::figures::register_font();
     let pts = || {
         series
             .iter()

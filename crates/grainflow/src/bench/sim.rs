@@ -326,16 +326,10 @@ fn threads(ctx: &Ctx) -> Result<String> {
         .collect::<Result<_>>()?;
     let t_seq = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
-    let par: Vec<World> = std::thread::scope(|sc| {
-        let hs: Vec<_> = worlds
-            .iter()
-            .zip(&scenes)
-            .map(|(w, s)| sc.spawn(move || run_one(w, s)))
-            .collect();
-        hs.into_iter()
-            .map(|h| h.join().expect("bench thread panicked"))
-            .collect::<Result<Vec<_>>>()
-    })?;
+    let jobs: Vec<(&World, &ResolvedScene)> = worlds.iter().zip(&scenes).collect();
+    let par: Vec<World> = super::parallel_map(2, &jobs, |&(w, s)| run_one(w, s))
+        .into_iter()
+        .collect::<Result<_>>()?;
     let t_par = t0.elapsed().as_secs_f64();
     let same = seq.iter().zip(&par).all(|(a, b)| {
         let (a, b) = (a.view(), b.view());

@@ -6,8 +6,6 @@
 //! (never allowed), and, for every case, the steps in which a grain with at least two contacts
 //! crossed the sheared boundary (and the largest overlap in those steps).
 
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::Result;
@@ -180,26 +178,15 @@ fn run_case(c: &Case) -> Result<Outcome> {
 /// Runs the suite and writes `stability.md`.
 pub fn run(ctx: &Ctx) -> Result<()> {
     let cases = cases(ctx.quick);
-    let next = AtomicUsize::new(0);
-    let out: Mutex<Vec<Option<Result<Outcome>>>> =
-        Mutex::new((0..cases.len()).map(|_| None).collect());
     let t0 = Instant::now();
-    std::thread::scope(|sc| {
-        for _ in 0..ctx.jobs.min(cases.len()) {
-            sc.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(c) = cases.get(k) else { break };
-                    let r = run_case(c);
-                    eprintln!(
-                        "stability: {} done ({:.0} s)",
-                        c.name,
-                        t0.elapsed().as_secs_f64()
-                    );
-                    out.lock().unwrap()[k] = Some(r);
-                }
-            });
-        }
+    let outcomes = super::parallel_map(ctx.jobs, &cases, |c| {
+        let r = run_case(c);
+        eprintln!(
+            "stability: {} done ({:.0} s)",
+            c.name,
+            t0.elapsed().as_secs_f64()
+        );
+        r
     });
     let mut md = report::header(
         "Stability on hard cases",
@@ -231,8 +218,8 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         "cluster crossings (max overlap there)",
         "wall (s)",
     ]);
-    for (c, r) in cases.iter().zip(out.into_inner().unwrap()) {
-        let o = r.expect("every case ran")?;
+    for (c, r) in cases.iter().zip(outcomes) {
+        let o = r?;
         t.row(vec![
             c.name.into(),
             c.spec.n.to_string(),
