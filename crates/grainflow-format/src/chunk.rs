@@ -8,9 +8,9 @@ use std::path::Path;
 
 use mcap::records::op;
 
+use crate::decode::decode_step;
 use crate::error::{FormatError, Result};
 use crate::proto;
-use crate::view::decode_step;
 
 /// Bytes of an MCAP record prefix: opcode (1) and body length (8).
 pub(crate) const RECORD_PREFIX: u64 = 9;
@@ -73,18 +73,46 @@ impl Catalog {
 
 /// Reads exactly `len` bytes at `offset`, naming the file on error.
 pub(crate) fn read_at(file: &File, path: &Path, offset: u64, len: u64) -> Result<Vec<u8>> {
+    let mut buf = Vec::new();
+    read_into(file, path, offset, len, &mut buf)?;
+    Ok(buf)
+}
+
+/// [`read_at`] into `buf` (replacing its content, reusing its allocation).
+pub(crate) fn read_into(
+    file: &File,
+    path: &Path,
+    offset: u64,
+    len: u64,
+    buf: &mut Vec<u8>,
+) -> Result<()> {
     let len = usize::try_from(len).map_err(|_| FormatError::Corrupt {
         path: path.to_owned(),
         offset,
         what: format!("record length {len} does not fit in memory"),
     })?;
-    let mut buf = vec![0; len];
-    file.read_exact_at(&mut buf, offset)
+    buf.clear();
+    buf.resize(len, 0);
+    file.read_exact_at(buf, offset)
         .map_err(|source| FormatError::Io {
             path: path.to_owned(),
             source,
-        })?;
-    Ok(buf)
+        })
+}
+
+/// Per-thread buffers of [`decode_chunk`]: the chunk record as read and its decompressed
+/// records. Chunks are megabytes; fresh buffers for each one cost page faults and zeroing
+/// comparable to the decompression itself, so each decoding thread keeps its pair (their size
+/// is that of the largest chunk it has read).
+#[derive(Default)]
+struct ChunkBuffers {
+    record: Vec<u8>,
+    records: Vec<u8>,
+    zstd: Option<zstd::bulk::Decompressor<'static>>,
+}
+
+thread_local! {
+    static BUFFERS: std::cell::RefCell<ChunkBuffers> = std::cell::RefCell::default();
 }
 
 /// Little-endian cursor over a byte slice that reports short reads as corruption.
@@ -180,60 +208,88 @@ pub(crate) fn decode_chunk(
         offset: loc.offset,
         what,
     };
-    let record = read_at(file, path, loc.offset, loc.record_len)?;
-    if record.first() != Some(&op::CHUNK) {
-        return Err(corrupt(
-            "chunk index points at a record that is not a chunk".into(),
-        ));
-    }
-    let body = &record[RECORD_PREFIX as usize..];
-    let head = parse_chunk_head(body).ok_or_else(|| corrupt("chunk header cut short".into()))?;
-    let data = body
-        .get(head.records_at..)
-        .and_then(|d| d.get(..usize::try_from(head.compressed).ok()?))
-        .ok_or_else(|| {
-            corrupt(format!(
-                "chunk declares {} compressed bytes beyond its record",
-                head.compressed
-            ))
-        })?;
-    if head.uncompressed > MAX_CHUNK_UNCOMPRESSED {
-        return Err(corrupt(format!(
-            "chunk declares {} uncompressed bytes (limit {MAX_CHUNK_UNCOMPRESSED})",
-            head.uncompressed
-        )));
-    }
-    let records: std::borrow::Cow<'_, [u8]> = match head.compression {
-        "" => data.into(),
-        "zstd" => {
-            let out = zstd::bulk::decompress(data, head.uncompressed as usize)
-                .map_err(|e| corrupt(format!("zstd decompression failed: {e}")))?;
-            if out.len() as u64 != head.uncompressed {
+    BUFFERS.with_borrow_mut(|bufs| {
+        let ChunkBuffers {
+            record,
+            records: plain,
+            zstd,
+        } = bufs;
+        read_into(file, path, loc.offset, loc.record_len, record)?;
+        if record.first() != Some(&op::CHUNK) {
+            return Err(corrupt(
+                "chunk index points at a record that is not a chunk".into(),
+            ));
+        }
+        let body = &record[RECORD_PREFIX as usize..];
+        let head =
+            parse_chunk_head(body).ok_or_else(|| corrupt("chunk header cut short".into()))?;
+        let data = body
+            .get(head.records_at..)
+            .and_then(|d| d.get(..usize::try_from(head.compressed).ok()?))
+            .ok_or_else(|| {
+                corrupt(format!(
+                    "chunk declares {} compressed bytes beyond its record",
+                    head.compressed
+                ))
+            })?;
+        if head.uncompressed > MAX_CHUNK_UNCOMPRESSED {
+            return Err(corrupt(format!(
+                "chunk declares {} uncompressed bytes (limit {MAX_CHUNK_UNCOMPRESSED})",
+                head.uncompressed
+            )));
+        }
+        let records: &[u8] = match head.compression {
+            "" => data,
+            "zstd" => {
+                let z = match zstd {
+                    Some(z) => z,
+                    None => zstd.insert(
+                        zstd::bulk::Decompressor::new()
+                            .map_err(|e| corrupt(format!("zstd initialisation failed: {e}")))?,
+                    ),
+                };
+                plain.clear();
+                plain.reserve_exact(head.uncompressed as usize);
+                z.decompress_to_buffer(data, plain)
+                    .map_err(|e| corrupt(format!("zstd decompression failed: {e}")))?;
+                if plain.len() as u64 != head.uncompressed {
+                    return Err(corrupt(format!(
+                        "chunk decompressed to {} bytes, header says {}",
+                        plain.len(),
+                        head.uncompressed
+                    )));
+                }
+                plain
+            }
+            other => {
                 return Err(corrupt(format!(
-                    "chunk decompressed to {} bytes, header says {}",
-                    out.len(),
-                    head.uncompressed
+                    "unsupported chunk compression {other:?} (this build reads zstd)"
                 )));
             }
-            out.into()
+        };
+        if head.crc != 0 {
+            let crc = crc32fast::hash(records);
+            if crc != head.crc {
+                return Err(corrupt(format!(
+                    "chunk CRC mismatch: stored {:#010x}, computed {crc:#010x}",
+                    head.crc
+                )));
+            }
         }
-        other => {
-            return Err(corrupt(format!(
-                "unsupported chunk compression {other:?} (this build reads zstd)"
-            )));
-        }
-    };
-    if head.crc != 0 {
-        let crc = crc32fast::hash(&records);
-        if crc != head.crc {
-            return Err(corrupt(format!(
-                "chunk CRC mismatch: stored {:#010x}, computed {crc:#010x}",
-                head.crc
-            )));
-        }
-    }
+        parse_records(records, catalog, start, end, &corrupt)
+    })
+}
+
+/// Decodes the records of a decompressed chunk (see [`decode_chunk`]).
+fn parse_records(
+    records: &[u8],
+    catalog: &Catalog,
+    start: u64,
+    end: u64,
+    corrupt: &dyn Fn(String) -> FormatError,
+) -> Result<DecodedChunk> {
     let mut out = DecodedChunk::default();
-    let mut c = Cursor::new(&records);
+    let mut c = Cursor::new(records);
     while c.pos < records.len() {
         let (Some(opcode), Some(len)) = (c.u8(), c.u64()) else {
             return Err(corrupt("record prefix cut short inside chunk".into()));

@@ -29,6 +29,7 @@ pub mod view;
 pub mod writer;
 
 mod chunk;
+mod decode;
 
 /// Generated protobuf types of package `grainflow.v1` (see `schemas/grainflow/v1/*.proto`
 /// for the meaning, units and sign convention of every field).

@@ -3,7 +3,6 @@
 //! [`StepView::encode`] writes the same protobuf bytes as `proto::Step::encode` would for the
 //! equivalent owned message, without first copying every column into a `Vec`.
 
-use prost::Message as _;
 use prost::encoding::{self, WireType};
 
 use crate::error::{FormatError, Result};
@@ -315,9 +314,4 @@ pub fn bitwise_eq(a: &proto::Step, b: &proto::Step) -> bool {
         .iter()
         .all(|(u, v)| f(u, v))
         && f(c.normal_velocity_pre, d.normal_velocity_pre)
-}
-
-/// Decodes a step message (the inverse of [`StepView::encode`]).
-pub(crate) fn decode_step(bytes: &[u8]) -> std::result::Result<proto::Step, prost::DecodeError> {
-    proto::Step::decode(bytes)
 }
