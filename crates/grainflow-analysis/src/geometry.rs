@@ -74,18 +74,25 @@ pub fn round_half_away(t: f64) -> f64 {
     }
 }
 
-/// A cell list over the primary cell for "all pairs closer than `range`" queries, searching
-/// the rows across the sheared boundary around x ∓ δ. Falls back to all pairs for boxes less
-/// than three cells wide.
+/// A cell list over the primary cell for "all pairs closer than `range`" queries. Each
+/// unordered pair of neighbouring cells is visited once (a half stencil: the cell itself, its
+/// right neighbour and the three cells above; from the top row, the four cells of the bottom
+/// row that the Lees–Edwards image shifted by δ puts above it), over positions copied in cell
+/// order, so that candidates are contiguous and need no "b > a" test. Falls back to all pairs
+/// for boxes less than four cells wide or three cells high.
 #[derive(Debug, Default)]
 pub struct NeighbourGrid {
     ncx: usize,
     ncy: usize,
     hx: f64,
     hy: f64,
+    /// Cell k holds the sorted entries `start[k]..start[k + 1]`.
     start: Vec<usize>,
-    items: Vec<usize>,
-    cell: Vec<(usize, usize)>,
+    /// Grain id, x and y of each entry, in cell order (grain order within a cell).
+    id: Vec<usize>,
+    sx: Vec<f64>,
+    sy: Vec<f64>,
+    cell: Vec<usize>,
     fill: Vec<usize>,
     brute: bool,
 }
@@ -96,7 +103,7 @@ impl NeighbourGrid {
         let range = range.max(1e-9);
         self.ncx = (bx.lx / range).floor() as usize;
         self.ncy = (bx.ly / range).floor() as usize;
-        self.brute = self.ncx < 3 || self.ncy < 3;
+        self.brute = self.ncx < 4 || self.ncy < 3;
         if self.brute {
             return;
         }
@@ -107,20 +114,27 @@ impl NeighbourGrid {
         self.start.clear();
         self.start.resize(nc + 1, 0);
         for (&xa, &ya) in x.iter().zip(y) {
-            let c = (self.col(xa), self.row(ya));
-            self.cell.push(c);
-            self.start[c.1 * self.ncx + c.0 + 1] += 1;
+            let k = self.row(ya) * self.ncx + self.col(xa);
+            self.cell.push(k);
+            self.start[k + 1] += 1;
         }
         for k in 0..nc {
             self.start[k + 1] += self.start[k];
         }
         self.fill.clear();
-        self.fill.extend_from_slice(&self.start);
-        self.items.clear();
-        self.items.resize(x.len(), 0);
-        for (a, &(cx, cy)) in self.cell.iter().enumerate() {
-            let k = cy * self.ncx + cx;
-            self.items[self.fill[k]] = a;
+        self.fill.extend_from_slice(&self.start[..nc]);
+        let n = x.len();
+        for v in [&mut self.sx, &mut self.sy] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        self.id.clear();
+        self.id.resize(n, 0);
+        for (a, &k) in self.cell.iter().enumerate() {
+            let e = self.fill[k];
+            self.id[e] = a;
+            self.sx[e] = x[a];
+            self.sy[e] = y[a];
             self.fill[k] += 1;
         }
     }
@@ -136,7 +150,8 @@ impl NeighbourGrid {
     }
 
     /// Calls `f(a, b, dx, dy)` once for every unordered pair a < b whose minimum-image
-    /// distance is at most `range`, with (dx, dy) = r_b' − r_a.
+    /// distance is at most `range`, with (dx, dy) = r_b' − r_a. The order of the calls is
+    /// that of the cells (not of the grains).
     pub fn for_each_pair(
         &self,
         bx: &LeBox,
@@ -159,78 +174,94 @@ impl NeighbourGrid {
             }
             return;
         }
-        let (ncx, ncy) = (self.ncx as isize, self.ncy as isize);
-        let wrapped = bx.is_wrapped(x, y, delta);
-        // Candidates b > a of the 9 cells around a, in the order rows, columns, cell items;
-        // gathered without branches, then tested (the order of the calls is that order).
-        let mut cand: Vec<usize> = Vec::with_capacity(64);
-        let mut hits: Vec<(usize, f64, f64)> = Vec::with_capacity(64);
-        for a in 0..n {
-            let (_, cy) = self.cell[a];
-            cand.clear();
-            for dr in -1isize..=1 {
-                let mut row = cy as isize + dr;
-                let mut ky = 0.0;
-                if row < 0 {
-                    row += ncy;
-                    ky = -1.0;
-                } else if row >= ncy {
-                    row -= ncy;
-                    ky = 1.0;
-                }
-                // Grains of that row, seen from a through image k_y, sit at x_b + k_y δ:
-                // search around x_a − k_y δ in their own coordinates.
-                let v = x[a] - ky * delta;
-                let xs = if wrapped {
-                    // v ∈ [−L_x, 2L_x]: the same cell as rem_euclid, without fmod.
-                    if v < 0.0 {
-                        v + bx.lx
-                    } else if v >= bx.lx {
-                        v - bx.lx
-                    } else {
-                        v
+        // The box by value in the closures: captured by reference, its fields are reloaded
+        // for every candidate (the stores of the distances might alias them).
+        let b = *bx;
+        if bx.is_wrapped(x, y, delta) {
+            self.half_stencil(delta, r2, &mut f, move |dx0, dy0| {
+                b.min_image_wrapped(dx0, dy0, delta)
+            });
+        } else {
+            self.half_stencil(delta, r2, &mut f, move |dx0, dy0| {
+                let (dx, dy, _) = b.min_image(dx0, dy0, delta);
+                (dx, dy)
+            });
+        }
+    }
+
+    /// The pairs of the half stencil; `min_image` maps a raw difference to the minimum image.
+    fn half_stencil(
+        &self,
+        delta: f64,
+        r2: f64,
+        f: &mut impl FnMut(usize, usize, f64, f64),
+        min_image: impl Fn(f64, f64) -> (f64, f64),
+    ) {
+        let (ncx, ncy) = (self.ncx, self.ncy);
+        let wrap = |c: isize| c.rem_euclid(ncx as isize) as usize;
+        // Bottom-row cells seen above the top row through the image shifted by δ: a grain of
+        // top cell c at x meets those at x − δ ± h, i.e. in columns c − 1 + ⌊−δ/h⌋ .. + 3.
+        let shift = (-delta / self.hx).floor() as isize;
+        // Per cell: its entries, then those of the stencil's cells, gathered into one list
+        // (`cx`, `cy`, `cid`); entry p of the cell meets the list after it. Distances first,
+        // then the hits compacted without branches, then the calls.
+        let (mut cx, mut cy, mut cid) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut dist, mut hit) = (Vec::new(), Vec::new());
+        for r in 0..ncy {
+            for c in 0..ncx {
+                let k = r * ncx + c;
+                let mut cells = [0usize; 6];
+                cells[0] = k;
+                cells[1] = r * ncx + wrap(c as isize + 1);
+                let n_cells = if r + 1 < ncy {
+                    for (slot, dc) in cells[2..].iter_mut().zip(-1isize..=1) {
+                        *slot = (r + 1) * ncx + wrap(c as isize + dc);
                     }
+                    5
                 } else {
-                    v.rem_euclid(bx.lx)
+                    for (slot, dc) in cells[2..].iter_mut().zip(0isize..4) {
+                        *slot = wrap(c as isize - 1 + shift + dc);
+                    }
+                    6
                 };
-                let c0 = self.col(xs) as isize;
-                for dc in -1isize..=1 {
-                    // (c0 + dc) mod ncx without an integer division (c0 ∈ [0, ncx)).
-                    let mut col = c0 + dc;
-                    if col < 0 {
-                        col += ncx;
-                    } else if col >= ncx {
-                        col -= ncx;
-                    }
-                    let k = row as usize * self.ncx + col as usize;
-                    cand.extend(
-                        self.items[self.start[k]..self.start[k + 1]]
+                let own = self.start[k + 1] - self.start[k];
+                if own == 0 {
+                    continue;
+                }
+                cx.clear();
+                cy.clear();
+                cid.clear();
+                for &m in &cells[..n_cells] {
+                    let e = self.start[m]..self.start[m + 1];
+                    cx.extend_from_slice(&self.sx[e.clone()]);
+                    cy.extend_from_slice(&self.sy[e.clone()]);
+                    cid.extend_from_slice(&self.id[e]);
+                }
+                for p in 0..own {
+                    let (xp, yp, ip) = (cx[p], cy[p], cid[p]);
+                    dist.clear();
+                    dist.extend(
+                        cx[p + 1..]
                             .iter()
-                            .filter(|&&b| b > a),
+                            .zip(&cy[p + 1..])
+                            .map(|(&xe, &ye)| min_image(xe - xp, ye - yp)),
                     );
-                }
-            }
-            let (xa, ya) = (x[a], y[a]);
-            if !wrapped {
-                for &b in &cand {
-                    let (dx, dy, _) = bx.min_image(x[b] - xa, y[b] - ya, delta);
-                    if dx * dx + dy * dy <= r2 {
-                        f(a, b, dx, dy);
+                    hit.clear();
+                    hit.resize(dist.len(), 0);
+                    let mut n_hit = 0;
+                    for (e, &(dx, dy)) in dist.iter().enumerate() {
+                        hit[n_hit] = e;
+                        n_hit += usize::from(dx * dx + dy * dy <= r2);
+                    }
+                    for &e in &hit[..n_hit] {
+                        let (ie, (dx, dy)) = (cid[p + 1 + e], dist[e]);
+                        if ip < ie {
+                            f(ip, ie, dx, dy);
+                        } else {
+                            f(ie, ip, -dx, -dy);
+                        }
                     }
                 }
-                continue;
-            }
-            // Distances of all candidates, compacted to those in range without branches.
-            hits.clear();
-            hits.resize(cand.len(), (0, 0.0, 0.0));
-            let mut m = 0;
-            for &b in &cand {
-                let (dx, dy) = bx.min_image_wrapped(x[b] - xa, y[b] - ya, delta);
-                hits[m] = (b, dx, dy);
-                m += usize::from(dx * dx + dy * dy <= r2);
-            }
-            for &(b, dx, dy) in &hits[..m] {
-                f(a, b, dx, dy);
             }
         }
     }
@@ -257,23 +288,29 @@ mod tests {
         let n = 300;
         let x: Vec<f64> = (0..n).map(|_| rnd() * bx.lx).collect();
         let y: Vec<f64> = (0..n).map(|_| rnd() * bx.ly).collect();
-        for delta in [0.0, 0.37, 3.3, 9.99] {
-            let range = 1.8;
+        // Offsets outside [0, L_x] take the general minimum image; range 2.5 gives the
+        // smallest grid (4 × 3 cells), 1.8 a 5 × 4 one, 4 the all-pairs fallback.
+        for (delta, range) in [0.0, 0.37, 3.3, 9.99, 12.5, -3.0]
+            .into_iter()
+            .flat_map(|d| [(d, 1.8), (d, 2.5), (d, 4.0)])
+        {
             let mut brute = Vec::new();
             for a in 0..n {
                 for b in a + 1..n {
                     let (dx, dy, _) = bx.min_image(x[b] - x[a], y[b] - y[a], delta);
                     if dx * dx + dy * dy <= range * range {
-                        brute.push((a, b));
+                        brute.push((a, b, dx.to_bits(), dy.to_bits()));
                     }
                 }
             }
             let mut g = NeighbourGrid::default();
             g.build(&bx, &x, &y, range);
             let mut found = Vec::new();
-            g.for_each_pair(&bx, &x, &y, delta, range, |a, b, _, _| found.push((a, b)));
+            g.for_each_pair(&bx, &x, &y, delta, range, |a, b, dx, dy| {
+                found.push((a, b, dx.to_bits(), dy.to_bits()));
+            });
             found.sort_unstable();
-            assert_eq!(found, brute, "delta {delta}");
+            assert_eq!(found, brute, "delta {delta}, range {range}");
         }
     }
 

@@ -25,6 +25,7 @@ use rayon::prelude::*;
 
 use crate::error::{AnalysisError, Result};
 use crate::frames::{Batch, StepData};
+use crate::geometry::LeBox;
 use crate::observable::{BatchValues, Finished, Observable, Scalar, SeriesSpec};
 use crate::options::RunContext;
 
@@ -56,58 +57,153 @@ fn add_forces(sd: &StepData<'_>, dt: f64, fx: &mut [f64], fy: &mut [f64], bears:
     }
 }
 
+/// Most bins of C(ℓ) (the r² → bin table holds bins² entries of 4 bytes: 64 MB).
+pub const MAX_BINS: usize = 4096;
+
 /// Pairs per block of the C(ℓ) kernel (distances and bins first, then the accumulation).
 const BLOCK: usize = 64;
 
-/// The binning of C(ℓ): width, squared range, last bin index.
+/// The binning of C(ℓ) in bins of width b, done on r² without a square root or a division:
+/// bin k holds [k b, (k + 1) b), i.e. r²/b² ∈ [k², (k + 1)²), so the integer m = ⌊r² (1/b)²⌋
+/// lies in one bin and `of_cell[m]` = ⌊√m⌋ names it (the table covers r < n_bins b; pairs
+/// beyond go to the extra bin n_bins). Same bins as ⌊√r² / b⌋ up to the rounding of r² at the
+/// bin edges.
+#[derive(Debug, Default)]
 struct Bins {
-    bin: f64,
+    /// (1/b)², with 1/b rounded once (exact for b = 0.1, 0.05, ...: an r of exactly k b lands
+    /// in bin k, as with √r² / b).
+    inv_b2: f64,
+    /// n_bins² b²: pairs at r² ≥ this are beyond the range.
     r2max: f64,
-    last: usize,
+    /// The last table entry, as f64 (clamps the rounding of r² (1/b)² just below the range).
+    cap: f64,
+    /// Bin of each integer m = ⌊r² / b²⌋ < n_bins².
+    of_cell: Vec<u32>,
 }
 
-/// Adds F_a·F_b and 1 to the distance bin of every pair a < b of the force-bearing grains in
-/// `s` (pairs beyond the range go to the extra bin `last + 1`), in the order a, then b; returns
-/// Σ |F_a|². `min_image` maps a raw difference to the minimum-image vector.
-fn accumulate_pairs(
+impl Bins {
+    fn new(bin: f64, nbins: usize) -> Self {
+        let inv_b = 1.0 / bin;
+        let cells = nbins * nbins;
+        let of_cell = (0..cells)
+            .map(|m| (m as u64).isqrt() as u32)
+            .chain(std::iter::once(nbins as u32))
+            .collect::<Vec<_>>();
+        let rmax = nbins as f64 * bin;
+        Self {
+            inv_b2: inv_b * inv_b,
+            r2max: rmax * rmax,
+            cap: (cells - 1) as f64,
+            of_cell,
+        }
+    }
+}
+
+/// Adds F_a·F_b and 1 to the distance bin of the pairs (a, b) for b in `run`, with the
+/// vector r_b − (x_r, y_r) mapped by `min_image` (pairs beyond the range go to the extra bin
+/// n_bins), in the order of `run`. `acc[k]` = [Σ F·F, pairs] of bin k.
+#[inline]
+fn accumulate_run(
     s: &Scratch,
     bins: &Bins,
-    ff: &mut [f64],
-    np: &mut [f64],
-    min_image: impl Fn(f64, f64) -> (f64, f64),
+    acc: &mut [[f64; 2]],
+    (xr, yr, fxa, fya): (f64, f64, f64, f64),
+    run: std::ops::Range<usize>,
+    min_image: &impl Fn(f64, f64) -> (f64, f64),
+) {
+    let (inv_b2, r2max, cap) = (bins.inv_b2, bins.r2max, bins.cap);
+    let beyond = (bins.of_cell.len() - 1) as i32;
+    let of_cell = &bins.of_cell[..];
+    let (mut mbuf, mut dot) = ([0i32; BLOCK], [0.0f64; BLOCK]);
+    let mut b0 = run.start;
+    while b0 < run.end {
+        let len = BLOCK.min(run.end - b0);
+        let pairs = s.xs[b0..b0 + len]
+            .iter()
+            .zip(&s.ys[b0..b0 + len])
+            .zip(s.gx[b0..b0 + len].iter().zip(&s.gy[b0..b0 + len]));
+        // Branch-free (vectorisable): the table cell of each pair (`beyond` past the range)
+        // and F_a·F_b.
+        for ((m, d), ((&xb, &yb), (&gxb, &gyb))) in mbuf.iter_mut().zip(dot.iter_mut()).zip(pairs) {
+            let (dx, dy) = min_image(xb - xr, yb - yr);
+            let r2 = dx * dx + dy * dy;
+            let q = r2 * inv_b2;
+            let q = if q < cap { q } else { cap };
+            *m = if r2 < r2max { floor_index(q) } else { beyond };
+            *d = fxa * gxb + fya * gyb;
+        }
+        for (&m, &d) in mbuf[..len].iter().zip(&dot[..len]) {
+            let k = &mut acc[of_cell[m as usize] as usize];
+            k[0] += d;
+            k[1] += 1.0;
+        }
+        b0 += len;
+    }
+}
+
+/// ⌊q⌋ for 0 ≤ q < 2³¹ without the saturating float-to-int conversion (scalar on SSE2):
+/// q − ½ rounded to an integer by adding 1.5 · 2⁵² (the sum lies in [2⁵², 2⁵³), where doubles
+/// are the integers), whose low 32 bits are then that integer. Equal to
+/// ⌊q⌋ except for q exactly an odd integer, which gives q − 1 (round half to even): such a
+/// pair sits exactly on a bin edge, where the binning is decided by rounding either way.
+#[inline]
+fn floor_index(q: f64) -> i32 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    ((q - 0.5) + MAGIC).to_bits() as u32 as i32
+}
+
+/// All pairs a < b of the force-bearing grains in `s`, for positions wrapped into the box and
+/// δ ∈ [0, L_x], with `s` sorted by y: for b > a, 0 ≤ y_b − y_a ≤ L_y, so the minimum image
+/// is the direct one up to the first b with y_b − y_a ≥ L_y/2 and the one across the
+/// sheared boundary below from there on (k_y = −1: r_b − (x_a + δ, y_a + L_y)); only x is
+/// left to wrap, by one comparison each way. Returns Σ |F_a|².
+fn accumulate_sorted(
+    s: &Scratch,
+    bins: &Bins,
+    acc: &mut [[f64; 2]],
+    bx: &LeBox,
+    delta: f64,
 ) -> f64 {
-    let (bin, r2max, last) = (bins.bin, bins.r2max, bins.last);
-    let mut f2 = 0.0;
+    let (lx, ly) = (bx.lx, bx.ly);
+    let (hx, hy) = (0.5 * lx, 0.5 * ly);
+    let wrap_x = move |dx: f64, dy: f64| {
+        let step = |c: bool| if c { lx } else { 0.0 };
+        (dx + step(dx <= -hx) - step(dx >= hx), dy)
+    };
     let nf = s.xs.len();
-    let (mut kbuf, mut dot) = ([0i32; BLOCK], [0.0f64; BLOCK]);
-    let (last_f, beyond) = (last as f64, (last + 1) as f64);
+    let mut f2 = 0.0;
     for a in 0..nf {
         let (xa, ya, fxa, fya) = (s.xs[a], s.ys[a], s.gx[a], s.gy[a]);
         f2 += fxa * fxa + fya * fya;
-        let mut b0 = a + 1;
-        while b0 < nf {
-            let len = BLOCK.min(nf - b0);
-            let pairs = s.xs[b0..b0 + len]
-                .iter()
-                .zip(&s.ys[b0..b0 + len])
-                .zip(s.gx[b0..b0 + len].iter().zip(&s.gy[b0..b0 + len]));
-            // Branch-free (vectorisable): the bin of each pair (`last + 1` beyond the range;
-            // the same index as `((√r² / bin) as usize).min(last)`) and F_a·F_b.
-            for ((k, d), ((&xb, &yb), (&gxb, &gyb))) in
-                kbuf.iter_mut().zip(dot.iter_mut()).zip(pairs)
-            {
-                let (dx, dy) = min_image(xb - xa, yb - ya);
-                let r2 = dx * dx + dy * dy;
-                let q = (r2.sqrt() / bin).min(last_f);
-                *k = (if r2 < r2max { q } else { beyond }) as i32;
-                *d = fxa * gxb + fya * gyb;
-            }
-            for (&k, &d) in kbuf[..len].iter().zip(&dot[..len]) {
-                ff[k as usize] += d;
-                np[k as usize] += 1.0;
-            }
-            b0 += len;
-        }
+        let split = a + 1 + s.ys[a + 1..].partition_point(|&y| y - ya < hy);
+        accumulate_run(s, bins, acc, (xa, ya, fxa, fya), a + 1..split, &wrap_x);
+        let xi = xa + delta;
+        let xi = if xi >= lx { xi - lx } else { xi };
+        accumulate_run(s, bins, acc, (xi, ya + ly, fxa, fya), split..nf, &wrap_x);
+    }
+    f2
+}
+
+/// All pairs a < b of the force-bearing grains in `s` with the general minimum image (any
+/// positions and δ). Returns Σ |F_a|².
+fn accumulate_general(
+    s: &Scratch,
+    bins: &Bins,
+    acc: &mut [[f64; 2]],
+    bx: &LeBox,
+    delta: f64,
+) -> f64 {
+    let b = *bx;
+    let min_image = move |dx0: f64, dy0: f64| {
+        let (dx, dy, _) = b.min_image(dx0, dy0, delta);
+        (dx, dy)
+    };
+    let nf = s.xs.len();
+    let mut f2 = 0.0;
+    for a in 0..nf {
+        let (xa, ya, fxa, fya) = (s.xs[a], s.ys[a], s.gx[a], s.gy[a]);
+        f2 += fxa * fxa + fya * fya;
+        accumulate_run(s, bins, acc, (xa, ya, fxa, fya), a + 1..nf, &min_image);
     }
     f2
 }
@@ -115,6 +211,7 @@ fn accumulate_pairs(
 /// Per-thread buffers of [`ForceCorrelation`], reused from one sampled step to the next.
 #[derive(Default)]
 struct Scratch {
+    order: Vec<usize>,
     fx: Vec<f64>,
     fy: Vec<f64>,
     bears: Vec<bool>,
@@ -224,6 +321,8 @@ pub struct ForceCorrelation {
     f2: Vec<f64>,
     nf: Vec<f64>,
     sampled: u64,
+    /// The r² → bin table, built once per run.
+    bins: Bins,
 }
 
 struct Sample {
@@ -235,17 +334,29 @@ struct Sample {
 }
 
 impl ForceCorrelation {
-    fn init(&mut self, ctx: &RunContext) {
+    fn init(&mut self, ctx: &RunContext) -> Result<()> {
         if self.ff.is_empty() {
             self.bin = ctx.opts.corr_bin;
             let rmax = 0.5 * ctx.bx.lx.min(ctx.bx.ly);
             self.nbins = ((rmax / self.bin).floor() as usize).max(1);
+            if self.nbins > MAX_BINS {
+                return Err(AnalysisError::Option(format!(
+                    "--corr-bin {}: half the box ({rmax:.1} σ) would be {} bins of C(ℓ); at most \
+                     {MAX_BINS} are allowed (the r² → bin table grows as bins²): use a bin of at \
+                     least {:.3e} σ",
+                    self.bin,
+                    self.nbins,
+                    rmax / MAX_BINS as f64
+                )));
+            }
             let b = ctx.jackknife_blocks;
             self.ff = vec![vec![0.0; self.nbins]; b];
             self.np = vec![vec![0.0; self.nbins]; b];
             self.f2 = vec![0.0; b];
             self.nf = vec![0.0; b];
+            self.bins = Bins::new(self.bin, self.nbins);
         }
+        Ok(())
     }
 
     fn sample(&self, sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> Sample {
@@ -257,37 +368,35 @@ impl ForceCorrelation {
         s.bears.clear();
         s.bears.resize(n, false);
         add_forces(sd, ctx.dt, &mut s.fx, &mut s.fy, &mut s.bears);
-        // The force-bearing grains, contiguous, in grain order.
+        // The force-bearing grains, contiguous, in order of y (then grain id) when the
+        // positions are wrapped (see `accumulate_sorted`), else in grain order.
+        let (bx, delta) = (ctx.bx, sd.delta);
+        s.order.clear();
+        s.order.extend((0..n).filter(|&a| s.bears[a]));
+        let wrapped = bx.is_wrapped(sd.x, sd.y, delta);
+        if wrapped {
+            s.order
+                .sort_unstable_by(|&a, &b| sd.y[a].total_cmp(&sd.y[b]).then(a.cmp(&b)));
+        }
         s.xs.clear();
         s.ys.clear();
         s.gx.clear();
         s.gy.clear();
-        for a in (0..n).filter(|&a| s.bears[a]) {
+        for &a in &s.order {
             s.xs.push(sd.x[a]);
             s.ys.push(sd.y[a]);
             s.gx.push(s.fx[a]);
             s.gy.push(s.fy[a]);
         }
         // One extra bin collects the pairs beyond the range (discarded).
-        let (mut ff, mut np) = (vec![0.0; self.nbins + 1], vec![0.0; self.nbins + 1]);
-        let rmax = self.nbins as f64 * self.bin;
-        let r2max = rmax * rmax;
-        let (bx, delta, bin, last) = (ctx.bx, sd.delta, self.bin, self.nbins - 1);
-        let wrapped = bx.is_wrapped(&s.xs, &s.ys, delta);
-        let bins = Bins { bin, r2max, last };
+        let mut acc = vec![[0.0; 2]; self.nbins + 1];
         let f2 = if wrapped {
-            accumulate_pairs(s, &bins, &mut ff, &mut np, |dx0, dy0| {
-                bx.min_image_wrapped(dx0, dy0, delta)
-            })
+            accumulate_sorted(s, &self.bins, &mut acc, &bx, delta)
         } else {
-            accumulate_pairs(s, &bins, &mut ff, &mut np, |dx0, dy0| {
-                let (dx, dy, _) = bx.min_image(dx0, dy0, delta);
-                (dx, dy)
-            })
+            accumulate_general(s, &self.bins, &mut acc, &bx, delta)
         };
+        let (ff, np) = acc[..self.nbins].iter().map(|&[f, p]| (f, p)).unzip();
         let nf = s.xs.len();
-        ff.truncate(self.nbins);
-        np.truncate(self.nbins);
         Sample {
             block: ctx.block_of(sd.step),
             ff,
@@ -326,7 +435,7 @@ impl Observable for ForceCorrelation {
     }
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
-        self.init(ctx);
+        self.init(ctx)?;
         let stride = ctx.opts.force_corr_stride;
         let start = ctx.range.start;
         let ks: Vec<usize> = (0..batch.len())
@@ -364,7 +473,7 @@ impl Observable for ForceCorrelation {
     }
 
     fn finish(&mut self, ctx: &RunContext) -> Result<Finished> {
-        self.init(ctx);
+        self.init(ctx)?;
         let nb = self.ff.len();
         let total = |v: &[Vec<f64>], skip: Option<usize>| -> Vec<f64> {
             let mut t = vec![0.0; self.nbins];
@@ -479,6 +588,24 @@ mod tests {
     fn expected(lambda: f64, a: f64, b: f64) -> f64 {
         let (ea, eb) = ((-a / lambda).exp(), (-b / lambda).exp());
         lambda + (a * ea - b * eb) / (ea - eb)
+    }
+
+    #[test]
+    fn floor_index_is_the_floor_off_the_integers() {
+        let mut q = 0.0f64;
+        while q < 3.0e6 {
+            for v in [q, q.next_up(), q.next_down().max(0.0), q + 0.5] {
+                let f = v.floor();
+                let exact_odd = v == f && f % 2.0 == 1.0;
+                let want = if exact_odd { f - 1.0 } else { f };
+                assert_eq!(f64::from(floor_index(v)), want, "{v}");
+            }
+            q = q * 1.37 + 0.73;
+        }
+        assert_eq!(floor_index(0.0), 0);
+        assert_eq!(floor_index(100.0), 100);
+        assert_eq!(floor_index(2_147_483_645.5), 2_147_483_645);
+        assert_eq!(floor_index(2_147_483_645.0), 2_147_483_644);
     }
 
     #[test]

@@ -73,14 +73,14 @@ fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
             if collided.contains(&(b as u32)) {
                 return;
             }
-            let r = (dx * dx + dy * dy).sqrt();
-            if r == 0.0 {
+            let r2 = dx * dx + dy * dy;
+            if r2 == 0.0 {
                 return;
             }
-            let (nx, ny) = (dx / r, dy / r);
-            let va = dvx[a] * nx + sd.vy[a] * ny;
-            let vb = dvx[b] * nx + sd.vy[b] * ny;
-            sum += va * vb;
+            // (δv_a·n̂)(δv_b·n̂) with n̂ = d/|d|: (δv_a·d)(δv_b·d)/|d|², no square root.
+            let va = dvx[a] * dx + sd.vy[a] * dy;
+            let vb = dvx[b] * dx + sd.vy[b] * dy;
+            sum += va * vb / r2;
             count += 1;
         });
     (sum, count as f64)
