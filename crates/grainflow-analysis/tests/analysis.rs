@@ -802,6 +802,27 @@ fn assert_no_nan(df: &DataFrame) {
 }
 
 #[test]
+fn a_correlation_bin_too_fine_for_the_box_is_a_named_error() {
+    // Box 20 σ: half of it in bins of 1e-3 σ is 10 000 bins, above the limit of 4096.
+    let dir = tempfile::tempdir().unwrap();
+    let path = gas(dir.path(), "fine.mcap", 4, 0, 0.9, 50);
+    let o = AnalysisOptions {
+        corr_bin: 1e-3,
+        ..opts()
+    };
+    let err = analyze_run(&path, &o).unwrap_err();
+    assert!(matches!(err, AnalysisError::Option(_)), "{err}");
+    let msg = err.to_string();
+    assert!(msg.contains("--corr-bin") && msg.contains("4096"), "{msg}");
+    // At the limit it runs.
+    let o = AnalysisOptions {
+        corr_bin: 10.0 / 4096.0,
+        ..opts()
+    };
+    assert!(analyze_run(&path, &o).is_ok());
+}
+
+#[test]
 fn other_schema_versions_are_refused_with_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("v2.mcap");

@@ -57,7 +57,7 @@ fn add_forces(sd: &StepData<'_>, dt: f64, fx: &mut [f64], fy: &mut [f64], bears:
     }
 }
 
-/// Most bins of C(ℓ) (the r² → bin table holds bins² entries of 4 bytes: 64 MB).
+/// Most bins of C(ℓ) (the r² → bin table holds bins² entries of 2 bytes: 32 MB at the limit).
 pub const MAX_BINS: usize = 4096;
 
 /// Pairs per block of the C(ℓ) kernel (distances and bins first, then the accumulation).
@@ -78,7 +78,7 @@ struct Bins {
     /// The last table entry, as f64 (clamps the rounding of r² (1/b)² just below the range).
     cap: f64,
     /// Bin of each integer m = ⌊r² / b²⌋ < n_bins².
-    of_cell: Vec<u32>,
+    of_cell: Vec<u16>,
 }
 
 impl Bins {
@@ -86,8 +86,8 @@ impl Bins {
         let inv_b = 1.0 / bin;
         let cells = nbins * nbins;
         let of_cell = (0..cells)
-            .map(|m| (m as u64).isqrt() as u32)
-            .chain(std::iter::once(nbins as u32))
+            .map(|m| (m as u64).isqrt() as u16)
+            .chain(std::iter::once(nbins as u16))
             .collect::<Vec<_>>();
         let rmax = nbins as f64 * bin;
         Self {

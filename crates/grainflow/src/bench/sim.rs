@@ -361,7 +361,9 @@ fn threads(ctx: &Ctx) -> Result<String> {
 }
 
 /// Simulation (with and without recording), analysis and replay of the same run, timed in one
-/// process one after the other.
+/// process one after the other: for three flows (dense inelastic, the sample's, dilute nearly
+/// elastic), since the simulator's cost per step varies tenfold between them and the
+/// analysis's does not.
 fn pipeline(ctx: &Ctx) -> Result<String> {
     let (n, warm, meas) = if ctx.quick {
         (200, 0.02, 0.05)
@@ -369,64 +371,77 @@ fn pipeline(ctx: &Ctx) -> Result<String> {
         (1000, 0.3, 1.0)
     };
     let dt = 1e-3;
-    let spec = Spec::sheared(n, 0.8, 0.5, dt, warm + meas);
-    let text = spec.toml();
-    let scene = spec.resolve()?;
-    let mut world = World::new(&scene)?;
-    run_until(&mut world, steps(warm, dt), 0, &mut NullSink, None)?;
     let stem =
         std::env::temp_dir().join(format!("grainflow-bench-pipeline-{}", std::process::id()));
     let rec_path = TempPath(stem.with_extension("mcap"));
     let rrd_path = TempPath(stem.with_extension("rrd"));
-    let (t_null, _) = record_run(&world, &scene, &text, scene.total_steps, None, &rec_path)?;
-    let (t_rec, bytes) = record_run(&world, &scene, &text, scene.total_steps, Some(1), &rec_path)?;
-    let recorded = scene.total_steps - steps(warm, dt) + 1;
-
-    let opts = grainflow_analysis::AnalysisOptions::default();
-    let t0 = Instant::now();
-    let run = grainflow_analysis::analyze_run(&rec_path.0, &opts)?;
-    let t_an = t0.elapsed().as_secs_f64();
-    let analysed = run.steps_analysed;
-
-    let rec = grainflow_format::Recording::open(&rec_path.0)?;
-    let t0 = Instant::now();
-    let rs = grainflow_replay::replay(
-        &rec,
-        &grainflow_replay::Target::Save(rrd_path.0.clone()),
-        &grainflow_replay::ReplayOptions::default(),
-    )?;
-    let t_re = t0.elapsed().as_secs_f64();
-    let rrd_bytes = std::fs::metadata(&rrd_path.0).map_or(0, |m| m.len());
-
     let mut t = Table::new(&[
+        "flow",
         "stage",
         "wall (s)",
         "steps/s",
         "× simulation with recording",
     ]);
-    for (name, wall, count) in [
-        ("simulate, no recording", t_null, recorded),
-        ("simulate + record (zstd 1)", t_rec, recorded),
-        ("analyse (all observables, 2 threads)", t_an, analysed),
-        ("replay to .rrd (default stride)", t_re, rs.steps),
-    ] {
-        t.row(vec![
-            name.into(),
-            sig(wall, 3),
-            sig(count as f64 / wall, 3),
-            sig(wall / t_rec, 3),
-        ]);
+    let mut sample_line = String::new();
+    for (nu, e) in [(0.8, 0.0), (0.8, 0.5), (0.7, 0.92)] {
+        let spec = Spec::sheared(n, nu, e, dt, warm + meas);
+        let text = spec.toml();
+        let scene = spec.resolve()?;
+        let mut world = World::new(&scene)?;
+        run_until(&mut world, steps(warm, dt), 0, &mut NullSink, None)?;
+        let (t_null, _) = record_run(&world, &scene, &text, scene.total_steps, None, &rec_path)?;
+        let (t_rec, bytes) =
+            record_run(&world, &scene, &text, scene.total_steps, Some(1), &rec_path)?;
+        let recorded = scene.total_steps - steps(warm, dt) + 1;
+
+        let opts = grainflow_analysis::AnalysisOptions::default();
+        let t0 = Instant::now();
+        let run = grainflow_analysis::analyze_run(&rec_path.0, &opts)?;
+        let t_an = t0.elapsed().as_secs_f64();
+        let analysed = run.steps_analysed;
+        let mut rows = vec![
+            ("simulate, no recording", t_null, recorded),
+            ("simulate + record (zstd 1)", t_rec, recorded),
+            ("analyse (all observables, 2 threads)", t_an, analysed),
+        ];
+        if e == 0.5 {
+            let rec = grainflow_format::Recording::open(&rec_path.0)?;
+            let t0 = Instant::now();
+            let rs = grainflow_replay::replay(
+                &rec,
+                &grainflow_replay::Target::Save(rrd_path.0.clone()),
+                &grainflow_replay::ReplayOptions::default(),
+            )?;
+            let t_re = t0.elapsed().as_secs_f64();
+            let rrd_bytes = std::fs::metadata(&rrd_path.0).map_or(0, |m| m.len());
+            rows.push(("replay to .rrd (default stride)", t_re, rs.steps));
+            sample_line = format!(
+                " The replay (ν = 0.8, e = 0.5 only) writes {} frames at stride {}, {} bytes/frame.",
+                rs.frames,
+                rs.stride,
+                sig(rrd_bytes as f64 / rs.frames.max(1) as f64, 3),
+            );
+        }
+        for (name, wall, count) in rows {
+            t.row(vec![
+                format!(
+                    "ν = {nu}, e = {e} ({} bytes/step)",
+                    sig(bytes as f64 / recorded as f64, 3)
+                ),
+                name.into(),
+                sig(wall, 3),
+                sig(count as f64 / wall, 3),
+                sig(wall / t_rec, 3),
+            ]);
+        }
     }
     Ok(format!(
-        "\n## Simulate, analyse, replay\n\nOne recording (N = {n}, ν = 0.8, e = 0.5, {recorded} \
-         steps after {warm} strain, {} bytes/step), then `analyze_run` with the default options \
-         (velocity correlation every 5 steps, C(ℓ) every 10) and `replay` to an .rrd with the \
-         default options ({} frames, stride {}, {} bytes/frame), one after the other in this \
-         process.\n\n{}",
-        sig(bytes as f64 / recorded as f64, 3),
-        rs.frames,
-        rs.stride,
-        sig(rrd_bytes as f64 / rs.frames.max(1) as f64, 3),
+        "\n## Simulate, analyse, replay\n\nOne recording per flow (N = {n}, {} steps after {warm} \
+         strain of warm-up), then `analyze_run` with the default options (velocity correlation \
+         every 5 steps, C(ℓ) every 10) and `replay` to an .rrd with the default options, one \
+         after the other in this process. The simulator runs on one thread (plus the recorder \
+         thread when recording), the analysis on two.{sample_line}\n\n{}",
+        steps(meas, dt) + 1,
         t.markdown()
     ))
 }
