@@ -202,14 +202,20 @@ impl NeighbourGrid {
         // Bottom-row cells seen above the top row through the image shifted by δ: a grain of
         // top cell c at x meets those at x − δ ± h, i.e. in columns c − 1 + ⌊−δ/h⌋ .. + 3.
         let shift = (-delta / self.hx).floor() as isize;
-        // Per cell: its entries, then those of the stencil's cells, gathered into one list
-        // (`cx`, `cy`, `cid`); entry p of the cell meets the list after it. Distances first,
-        // then the hits compacted without branches, then the calls.
-        let (mut cx, mut cy, mut cid) = (Vec::new(), Vec::new(), Vec::new());
+        // Per cell: the entry ranges of its stencil cells, merged where consecutive (cells
+        // are row-major: the own and right cells are usually one run, the three above
+        // another); entry p of the cell meets the entries after it in the first run and all
+        // of the others. Distances of a run first, then its hits compacted without branches,
+        // then the calls.
         let (mut dist, mut hit) = (Vec::new(), Vec::new());
+        let mut runs: Vec<(usize, usize)> = Vec::with_capacity(6);
         for r in 0..ncy {
             for c in 0..ncx {
                 let k = r * ncx + c;
+                let (lo_k, hi_k) = (self.start[k], self.start[k + 1]);
+                if lo_k == hi_k {
+                    continue;
+                }
                 let mut cells = [0usize; 6];
                 cells[0] = k;
                 cells[1] = r * ncx + wrap(c as isize + 1);
@@ -224,41 +230,44 @@ impl NeighbourGrid {
                     }
                     6
                 };
-                let own = self.start[k + 1] - self.start[k];
-                if own == 0 {
-                    continue;
-                }
-                cx.clear();
-                cy.clear();
-                cid.clear();
+                runs.clear();
                 for &m in &cells[..n_cells] {
-                    let e = self.start[m]..self.start[m + 1];
-                    cx.extend_from_slice(&self.sx[e.clone()]);
-                    cy.extend_from_slice(&self.sy[e.clone()]);
-                    cid.extend_from_slice(&self.id[e]);
-                }
-                for p in 0..own {
-                    let (xp, yp, ip) = (cx[p], cy[p], cid[p]);
-                    dist.clear();
-                    dist.extend(
-                        cx[p + 1..]
-                            .iter()
-                            .zip(&cy[p + 1..])
-                            .map(|(&xe, &ye)| min_image(xe - xp, ye - yp)),
-                    );
-                    hit.clear();
-                    hit.resize(dist.len(), 0);
-                    let mut n_hit = 0;
-                    for (e, &(dx, dy)) in dist.iter().enumerate() {
-                        hit[n_hit] = e;
-                        n_hit += usize::from(dx * dx + dy * dy <= r2);
+                    let (lo, hi) = (self.start[m], self.start[m + 1]);
+                    match runs.last_mut() {
+                        Some(last) if last.1 == lo => last.1 = hi,
+                        _ if lo == hi => {}
+                        _ => runs.push((lo, hi)),
                     }
-                    for &e in &hit[..n_hit] {
-                        let (ie, (dx, dy)) = (cid[p + 1 + e], dist[e]);
-                        if ip < ie {
-                            f(ip, ie, dx, dy);
-                        } else {
-                            f(ie, ip, -dx, -dy);
+                }
+                for p in lo_k..hi_k {
+                    let (xp, yp, ip) = (self.sx[p], self.sy[p], self.id[p]);
+                    for (q, &(lo, hi)) in runs.iter().enumerate() {
+                        // The first run starts with the own cell: only the entries after p.
+                        let lo = if q == 0 { p + 1 } else { lo };
+                        if lo >= hi {
+                            continue;
+                        }
+                        dist.clear();
+                        dist.extend(
+                            self.sx[lo..hi]
+                                .iter()
+                                .zip(&self.sy[lo..hi])
+                                .map(|(&xe, &ye)| min_image(xe - xp, ye - yp)),
+                        );
+                        hit.clear();
+                        hit.resize(dist.len(), 0);
+                        let mut n_hit = 0;
+                        for (e, &(dx, dy)) in dist.iter().enumerate() {
+                            hit[n_hit] = e;
+                            n_hit += usize::from(dx * dx + dy * dy <= r2);
+                        }
+                        for &e in &hit[..n_hit] {
+                            let (ie, (dx, dy)) = (self.id[lo + e], dist[e]);
+                            if ip < ie {
+                                f(ip, ie, dx, dy);
+                            } else {
+                                f(ie, ip, -dx, -dy);
+                            }
                         }
                     }
                 }

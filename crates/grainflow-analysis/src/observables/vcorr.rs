@@ -33,6 +33,8 @@ struct Scratch {
     start: Vec<u32>,
     partner: Vec<u32>,
     fill: Vec<u32>,
+    /// The step's pairs within the radius: (a, b, r_b' − r_a).
+    pairs: Vec<(u32, u32, f64, f64)>,
 }
 
 /// Σ (δv_a·n̂)(δv_b·n̂) and the number of pairs of one step.
@@ -65,24 +67,29 @@ fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
         *f += 1;
     }
     s.grid.build(&ctx.bx, sd.x, sd.y, radius);
-    let (dvx, start, partner) = (&s.dvx, &s.start, &s.partner);
-    let (mut sum, mut count) = (0.0, 0usize);
+    // The pairs first (a tiny closure the grid's loops inline), then the products in one
+    // loop.
+    let pairs = &mut s.pairs;
+    pairs.clear();
     s.grid
         .for_each_pair(&ctx.bx, sd.x, sd.y, sd.delta, radius, |a, b, dx, dy| {
-            let collided = &partner[start[a] as usize..start[a + 1] as usize];
-            if collided.contains(&(b as u32)) {
-                return;
-            }
-            let r2 = dx * dx + dy * dy;
-            if r2 == 0.0 {
-                return;
-            }
-            // (δv_a·n̂)(δv_b·n̂) with n̂ = d/|d|: (δv_a·d)(δv_b·d)/|d|², no square root.
-            let va = dvx[a] * dx + sd.vy[a] * dy;
-            let vb = dvx[b] * dx + sd.vy[b] * dy;
-            sum += va * vb / r2;
-            count += 1;
+            pairs.push((a as u32, b as u32, dx, dy));
         });
+    let (dvx, start, partner) = (&s.dvx, &s.start, &s.partner);
+    let (mut sum, mut count) = (0.0, 0usize);
+    for &(a, b, dx, dy) in pairs.iter() {
+        let (a, b) = (a as usize, b as usize);
+        let collided = &partner[start[a] as usize..start[a + 1] as usize];
+        let r2 = dx * dx + dy * dy;
+        if r2 == 0.0 || collided.contains(&(b as u32)) {
+            continue;
+        }
+        // (δv_a·n̂)(δv_b·n̂) with n̂ = d/|d|: (δv_a·d)(δv_b·d)/|d|², no square root.
+        let va = dvx[a] * dx + sd.vy[a] * dy;
+        let vb = dvx[b] * dx + sd.vy[b] * dy;
+        sum += va * vb / r2;
+        count += 1;
+    }
     (sum, count as f64)
 }
 
