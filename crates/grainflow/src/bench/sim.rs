@@ -395,16 +395,41 @@ fn pipeline(ctx: &Ctx) -> Result<String> {
         let recorded = scene.total_steps - steps(warm, dt) + 1;
 
         let opts = grainflow_analysis::AnalysisOptions::default();
-        let t0 = Instant::now();
-        let run = grainflow_analysis::analyze_run(&rec_path.0, &opts)?;
-        let t_an = t0.elapsed().as_secs_f64();
-        let analysed = run.steps_analysed;
+        let analyse = || -> Result<(f64, u64)> {
+            let t0 = Instant::now();
+            let run = grainflow_analysis::analyze_run(&rec_path.0, &opts)?;
+            Ok((t0.elapsed().as_secs_f64(), run.steps_analysed))
+        };
+        let (t_an, analysed) = analyse()?;
+        // The same run stored uncompressed (`compression_level = 0`), analysed again.
+        let (t_rec0, bytes0) =
+            record_run(&world, &scene, &text, scene.total_steps, Some(0), &rec_path)?;
+        let (t_an0, _) = analyse()?;
         let mut rows = vec![
-            ("simulate, no recording", t_null, recorded),
-            ("simulate + record (zstd 1)", t_rec, recorded),
-            ("analyse (all observables, 2 threads)", t_an, analysed),
+            ("simulate, no recording".to_owned(), t_null, recorded),
+            ("simulate + record (zstd 1)".to_owned(), t_rec, recorded),
+            (
+                "analyse (all observables, 2 threads)".to_owned(),
+                t_an,
+                analysed,
+            ),
+            (
+                format!(
+                    "simulate + record uncompressed ({} bytes/step)",
+                    sig(bytes0 as f64 / recorded as f64, 3)
+                ),
+                t_rec0,
+                recorded,
+            ),
+            (
+                "analyse the uncompressed recording".to_owned(),
+                t_an0,
+                analysed,
+            ),
         ];
         if e == 0.5 {
+            // The replay reads the default (zstd 1) recording, written again.
+            record_run(&world, &scene, &text, scene.total_steps, Some(1), &rec_path)?;
             let rec = grainflow_format::Recording::open(&rec_path.0)?;
             let t0 = Instant::now();
             let rs = grainflow_replay::replay(
@@ -414,7 +439,7 @@ fn pipeline(ctx: &Ctx) -> Result<String> {
             )?;
             let t_re = t0.elapsed().as_secs_f64();
             let rrd_bytes = std::fs::metadata(&rrd_path.0).map_or(0, |m| m.len());
-            rows.push(("replay to .rrd (default stride)", t_re, rs.steps));
+            rows.push(("replay to .rrd (default stride)".to_owned(), t_re, rs.steps));
             sample_line = format!(
                 " The replay (ν = 0.8, e = 0.5 only) writes {} frames at stride {}, {} bytes/frame.",
                 rs.frames,
@@ -428,7 +453,7 @@ fn pipeline(ctx: &Ctx) -> Result<String> {
                     "ν = {nu}, e = {e} ({} bytes/step)",
                     sig(bytes as f64 / recorded as f64, 3)
                 ),
-                name.into(),
+                name,
                 sig(wall, 3),
                 sig(count as f64 / wall, 3),
                 sig(wall / t_rec, 3),
