@@ -81,6 +81,10 @@ pub struct AnalysisOptions {
     pub corr_bin: f64,
     /// Compute C(ℓ) every this many steps (it costs O(N²) per step).
     pub force_corr_stride: u64,
+    /// C(ℓ) is tabulated up to min(this, half the smaller box side), in σ. Beyond a few tens
+    /// of σ it is noise, and the pairs it skips make large boxes cheaper (the cost is
+    /// ∝ N_f² × 2 ℓ_max / L_y instead of N_f²).
+    pub corr_range: f64,
     /// Steps per window of the contact-network (cluster) analysis (paper Fig. 2).
     pub network_window: u64,
     /// Reference for N_c; `None` leaves `n_c` empty (null) with a warning.
@@ -104,6 +108,7 @@ impl Default for AnalysisOptions {
             vcorr_stride: 5,
             corr_bin: 0.1,
             force_corr_stride: 10,
+            corr_range: 25.0,
             network_window: 10,
             nc_reference: None,
             jackknife_blocks: 16,
@@ -137,6 +142,12 @@ impl AnalysisOptions {
             return bad(format!(
                 "correlation bin must be > 0, got {}",
                 self.corr_bin
+            ));
+        }
+        if !(self.corr_range.is_finite() && self.corr_range > 0.0) {
+            return bad(format!(
+                "--corr-range must be > 0 (σ), got {}",
+                self.corr_range
             ));
         }
         if self.force_corr_stride == 0 || self.vcorr_stride == 0 || self.network_window == 0 {

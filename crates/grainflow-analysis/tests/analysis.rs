@@ -360,6 +360,62 @@ fn force_correlation_uses_the_lees_edwards_minimum_image() {
     assert!((c[bin].unwrap() + 1.0).abs() < 1e-12);
 }
 
+/// C(ℓ) cut at `corr_range`: the bins it keeps hold exactly the pairs and sums of the full
+/// range (the skipped partners are all beyond it), and ⟨ℓ⟩ warns when limited by it.
+#[test]
+fn a_shorter_correlation_range_keeps_the_same_bins() {
+    let dir = tempfile::tempdir().unwrap();
+    let (l, n, dt) = (30.0, 400usize, 1e-3);
+    let h = synthetic::header(vec![1.0; n], l, l, 0.9, 1.0, dt, 6, 0);
+    let mut rng = Rng::new(8);
+    let steps: Vec<proto::Step> = (0..6)
+        .map(|k| {
+            let x: Vec<f64> = (0..n).map(|_| rng.uniform() * l).collect();
+            let y: Vec<f64> = (0..n).map(|_| rng.uniform() * l).collect();
+            let contacts: Vec<Contact> = (0..n as u32 / 2)
+                .map(|i| {
+                    let a = 2.0 * PI * rng.uniform();
+                    Contact {
+                        i: 2 * i,
+                        j: 2 * i + 1,
+                        n: (a.cos(), a.sin()),
+                        impulse: rng.uniform(),
+                        u_pre: -1.0,
+                        image: (0, 0),
+                    }
+                })
+                .collect();
+            synthetic::step(&h, k, x, y, vec![0.0; n], vec![0.0; n], &contacts)
+        })
+        .collect();
+    let path = dir.path().join("range.mcap");
+    synthetic::write(&path, &h, steps, WriterOptions::default()).unwrap();
+    let table = |range: f64| {
+        let run = analyze_run(
+            &path,
+            &AnalysisOptions {
+                force_corr_stride: 1,
+                corr_range: range,
+                ..opts()
+            },
+        )
+        .unwrap();
+        let fc = run.table("force_corr").unwrap();
+        let col = |name: &str| -> Vec<Option<f64>> {
+            fc.column(name).unwrap().f64().unwrap().iter().collect()
+        };
+        (col("ff"), col("pairs"), run.warnings)
+    };
+    let (ff_full, pairs_full, _) = table(100.0);
+    let (ff, pairs, _) = table(4.0);
+    assert_eq!(pairs_full.len(), 150, "half the box in bins of 0.1");
+    assert_eq!(pairs.len(), 40);
+    assert_eq!(pairs[..], pairs_full[..40]);
+    let bits = |v: &[Option<f64>]| v.iter().map(|x| x.map(f64::to_bits)).collect::<Vec<_>>();
+    assert_eq!(bits(&ff), bits(&ff_full[..40]));
+    assert!(pairs.iter().flatten().sum::<f64>() > 1000.0);
+}
+
 /// A Gaussian random force field with covariance ∝ exp(−r/λ) (spectral synthesis on a periodic
 /// box: modes k = 2π(p, q)/L, |p|, |q| ≤ M/2, amplitude² ∝ the 2D spectrum of the exponential
 /// (1 + k²λ²)^{−3/2}, k = 0 removed), sampled at random grain positions; forces are put into

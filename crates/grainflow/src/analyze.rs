@@ -37,6 +37,9 @@ pub struct AnalyzeArgs {
     /// Compute C(ℓ) every N steps (O(N²) per sampled step).
     #[arg(long, default_value_t = 10)]
     pub force_corr_stride: u64,
+    /// Largest ℓ of C(ℓ), in σ (at most half the smaller box side).
+    #[arg(long, default_value_t = 25.0)]
+    pub corr_range: f64,
     /// Steps per contact-network window (paper Fig. 2).
     #[arg(long, default_value_t = 10)]
     pub network_window: u64,
@@ -70,6 +73,7 @@ impl AnalyzeArgs {
             vcorr_stride: self.vcorr_stride,
             corr_bin: self.corr_bin,
             force_corr_stride: self.force_corr_stride,
+            corr_range: self.corr_range,
             network_window: self.network_window,
             nc_reference,
             jackknife_blocks: self.jackknife_blocks,

@@ -156,7 +156,8 @@ fn floor_index(q: f64) -> i32 {
 /// δ ∈ [0, L_x], with `s` sorted by y: for b > a, 0 ≤ y_b − y_a ≤ L_y, so the minimum image
 /// is the direct one up to the first b with y_b − y_a ≥ L_y/2 and the one across the
 /// sheared boundary below from there on (k_y = −1: r_b − (x_a + δ, y_a + L_y)); only x is
-/// left to wrap, by one comparison each way. Returns Σ |F_a|².
+/// left to wrap, by one comparison each way. Partners farther than the range in y are skipped
+/// by bisection. Returns Σ |F_a|².
 fn accumulate_sorted(
     s: &Scratch,
     bins: &Bins,
@@ -170,16 +171,30 @@ fn accumulate_sorted(
         let step = |c: bool| if c { lx } else { 0.0 };
         (dx + step(dx <= -hx) - step(dx >= hx), dy)
     };
+    // Only pairs with |dy| < ℓ_max can be in range: 0 ≤ y_b − y_a < min(L_y/2, ℓ_max) directly,
+    // y_b − y_a ≥ max(L_y/2, L_y − ℓ_max) across the boundary; those between are skipped
+    // (none when ℓ_max = L_y/2).
+    let rmax = bins.r2max.sqrt();
+    let (direct_max, image_min) = (hy.min(rmax), hy.max(ly - rmax));
     let nf = s.xs.len();
     let mut f2 = 0.0;
     for a in 0..nf {
         let (xa, ya, fxa, fya) = (s.xs[a], s.ys[a], s.gx[a], s.gy[a]);
         f2 += fxa * fxa + fya * fya;
-        let split = a + 1 + s.ys[a + 1..].partition_point(|&y| y - ya < hy);
-        accumulate_run(s, bins, acc, (xa, ya, fxa, fya), a + 1..split, &wrap_x);
+        let above = &s.ys[a + 1..];
+        let direct_end = a + 1 + above.partition_point(|&y| y - ya < direct_max);
+        let image_start = a + 1 + above.partition_point(|&y| y - ya < image_min);
+        accumulate_run(s, bins, acc, (xa, ya, fxa, fya), a + 1..direct_end, &wrap_x);
         let xi = xa + delta;
         let xi = if xi >= lx { xi - lx } else { xi };
-        accumulate_run(s, bins, acc, (xi, ya + ly, fxa, fya), split..nf, &wrap_x);
+        accumulate_run(
+            s,
+            bins,
+            acc,
+            (xi, ya + ly, fxa, fya),
+            image_start..nf,
+            &wrap_x,
+        );
     }
     f2
 }
@@ -337,11 +352,11 @@ impl ForceCorrelation {
     fn init(&mut self, ctx: &RunContext) -> Result<()> {
         if self.ff.is_empty() {
             self.bin = ctx.opts.corr_bin;
-            let rmax = 0.5 * ctx.bx.lx.min(ctx.bx.ly);
+            let rmax = (0.5 * ctx.bx.lx.min(ctx.bx.ly)).min(ctx.opts.corr_range);
             self.nbins = ((rmax / self.bin).floor() as usize).max(1);
             if self.nbins > MAX_BINS {
                 return Err(AnalysisError::Option(format!(
-                    "--corr-bin {}: half the box ({rmax:.1} σ) would be {} bins of C(ℓ); at most \
+                    "--corr-bin {}: the range of C(ℓ) ({rmax:.1} σ) would be {} bins of C(ℓ); at most \
                      {MAX_BINS} are allowed (the r² → bin table grows as bins²): use a bin of at \
                      least {:.3e} σ",
                     self.bin,
@@ -559,13 +574,34 @@ impl Observable for ForceCorrelation {
                  smaller --force-corr-stride gives more samples",
                 self.sampled, nf
             ));
+        } else if let Some(r) = range.as_ref()
+            && r.len() < NOISE_RUN_BINS
+        {
+            warnings.push(format!(
+                "force correlation: ⟨ℓ⟩ comes from {} bin(s) of C(ℓ) only ({} sampled steps): its \
+                 error bar leaves out the choice of that range and is meaningless; a longer run \
+                 or a smaller --force-corr-stride gives more samples",
+                r.len(),
+                self.sampled
+            ));
         } else if let Some((_, _, hi)) = full
             && hi >= self.nbins as f64 * self.bin - 1e-9
         {
-            warnings.push(format!(
-                "force correlation: C(ℓ) is still above its noise at half the box ({hi:.2} σ): \
-                 ⟨ℓ⟩ (and N_c) are limited by the box size; a larger N gives the full decay"
-            ));
+            let half_box = 0.5 * ctx.bx.lx.min(ctx.bx.ly);
+            warnings.push(if ctx.opts.corr_range < half_box {
+                format!(
+                    "force correlation: C(ℓ) is still above its noise at the end of its range \
+                     ({hi:.2} σ, --corr-range {}): ⟨ℓ⟩ (and N_c) are limited by it; a larger \
+                     --corr-range (up to half the box, {half_box:.1} σ) gives the full decay",
+                    ctx.opts.corr_range
+                )
+            } else {
+                format!(
+                    "force correlation: C(ℓ) is still above its noise at half the box \
+                     ({hi:.2} σ): ⟨ℓ⟩ (and N_c) are limited by the box size; a larger N gives the \
+                     full decay"
+                )
+            });
         }
         Ok(Finished {
             scalars: vec![Scalar {
