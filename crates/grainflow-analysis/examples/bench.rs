@@ -7,7 +7,7 @@
 //! - `analyze PATH` analyses a recording with the default options and prints steps/s, MB/s of
 //!   recording and the peak resident memory (VmHWM) of the process, then where the wall time
 //!   went (decode, each observable, statistics; see `grainflow_analysis::run::Timings`);
-//!   `VCORR_STRIDE` and `FORCE_STRIDE` override the strides, `SUMMARY=FILE` writes every
+//!   `VCORR_STRIDE` and `FORCE_STRIDE` override the strides, `WINDOW` the chunks decoded at once, `SUMMARY=FILE` writes every
 //!   estimate as `name value error` lines (to compare two builds), `TABLES=DIR` writes
 //!   the run's tables (C(ℓ), cluster sizes, ...) as CSV;
 //! - `report OUT REF RECS...` runs the full analysis (tables, figures, N_c normalised on
@@ -87,6 +87,7 @@ fn main() {
                 figures: false,
                 vcorr_stride: env("VCORR_STRIDE", 5),
                 force_corr_stride: env("FORCE_STRIDE", 10),
+                window: env("WINDOW", 0) as usize,
                 ..AnalysisOptions::default()
             };
             let run = analyze_run(&path, &opts).unwrap();
