@@ -349,13 +349,50 @@ impl Batch {
 pub struct FrameBuilder {
     /// Step index of the remembered contacts.
     prev_step: Option<u64>,
-    /// The previous step's partners j of each grain i (i < j), as offsets into `prev_j`.
-    prev_start: Vec<u32>,
-    prev_j: Vec<u32>,
-    /// Scratch for the counting sort.
-    fill: Vec<u32>,
+    /// The previous step's contact partners.
+    prev: Adjacency,
     /// Diameters and masses of the header, shared by the batches.
     grains: Option<GrainConstants>,
+}
+
+/// The contact partners of each grain of one step: for grain i, the j > i it touches
+/// (`partner[start[i]..start[i + 1]]`), built by a counting sort over the contact list.
+#[derive(Debug, Default)]
+pub(crate) struct Adjacency {
+    start: Vec<u32>,
+    partner: Vec<u32>,
+    /// Scratch for the counting sort.
+    fill: Vec<u32>,
+}
+
+impl Adjacency {
+    /// Rebuilds from the pairs (ci[k], cj[k]), ci < cj < n.
+    pub(crate) fn build(&mut self, n: usize, ci: &[u32], cj: &[u32]) {
+        self.start.clear();
+        self.start.resize(n + 1, 0);
+        for &i in ci {
+            self.start[i as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.start[k + 1] += self.start[k];
+        }
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.start[..n]);
+        self.partner.clear();
+        self.partner.resize(ci.len(), 0);
+        for (&i, &j) in ci.iter().zip(cj) {
+            let f = &mut self.fill[i as usize];
+            self.partner[*f as usize] = j;
+            *f += 1;
+        }
+    }
+
+    /// Whether (i, j), i < j, is among the pairs.
+    pub(crate) fn contains(&self, i: u32, j: u32) -> bool {
+        let i = i as usize;
+        let (a, b) = (self.start[i] as usize, self.start[i + 1] as usize);
+        self.partner[a..b].contains(&j)
+    }
 }
 
 /// Diameters and masses of the grains (shared by every batch of a run).
@@ -364,30 +401,8 @@ type GrainConstants = (Arc<[f64]>, Arc<[f64]>);
 impl FrameBuilder {
     /// Remembers the contacts of a step (grain pairs i < j < n) for the next one.
     fn remember(&mut self, step: u64, n: usize, ci: &[u32], cj: &[u32]) {
-        self.prev_start.clear();
-        self.prev_start.resize(n + 1, 0);
-        for &i in ci {
-            self.prev_start[i as usize + 1] += 1;
-        }
-        for k in 0..n {
-            self.prev_start[k + 1] += self.prev_start[k];
-        }
-        self.fill.clear();
-        self.fill.extend_from_slice(&self.prev_start[..n]);
-        self.prev_j.clear();
-        self.prev_j.resize(ci.len(), 0);
-        for (&i, &j) in ci.iter().zip(cj) {
-            let f = &mut self.fill[i as usize];
-            self.prev_j[*f as usize] = j;
-            *f += 1;
-        }
+        self.prev.build(n, ci, cj);
         self.prev_step = Some(step);
-    }
-
-    fn was_active(&self, i: u32, j: u32) -> bool {
-        let i = i as usize;
-        let (a, b) = (self.prev_start[i] as usize, self.prev_start[i + 1] as usize);
-        self.prev_j[a..b].contains(&j)
     }
 
     /// Checks the steps of one chunk (in step order) against the header and attaches
@@ -458,7 +473,11 @@ impl FrameBuilder {
             let known = s.step > 0 && self.prev_step == Some(s.step - 1);
             has_prev.push(known);
             if known {
-                was_prev.extend(c.i.iter().zip(&c.j).map(|(&i, &j)| self.was_active(i, j)));
+                was_prev.extend(
+                    c.i.iter()
+                        .zip(&c.j)
+                        .map(|(&i, &j)| self.prev.contains(i, j)),
+                );
             } else {
                 was_prev.extend(std::iter::repeat_n(false, k));
             }

@@ -15,7 +15,7 @@
 use rayon::prelude::*;
 
 use crate::error::Result;
-use crate::frames::{Batch, StepData};
+use crate::frames::{Adjacency, Batch, StepData};
 use crate::geometry::NeighbourGrid;
 use crate::observable::{BatchValues, Observable, SeriesSpec};
 use crate::options::RunContext;
@@ -29,10 +29,8 @@ pub struct VelocityCorrelation;
 struct Scratch {
     dvx: Vec<f64>,
     grid: NeighbourGrid,
-    /// The step's contact partners j of each grain i < j (CSR: `start[i]..start[i + 1]`).
-    start: Vec<u32>,
-    partner: Vec<u32>,
-    fill: Vec<u32>,
+    /// The step's contact partners (the pairs that carried an impulse during it).
+    collided: Adjacency,
     /// The step's pairs within the radius: (a, b, r_b' − r_a).
     pairs: Vec<(u32, u32, f64, f64)>,
 }
@@ -49,23 +47,7 @@ fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
             .map(|(&v, &y)| v - ctx.bx.affine_vx(y)),
     );
     // Pairs that carried an impulse during the step (i < j, as the grid's a < b).
-    s.start.clear();
-    s.start.resize(n + 1, 0);
-    for &i in sd.ci {
-        s.start[i as usize + 1] += 1;
-    }
-    for k in 0..n {
-        s.start[k + 1] += s.start[k];
-    }
-    s.fill.clear();
-    s.fill.extend_from_slice(&s.start[..n]);
-    s.partner.clear();
-    s.partner.resize(sd.ci.len(), 0);
-    for (&i, &j) in sd.ci.iter().zip(sd.cj) {
-        let f = &mut s.fill[i as usize];
-        s.partner[*f as usize] = j;
-        *f += 1;
-    }
+    s.collided.build(n, sd.ci, sd.cj);
     s.grid.build(&ctx.bx, sd.x, sd.y, radius);
     // The pairs first (a tiny closure the grid's loops inline), then the products in one
     // loop.
@@ -75,15 +57,14 @@ fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
         .for_each_pair(&ctx.bx, sd.x, sd.y, sd.delta, radius, |a, b, dx, dy| {
             pairs.push((a as u32, b as u32, dx, dy));
         });
-    let (dvx, start, partner) = (&s.dvx, &s.start, &s.partner);
+    let (dvx, collided) = (&s.dvx, &s.collided);
     let (mut sum, mut count) = (0.0, 0usize);
     for &(a, b, dx, dy) in pairs.iter() {
-        let (a, b) = (a as usize, b as usize);
-        let collided = &partner[start[a] as usize..start[a + 1] as usize];
         let r2 = dx * dx + dy * dy;
-        if r2 == 0.0 || collided.contains(&(b as u32)) {
+        if r2 == 0.0 || collided.contains(a, b) {
             continue;
         }
+        let (a, b) = (a as usize, b as usize);
         // (δv_a·n̂)(δv_b·n̂) with n̂ = d/|d|: (δv_a·d)(δv_b·d)/|d|², no square root.
         let va = dvx[a] * dx + sd.vy[a] * dy;
         let vb = dvx[b] * dx + sd.vy[b] * dy;
