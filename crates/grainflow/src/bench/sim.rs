@@ -362,8 +362,8 @@ fn threads(ctx: &Ctx) -> Result<String> {
 
 /// Simulation (with and without recording), analysis and replay of the same run, timed in one
 /// process one after the other: for three flows (dense inelastic, the sample's, dilute nearly
-/// elastic), since the simulator's cost per step varies tenfold between them and the
-/// analysis's does not.
+/// elastic), since the simulator's cost per step varies several-fold between them and the
+/// analysis's much less (measured: 5× against 3×).
 fn pipeline(ctx: &Ctx) -> Result<String> {
     let (n, warm, meas) = if ctx.quick {
         (200, 0.02, 0.05)
