@@ -12,14 +12,18 @@
 //! | `contacts` | active contact   | step, i, j, nx, ny, gap, impulse, normal_velocity_pre, image_x, image_y, was_active_prev |
 //!
 //! `was_active_prev` is true when the pair (i, j) carried an impulse at the previous step; it is
-//! null on the first step of a selection (no previous step read). The previous step's pairs are
-//! carried across chunk boundaries by [`FrameBuilder`]. Units and signs: `docs/units.md`.
+//! null on the first step of a selection (no previous step read). `episode_start` is true when
+//! the contact's impulse starts a collision episode ([`crate::episodes`], at the chosen
+//! threshold ε), null where the history is unknown. The previous step's pairs and the open
+//! episodes are carried across chunk boundaries by [`FrameBuilder`]. Units and signs:
+//! `docs/units.md`.
 
 use std::sync::Arc;
 
 use grainflow_format::proto;
 use polars::prelude::*;
 
+use crate::episodes::{Episodes, SENSITIVITY_THRESHOLDS, State, pair_key};
 use crate::error::{AnalysisError, Result};
 use crate::options::RunContext;
 
@@ -40,9 +44,11 @@ pub const CONTACT_COLUMNS: &[&str] = &[
     "image_x",
     "image_y",
     "was_active_prev",
+    "episode_start",
 ];
 
-/// The validated steps of one chunk, with `was_active_prev` per contact.
+/// The validated steps of one chunk, with `was_active_prev` and the collision episodes per
+/// contact.
 pub struct Batch {
     /// Decoded steps; `grains` and `contacts` are present and consistent with the header
     /// (checked by [`FrameBuilder::build`]).
@@ -50,6 +56,18 @@ pub struct Batch {
     contact_off: Vec<usize>,
     was_prev: Vec<bool>,
     has_prev: Vec<bool>,
+    /// Time step of each step.
+    dt: Vec<f64>,
+    /// Per episode tracker (0 = the chosen threshold, then [`SENSITIVITY_THRESHOLDS`]): per
+    /// contact, whether its impulse starts an episode.
+    starts: Vec<Vec<bool>>,
+    /// Per step: whether the episode history was known (false on the first step).
+    episode_known: Vec<bool>,
+    /// Per step, the pairs engaged in a collision episode at the chosen threshold (impulse
+    /// during the step, or episode still open at its end), sorted keys; `engaged_off[k]..
+    /// engaged_off[k + 1]`.
+    engaged: Vec<u64>,
+    engaged_off: Vec<usize>,
     diameter: Arc<[f64]>,
     mass: Arc<[f64]>,
 }
@@ -97,6 +115,16 @@ pub struct StepData<'a> {
     pub was_active_prev: &'a [bool],
     /// Whether the previous step was read (so that `was_active_prev` is meaningful).
     pub has_prev: bool,
+    /// Time step Δt_n that produced this step.
+    pub dt: f64,
+    /// Whether each contact's impulse starts a collision episode (chosen threshold ε).
+    pub episode_start: &'a [bool],
+    /// Whether the episode history of this step is known (false on the first analysed step:
+    /// `episode_start` is then all false and means nothing).
+    pub episode_known: bool,
+    /// Pairs engaged in a collision episode at this step (impulse during it, or episode open
+    /// at its end), as sorted [`crate::episodes::pair_key`]s.
+    pub engaged: &'a [u64],
 }
 
 const NO_GRAINS: &proto::Grains = &proto::Grains {
@@ -175,7 +203,17 @@ impl Batch {
             image_y: &c.image_y,
             was_active_prev: &self.was_prev[c0..c1],
             has_prev: self.has_prev[k],
+            dt: self.dt[k],
+            episode_start: &self.starts[0][c0..c1],
+            episode_known: self.episode_known[k],
+            engaged: &self.engaged[self.engaged_off[k]..self.engaged_off[k + 1]],
         }
+    }
+
+    /// Episode starts of step `k` at threshold [`SENSITIVITY_THRESHOLDS`]`[t]`, one flag per
+    /// contact (meaningful where [`StepData::episode_known`]).
+    pub fn sensitivity_starts(&self, t: usize, k: usize) -> &[bool] {
+        &self.starts[1 + t][self.contact_off[k]..self.contact_off[k + 1]]
     }
 
     /// The `steps` frame: one row per step (see the module table).
@@ -321,6 +359,12 @@ impl Batch {
                 .iter()
                 .map(move |&w| known.then_some(w))
         });
+        let starts = (0..self.len()).flat_map(|k| {
+            let known = self.episode_known[k];
+            self.starts[0][self.contact_off[k]..self.contact_off[k + 1]]
+                .iter()
+                .map(move |&w| known.then_some(w))
+        });
         DataFrame::new(
             rows,
             vec![
@@ -337,20 +381,26 @@ impl Batch {
                 BooleanChunked::from_iter_options("was_active_prev".into(), was_prev)
                     .into_series()
                     .into_column(),
+                BooleanChunked::from_iter_options("episode_start".into(), starts)
+                    .into_series()
+                    .into_column(),
             ],
         )
         .map_err(AnalysisError::polars("building the contacts frame"))
     }
 }
 
-/// Builds [`Batch`]es from decoded steps, remembering the last step's contact pairs so that
-/// `was_active_prev` is right across chunk boundaries.
+/// Builds [`Batch`]es from decoded steps, remembering the last step's contact pairs and the
+/// open collision episodes so that `was_active_prev` and `episode_start` are right across
+/// chunk boundaries.
 #[derive(Default)]
 pub struct FrameBuilder {
     /// Step index of the remembered contacts.
     prev_step: Option<u64>,
     /// The previous step's contact partners.
     prev: Adjacency,
+    /// Episode trackers: the chosen threshold, then [`SENSITIVITY_THRESHOLDS`].
+    episodes: Vec<Episodes>,
     /// Diameters and masses of the header, shared by the batches.
     grains: Option<GrainConstants>,
 }
@@ -423,6 +473,22 @@ impl FrameBuilder {
         let mut has_prev = Vec::with_capacity(ns);
         let mut contact_off = Vec::with_capacity(ns + 1);
         contact_off.push(0);
+        if self.episodes.is_empty() {
+            let thresholds = std::iter::once(ctx.opts.episode_threshold)
+                .chain(SENSITIVITY_THRESHOLDS)
+                .map(|eps| Episodes::new(eps * ctx.sigma));
+            self.episodes = thresholds.collect();
+        }
+        let mut starts: Vec<Vec<bool>> = self
+            .episodes
+            .iter()
+            .map(|_| Vec::with_capacity(nc_total))
+            .collect();
+        let mut episode_known = Vec::with_capacity(ns);
+        let mut dt = Vec::with_capacity(ns);
+        let mut engaged = Vec::with_capacity(nc_total);
+        let mut engaged_off = Vec::with_capacity(ns + 1);
+        engaged_off.push(0);
         for s in &mut steps {
             let g = s.grains.get_or_insert_default();
             if [g.x.len(), g.y.len(), g.vx.len(), g.vy.len()]
@@ -483,6 +549,38 @@ impl FrameBuilder {
             }
             self.remember(s.step, n, &c.i, &c.j);
             contact_off.push(contact_off.last().copied().unwrap_or(0) + k);
+            // Collision episodes, from the end-of-step positions.
+            let state = State {
+                step: s.step,
+                x: &g.x,
+                y: &g.y,
+                delta: s.lees_edwards_offset,
+                diameter: &ctx.diameter,
+                bx: ctx.bx,
+            };
+            let mut known_here = true;
+            for (t, (ep, st)) in self.episodes.iter_mut().zip(&mut starts).enumerate() {
+                let known = ep.advance(&state, &c.i, &c.j, st);
+                if t == 0 {
+                    known_here = known;
+                    // Engaged: the step's contacts ∪ the episodes open at its end.
+                    let from = engaged.len();
+                    engaged.extend(c.i.iter().zip(&c.j).map(|(&i, &j)| pair_key(i, j)));
+                    engaged.extend_from_slice(ep.open());
+                    engaged[from..].sort_unstable();
+                    let mut w = from;
+                    for r in from..engaged.len() {
+                        if r == from || engaged[r] != engaged[w - 1] {
+                            engaged[w] = engaged[r];
+                            w += 1;
+                        }
+                    }
+                    engaged.truncate(w);
+                    engaged_off.push(engaged.len());
+                }
+            }
+            episode_known.push(known_here);
+            dt.push(ctx.dt);
         }
         let (diameter, mass) = self
             .grains
@@ -493,6 +591,11 @@ impl FrameBuilder {
             contact_off,
             was_prev,
             has_prev,
+            dt,
+            starts,
+            episode_known,
+            engaged,
+            engaged_off,
             diameter,
             mass,
         })

@@ -20,6 +20,7 @@
 //! # Ok::<(), grainflow_analysis::AnalysisError>(())
 //! ```
 
+pub mod episodes;
 pub mod error;
 pub mod export;
 pub mod figures;

@@ -65,6 +65,12 @@ pub enum NcReference {
     Length(f64),
 }
 
+/// Default network window (strain), chosen in `docs/observables.md` ("Contact networks").
+pub const NETWORK_WINDOW_DEFAULT: f64 = 0.0;
+/// Default separation threshold ε (σ) of collision episodes, chosen in `docs/observables.md`
+/// ("Collision episodes").
+pub const EPISODE_THRESHOLD_DEFAULT: f64 = 1e-3;
+
 /// User choices of an analysis. `Default` gives the paper's choices.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AnalysisOptions {
@@ -85,8 +91,13 @@ pub struct AnalysisOptions {
     /// of σ it is noise, and the pairs it skips make large boxes cheaper (the cost is
     /// ∝ N_f² × 2 ℓ_max / L_y instead of N_f²).
     pub corr_range: f64,
-    /// Steps per window of the contact-network (cluster) analysis (paper Fig. 2).
-    pub network_window: u64,
+    /// Separation ε (σ) that ends a collision episode ([`crate::episodes`]): the events behind
+    /// ω, χ, p^kt, Σ^bc, the velocity-correlation exclusion and the contact networks.
+    pub episode_threshold: f64,
+    /// Duration of a contact-network window (paper Fig. 2) in strain γ̇ t (in time units for
+    /// a run without shear); 0 = one step. Grains engaged in a common collision episode
+    /// during the window are connected.
+    pub network_window: f64,
     /// Reference for N_c; `None` leaves `n_c` empty (null) with a warning.
     pub nc_reference: Option<NcReference>,
     /// Number of contiguous blocks for jackknife errors of derived quantities.
@@ -109,7 +120,8 @@ impl Default for AnalysisOptions {
             corr_bin: 0.1,
             force_corr_stride: 10,
             corr_range: 25.0,
-            network_window: 10,
+            episode_threshold: EPISODE_THRESHOLD_DEFAULT,
+            network_window: NETWORK_WINDOW_DEFAULT,
             nc_reference: None,
             jackknife_blocks: 16,
             bin_steps: 0,
@@ -150,8 +162,23 @@ impl AnalysisOptions {
                 self.corr_range
             ));
         }
-        if self.force_corr_stride == 0 || self.vcorr_stride == 0 || self.network_window == 0 {
-            return bad("strides and the network window must be ≥ 1".into());
+        if self.force_corr_stride == 0 || self.vcorr_stride == 0 {
+            return bad("strides must be ≥ 1".into());
+        }
+        if !(self.network_window.is_finite() && self.network_window >= 0.0) {
+            return bad(format!(
+                "--network-window must be ≥ 0 (strain), got {}",
+                self.network_window
+            ));
+        }
+        if !(self.episode_threshold.is_finite()
+            && self.episode_threshold > 0.0
+            && self.episode_threshold <= 0.5)
+        {
+            return bad(format!(
+                "--episode-threshold must be in (0, 0.5] (σ), got {}",
+                self.episode_threshold
+            ));
         }
         if self.jackknife_blocks < 2 {
             return bad("at least 2 jackknife blocks are needed".into());

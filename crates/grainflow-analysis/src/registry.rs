@@ -18,19 +18,27 @@ pub fn observables(_opts: &AnalysisOptions) -> Vec<Box<dyn Observable>> {
     ]
 }
 
-fn chi(v: Lookup<'_>, ctx: &RunContext) -> Option<f64> {
-    // Eq. 6: ω = √(2π δv²) χ n σ.
+/// Eq. 6, ω = √(2π δv²) χ n σ, solved for χ with the collision frequency `omega`.
+fn chi_of(omega: &str, v: Lookup<'_>, ctx: &RunContext) -> Option<f64> {
     let dv2 = v("dv2")?;
     ratio(
-        v("omega"),
+        v(omega),
         Some((2.0 * std::f64::consts::PI * dv2).sqrt() * ctx.number_density * ctx.sigma),
     )
 }
 
-fn p_kt(v: Lookup<'_>, ctx: &RunContext) -> Option<f64> {
-    // Eq. 5: p^kt = (1 + e) χ ν p*.
-    let r = (1.0 + ctx.restitution) * chi(v, ctx)? * ctx.packing_fraction * v("p_star")?;
+/// Eq. 5, p^kt = (1 + e) χ ν p*, with χ from the collision frequency `omega`.
+fn p_kt_of(omega: &str, v: Lookup<'_>, ctx: &RunContext) -> Option<f64> {
+    let r = (1.0 + ctx.restitution) * chi_of(omega, v, ctx)? * ctx.packing_fraction * v("p_star")?;
     r.is_finite().then_some(r)
+}
+
+fn chi(v: Lookup<'_>, ctx: &RunContext) -> Option<f64> {
+    chi_of("omega", v, ctx)
+}
+
+fn p_kt(v: Lookup<'_>, ctx: &RunContext) -> Option<f64> {
+    p_kt_of("omega", v, ctx)
 }
 
 /// Formulas over steady-state means (errors by jackknife over blocks).
@@ -51,14 +59,26 @@ pub fn derived() -> Vec<Derived> {
         Derived {
             name: "chi",
             unit: "1",
-            description: "pair correlation at contact from Eq. 6: χ = ω / (√(2π δv²) n σ)",
+            description: "pair correlation at contact from Eq. 6: χ = ω / (√(2π δv²) n σ), ω of collision episodes",
             eval: chi,
+        },
+        Derived {
+            name: "chi_steps",
+            unit: "1",
+            description: "χ from the per-step count omega_steps (Δt-dependent in dense flow)",
+            eval: |v, c| chi_of("omega_steps", v, c),
         },
         Derived {
             name: "p_kt",
             unit: "m/t²",
             description: "kinetic-theory collisional pressure p^kt = (1+e) χ ν p* (Eq. 5)",
             eval: p_kt,
+        },
+        Derived {
+            name: "p_kt_steps",
+            unit: "m/t²",
+            description: "p^kt from chi_steps (Δt-dependent in dense flow)",
+            eval: |v, c| p_kt_of("omega_steps", v, c),
         },
         Derived {
             name: "p_s_over_p_star",

@@ -44,7 +44,9 @@ fn rel(a: f64, b: f64) -> f64 {
 }
 
 /// Two grains of unequal size; at every step a binary collision with impulse
-/// P = μ (1 + e)(−u⁻) along a random normal, sometimes across the sheared boundary.
+/// P = μ (1 + e)(−u⁻) along a random normal, sometimes across the sheared boundary. The
+/// recorded end-of-step positions are far apart (the pair separates after every impulse), so
+/// every step's contact is a new collision episode and the episode Σ^bc is the step's.
 #[test]
 fn binary_collision_gives_equal_static_and_collisional_stress() {
     let dir = tempfile::tempdir().unwrap();
@@ -69,8 +71,8 @@ fn binary_collision_gives_equal_static_and_collisional_stress() {
             synthetic::step(
                 &h,
                 k,
-                vec![1.0, 2.0],
-                vec![0.3, 4.8],
+                vec![1.0, 3.5],
+                vec![0.3, 2.5],
                 vec![0.1, -0.2],
                 vec![0.0, 0.3],
                 &contacts,
@@ -85,7 +87,10 @@ fn binary_collision_gives_equal_static_and_collisional_stress() {
         ("sigma_s_xx", "sigma_bc_xx"),
         ("sigma_s_yy", "sigma_bc_yy"),
     ] {
-        for (a, b) in series(&run, name.0).into_iter().zip(series(&run, name.1)) {
+        let (sa, sb) = (series(&run, name.0), series(&run, name.1));
+        // Step 0, the initial state, has no contact and no open episode.
+        assert_eq!(sb[0], Some(0.0));
+        for (a, b) in sa.iter().zip(&sb) {
             let (a, b) = (a.unwrap(), b.unwrap());
             assert!(rel(a, b) < 1e-14, "{name:?}: {a} vs {b}");
         }
@@ -178,8 +183,8 @@ fn stresses_reproduce_the_online_diagnostics_exactly() {
     synthetic::write(&path, &h, steps, small_chunks()).unwrap();
     let run = analyze_run(&path, &opts()).unwrap();
     let ps = series(&run, "p_s");
-    let pbc = series(&run, "p_bc");
-    let sbc = series(&run, "s_bc");
+    let pbc = series(&run, "p_bc_steps");
+    let sbc = series(&run, "s_bc_steps");
     let ke = series(&run, "kinetic_energy");
     for (k, d) in online.iter().enumerate() {
         assert!(rel(ps[k].unwrap(), 0.5 * (d.static_xx + d.static_yy)) < 1e-12);
@@ -235,8 +240,9 @@ fn uncorrelated_velocities_give_a_correlation_consistent_with_zero() {
 fn colliding_pairs_are_excluded_from_the_velocity_correlation() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("pairs.mcap");
-    // Two pairs 1 σ apart along x, far from each other. Pair (0,1) approaches (δv_x = ±1:
-    // product −1); pair (2,3) moves together (+1). Pair (0,1) is in contact.
+    // Two pairs 1.5 σ apart along x (gap 0.5 σ, no episode), far from each other. Pair (0,1)
+    // approaches (δv_x = ±1: product −1); pair (2,3) moves together (+1). At step 1 pair (0,1)
+    // is in contact and carries an impulse.
     let h = synthetic::header(vec![1.0; 4], 20.0, 20.0, 0.9, 0.0, 1e-3, 2, 0);
     let c = Contact {
         i: 0,
@@ -249,10 +255,11 @@ fn colliding_pairs_are_excluded_from_the_velocity_correlation() {
     let with = [c];
     let steps: Vec<proto::Step> = (0..2)
         .map(|k| {
+            let x1 = if k == 1 { 3.0 } else { 3.5 };
             synthetic::step(
                 &h,
                 k,
-                vec![2.0, 3.0, 12.0, 13.0],
+                vec![2.0, x1, 12.0, 13.5],
                 vec![5.0, 5.0, 15.0, 15.0],
                 vec![1.0, -1.0, 1.0, 1.0],
                 vec![0.0; 4],
@@ -275,11 +282,12 @@ fn velocity_correlation_across_the_sheared_boundary() {
     let h = synthetic::header(vec![1.0; 2], lx, ly, 0.9, g, dt, 3, 0);
     let k = 2u64;
     let delta = (g * ly * k as f64 * dt).rem_euclid(lx);
-    // Grain 0 near the top; grain 1's image above it at (x0 + 0.6, y0 + 0.8) relative.
+    // Grain 0 near the top; grain 1's image above it at (x0 + 0.72, y0 + 0.96) relative
+    // (1.2 σ along n̂ = (0.6, 0.8): a gap of 0.2 σ, no collision episode).
     let (x0, y0) = (4.0, 9.7);
     let (dvx0, dvy0, dvx1, dvy1) = (0.3, -0.2, -0.5, 0.4);
-    let x1 = (x0 + 0.6 - delta).rem_euclid(lx);
-    let y1 = y0 + 0.8 - ly;
+    let x1 = (x0 + 0.72 - delta).rem_euclid(lx);
+    let y1 = y0 + 0.96 - ly;
     let lab = |y: f64, dvx: f64| g * (y - 0.5 * ly) + dvx;
     let s = synthetic::step(
         &h,
@@ -591,7 +599,8 @@ fn exponential_force_field_gives_its_decay_length() {
     );
 }
 
-/// Hand-built contact graph over a window of two steps.
+/// Hand-built contact graph over a window of two steps (grains far apart, so that the engaged
+/// pairs are exactly the contacts of each step).
 #[test]
 fn contact_networks_of_a_hand_built_graph() {
     let dir = tempfile::tempdir().unwrap();
@@ -614,16 +623,9 @@ fn contact_networks_of_a_hand_built_graph() {
     ];
     let steps: Vec<proto::Step> = (0..4)
         .map(|k| {
-            let x: Vec<f64> = (0..n).map(|a| a as f64 * 0.8).collect();
-            synthetic::step(
-                &h,
-                k as u64,
-                x,
-                vec![5.0; n],
-                vec![0.0; n],
-                vec![0.0; n],
-                &by_step[k],
-            )
+            let x: Vec<f64> = (0..n).map(|a| (a % 4) as f64 * 2.5).collect();
+            let y: Vec<f64> = (0..n).map(|a| (a / 4) as f64 * 3.0).collect();
+            synthetic::step(&h, k as u64, x, y, vec![0.0; n], vec![0.0; n], &by_step[k])
         })
         .collect();
     synthetic::write(
@@ -639,7 +641,7 @@ fn contact_networks_of_a_hand_built_graph() {
     let run = analyze_run(
         &path,
         &AnalysisOptions {
-            network_window: 2,
+            network_window: 2e-3,
             ..opts()
         },
     )
@@ -691,7 +693,8 @@ fn contact_networks_of_a_hand_built_graph() {
     assert!(comp[..10].iter().all(|&c| c == -1));
 }
 
-/// New contacts are counted once per pair, across chunk boundaries; ω = 2 N_new / (N Δt).
+/// New contacts are counted once per pair, across chunk boundaries; the per-step frequency is
+/// omega_steps = 2 N_new / (N Δt).
 #[test]
 fn new_contacts_and_collision_frequency_across_chunks() {
     let dir = tempfile::tempdir().unwrap();
@@ -755,7 +758,7 @@ fn new_contacts_and_collision_frequency_across_chunks() {
         Some(0.0),
     ];
     assert_eq!(series(&run, "new_contacts"), want);
-    let omega = series(&run, "omega");
+    let omega = series(&run, "omega_steps");
     for (o, w) in omega.iter().zip(&want) {
         assert_eq!(*o, w.map(|w| 2.0 * w / (n as f64 * dt)));
     }

@@ -84,3 +84,53 @@ fn nearly_elastic_dilute_flow_has_binary_collisions() {
     let kt = run.value("p_kt_over_p_bc").unwrap();
     assert!((kt - 1.0).abs() < 0.06, "p_kt/p_bc = {kt}");
 }
+
+/// The test that would have caught per-step collision counting: in dense inelastic flow
+/// (ν = 0.8, e = 0) the number of collision episodes per unit time is the same at
+/// Δt γ̇ = 3·10⁻⁴ and 5·10⁻⁵ (within the tolerance below), while the per-step count
+/// "P > 0 now, P = 0 at the previous step" differs by more than 2×: it counts the solver's
+/// flicker, whose number grows as Δt shrinks. (At 10⁻³ the episode ω at ε = 10⁻³ σ is still
+/// 15 % below its Δt → 0 value, docs/observables.md, so the pair 10⁻³ / 3·10⁻⁴ would test the
+/// time stepping rather than the definition.)
+#[test]
+fn episode_collision_frequency_converges_in_dt_where_the_per_step_count_does_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = |dt: f64| {
+        format!(
+            "seed = 2\n[grains]\ncount = 200\n[flow]\npacking_fraction = 0.8\nrestitution = 0\n\
+             [time]\ndt = {dt}\nstrain = 1.5\nwarmup_strain = 0.5\n[record]\nflush_every_steps = 500\n"
+        )
+    };
+    let mut omega = Vec::new();
+    for (name, dt) in [("dt3e-4.mcap", 3e-4), ("dt5e-5.mcap", 5e-5)] {
+        let path = record(dir.path(), name, &scene(dt));
+        let run = analyze_run(&path, &opts()).unwrap();
+        let e = run.estimate("omega").unwrap().clone();
+        let steps = run.value("omega_steps").unwrap();
+        eprintln!(
+            "Δt {dt}: ω = {:?} ± {:?}, per-step {steps}, ε = 1e-4: {:?}, 1e-2: {:?}",
+            e.value,
+            e.error,
+            run.value("omega_eps_1e_4"),
+            run.value("omega_eps_1e_2")
+        );
+        omega.push((e.value.unwrap(), e.error.unwrap(), steps));
+    }
+    let ((w1, e1, s1), (w2, e2, s2)) = (omega[0], omega[1]);
+    assert!(
+        s2 > 2.0 * s1,
+        "per-step count {s1} → {s2}: should grow > 2×"
+    );
+    let tol = TOLERANCE_SIGMAS * e1.hypot(e2) + TOLERANCE_SYSTEMATIC * w1;
+    assert!(
+        (w1 - w2).abs() < tol,
+        "episode ω {w1} ± {e1} vs {w2} ± {e2} (tolerance {tol})"
+    );
+}
+
+/// Statistical part of the tolerance of the convergence test above: 3 standard errors of the
+/// difference (blocking errors of the two runs).
+const TOLERANCE_SIGMAS: f64 = 3.0;
+/// Systematic part: the episode ω at ε = 10⁻³ σ moves by 3 % between Δt γ̇ = 3·10⁻⁴ and
+/// 3·10⁻⁵ at ν = 0.8, e = 0 (N = 400, docs/observables.md, "Collision episodes").
+const TOLERANCE_SYSTEMATIC: f64 = 0.05;

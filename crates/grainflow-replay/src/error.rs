@@ -32,6 +32,9 @@ pub enum ReplayError {
     /// A stride of zero.
     #[error("--stride must be at least 1 (got 0)")]
     ZeroStride,
+    /// A negative or non-finite network window.
+    #[error("--network-window must be a finite strain ≥ 0 (got {0})")]
+    NetworkWindow(f64),
 }
 
 impl From<rerun::RecordingStreamError> for ReplayError {

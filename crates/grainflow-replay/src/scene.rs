@@ -130,6 +130,10 @@ mod tests {
             image_y: &[0],
             was_active_prev: &[false],
             has_prev: false,
+            dt: 0.5,
+            episode_start: &[false],
+            episode_known: false,
+            engaged: &[],
         };
         let f = force_magnitudes(&sd, 3, 0.5);
         assert_eq!(f, vec![4.0, 4.0, 0.0]);

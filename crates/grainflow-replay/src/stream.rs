@@ -4,6 +4,7 @@ use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use grainflow_analysis::episodes::key_pair;
 use grainflow_analysis::frames::{FrameBuilder, StepData};
 use grainflow_analysis::observables::networks::UnionFind;
 use grainflow_analysis::{AnalysisOptions, RunContext, Selection};
@@ -36,8 +37,10 @@ pub struct ReplayOptions {
     pub stride: Option<u64>,
     /// Colour of the grains.
     pub colour_by: ColourBy,
-    /// Window of the contact networks, in steps (the frame's step and the k − 1 before it).
-    pub network_window: u64,
+    /// Window of the contact networks in strain (time units without shear): the frame's step
+    /// and the steps before it less than this strain earlier (0 = the frame's step alone), as
+    /// in the analysis (`AnalysisOptions::network_window`).
+    pub network_window: f64,
     /// With an automatic stride, the most frames to log (keeps the .rrd at a sensible size:
     /// about 19 kB per frame at N = 1000, so at most ≈ 40 MB; docs/replay.md).
     pub max_frames: u64,
@@ -49,7 +52,7 @@ impl Default for ReplayOptions {
             range: StepRange::all(),
             stride: None,
             colour_by: ColourBy::Network,
-            network_window: 10,
+            network_window: grainflow_analysis::options::NETWORK_WINDOW_DEFAULT,
             max_frames: 2000,
         }
     }
@@ -132,8 +135,23 @@ pub fn replay(
         Some(s) => (s, false),
         None => (count.div_ceil(opts.max_frames.max(1)).max(1), true),
     };
-    let window = opts.network_window.max(1);
-    let read = StepRange::new(first.saturating_sub(window - 1), last + 1);
+    let scene = rec.header().scene.clone().unwrap_or_default();
+    // The window in strain (or time), and the steps it reaches back.
+    let rate = if scene.shear_rate == 0.0 {
+        1.0
+    } else {
+        scene.shear_rate.abs()
+    };
+    let window = opts.network_window * (1.0 - 1e-9);
+    if !(window.is_finite() && window >= 0.0) {
+        return Err(ReplayError::NetworkWindow(opts.network_window));
+    }
+    let back = if scene.dt > 0.0 {
+        (window / (rate * scene.dt)).ceil().min(1e12) as u64
+    } else {
+        0
+    };
+    let read = StepRange::new(first.saturating_sub(back), last + 1);
     let analysis = AnalysisOptions {
         selection: Selection::Steps(read.start, read.end),
         include_warmup: true,
@@ -142,7 +160,6 @@ pub fn replay(
     };
     let ctx = RunContext::new(rec, &analysis)?;
     let stream = open(target)?;
-    let scene = rec.header().scene.clone().unwrap_or_default();
     let cell = Cell {
         box_x: scene.box_x,
         box_y: scene.box_y,
@@ -150,7 +167,7 @@ pub fn replay(
     log_static(&stream, &scene)?;
     send_blueprint(&stream)?;
 
-    let mut recent: VecDeque<Vec<(u32, u32)>> = VecDeque::with_capacity(window as usize);
+    let mut recent: VecDeque<(f64, Vec<u64>)> = VecDeque::new();
     let mut series = Series::default();
     let mut evaluator = series::Evaluator::default();
     let mut builder = FrameBuilder::default();
@@ -171,10 +188,12 @@ pub fn replay(
         timings.series += t.elapsed().as_secs_f64();
         for (k, (v, s)) in values.iter().zip(&solver).enumerate() {
             let sd = batch.step(k);
-            if recent.len() == window as usize {
+            // Pairs engaged in a collision episode, over the window.
+            let now = rate * sd.time;
+            while recent.front().is_some_and(|(t, _)| now - t >= window) {
                 recent.pop_front();
             }
-            recent.push_back(sd.ci.iter().copied().zip(sd.cj.iter().copied()).collect());
+            recent.push_back((now, sd.engaged.to_vec()));
             if sd.step < first {
                 continue;
             }
@@ -275,7 +294,7 @@ fn log_frame(
     ctx: &RunContext,
     cell: Cell,
     colour_by: ColourBy,
-    recent: &VecDeque<Vec<(u32, u32)>>,
+    recent: &VecDeque<(f64, Vec<u64>)>,
     timings: &mut Timings,
 ) -> Result<(), ReplayError> {
     let t = Instant::now();
@@ -346,14 +365,15 @@ fn log_frame(
     Ok(())
 }
 
-/// Network colours (the analysis crate's definition, paper Fig. 2): grains connected when in
-/// contact at any step of the window; components of ≥ 2 grains are networks, each coloured by
+/// Network colours (the analysis crate's definition, paper Fig. 2): grains connected when
+/// engaged in a common collision episode at any step of the window (impulse, or not yet
+/// separated by the episode threshold); components of ≥ 2 grains are networks, each coloured by
 /// its smallest grain index, which is stable from frame to frame (the analysis numbers
 /// networks by size, which is not); grains in no contact are grey.
-fn network_colours(n: usize, recent: &VecDeque<Vec<(u32, u32)>>) -> Vec<rerun::Color> {
+fn network_colours(n: usize, recent: &VecDeque<(f64, Vec<u64>)>) -> Vec<rerun::Color> {
     let mut uf = UnionFind::new(n);
-    for pairs in recent {
-        for &(i, j) in pairs {
+    for (_, pairs) in recent {
+        for (i, j) in pairs.iter().map(|&k| key_pair(k)) {
             if (i as usize) < n && (j as usize) < n {
                 uf.union(i as usize, j as usize);
             }

@@ -30,7 +30,9 @@ fn two_cluster_recording_with(dir: &Path, writer: WriterOptions) -> PathBuf {
     };
     let path = dir.join("clusters.mcap");
     let mut w = RecordingWriter::create(&path, &header, writer).unwrap();
-    let x = [1.0, 2.0, 1.5, 5.0, 8.0, 9.2];
+    // Contact pairs 0.1–0.2 σ apart at the recorded positions: every impulse is an episode
+    // that ends with its step, so the networks are exactly the window's contacts.
+    let x = [1.0, 2.2, 1.5, 5.0, 8.0, 9.4];
     let y = [1.0, 1.0, 1.9, 5.0, 0.3, 0.3];
     let zeros = [0.0; 6];
     let pairs: [(u32, u32); 3] = [(0, 1), (0, 2), (4, 5)];
@@ -73,7 +75,7 @@ fn saves_every_frame_with_an_explicit_stride() {
     let out = dir.path().join("out.rrd");
     let opts = ReplayOptions {
         stride: Some(4),
-        network_window: 3,
+        network_window: 0.03,
         ..ReplayOptions::default()
     };
     let s = replay(&rec, &Target::Save(out.clone()), &opts).unwrap();
@@ -131,7 +133,7 @@ fn two_cluster_fixture_for_the_python_rrd_check() {
     let rec = Recording::open(&two_cluster_recording(&dir)).unwrap();
     let opts = ReplayOptions {
         stride: Some(1),
-        network_window: 3,
+        network_window: 0.03,
         ..ReplayOptions::default()
     };
     let s = replay(&rec, &Target::Save(dir.join("clusters.rrd")), &opts).unwrap();
@@ -163,7 +165,7 @@ fn a_truncated_recording_replays_up_to_the_cut_and_says_so() {
     let (_, last) = rec.step_span().unwrap();
     let opts = ReplayOptions {
         stride: Some(1),
-        network_window: 3,
+        network_window: 0.03,
         ..ReplayOptions::default()
     };
     let out = dir.path().join("cut.rrd");

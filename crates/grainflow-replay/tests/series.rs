@@ -50,7 +50,16 @@ fn assert_same_series(replayed: &ReplaySummary, run: &grainflow_analysis::RunRes
         let want = column(run, theirs);
         assert_eq!(got.len(), want.len(), "{ours}");
         for (k, (g, w)) in got.iter().zip(&want).enumerate() {
-            let w = w.unwrap_or_else(|| panic!("analysis {theirs} empty at row {k}"));
+            // Undefined in the analysis (the episode Σ^bc of the first step, whose history
+            // was not read) is NaN in the replay.
+            let Some(w) = *w else {
+                assert!(
+                    g.is_nan(),
+                    "{ours} at step {}: replay {g:e}, analysis null",
+                    steps[k]
+                );
+                continue;
+            };
             assert!(
                 g.to_bits() == w.to_bits(),
                 "{ours} at step {}: replay {g:e}, analysis {theirs} {w:e}",

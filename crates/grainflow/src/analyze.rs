@@ -40,9 +40,14 @@ pub struct AnalyzeArgs {
     /// Largest ℓ of C(ℓ), in σ (at most half the smaller box side).
     #[arg(long, default_value_t = 25.0)]
     pub corr_range: f64,
-    /// Steps per contact-network window (paper Fig. 2).
-    #[arg(long, default_value_t = 10)]
-    pub network_window: u64,
+    /// Contact-network window (paper Fig. 2) in strain (time units without shear); 0 = one
+    /// step.
+    #[arg(long, default_value_t = grainflow_analysis::options::NETWORK_WINDOW_DEFAULT)]
+    pub network_window: f64,
+    /// Separation (σ) that ends a collision episode: the events behind ω, χ, p^kt, Σ^bc, the
+    /// velocity-correlation exclusion and the networks.
+    #[arg(long, default_value_t = grainflow_analysis::options::EPISODE_THRESHOLD_DEFAULT)]
+    pub episode_threshold: f64,
     /// Jackknife blocks for the errors of derived quantities.
     #[arg(long, default_value_t = 16)]
     pub jackknife_blocks: usize,
@@ -75,6 +80,7 @@ impl AnalyzeArgs {
             force_corr_stride: self.force_corr_stride,
             corr_range: self.corr_range,
             network_window: self.network_window,
+            episode_threshold: self.episode_threshold,
             nc_reference,
             jackknife_blocks: self.jackknife_blocks,
             bin_steps: self.bin_steps,

@@ -38,9 +38,9 @@ pub struct ReplayArgs {
     /// Grain colour: contact networks, fluctuating speed, or total contact force.
     #[arg(long, value_enum, default_value_t = Colour::Network)]
     pub colour: Colour,
-    /// Window of the contact networks in steps.
-    #[arg(long, default_value_t = 10)]
-    pub network_window: u64,
+    /// Window of the contact networks in strain (time units without shear); 0 = one step.
+    #[arg(long, default_value_t = grainflow_analysis::options::NETWORK_WINDOW_DEFAULT)]
+    pub network_window: f64,
 }
 
 /// Grain colouring choices.

@@ -186,7 +186,10 @@ fn analyze_writes_the_documented_tables_and_figures() {
             assert!(tc.iter().any(|x| x == c), "timeseries lacks {c}: {tc:?}");
         }
         let fc = parquet(&out.join(run).join("force_corr.parquet"));
-        assert_eq!(names(&fc), ["ell", "c", "c_err", "ff", "pairs", "in_range"]);
+        assert_eq!(
+            names(&fc),
+            ["ell", "c", "c_err", "ff", "pairs", "in_range", "in_tail"]
+        );
         let binned = parquet(&out.join(run).join("timeseries_binned.parquet"));
         assert!(names(&binned).starts_with(&["step_start".into(), "steps".into()]));
         for f in [

@@ -309,6 +309,103 @@ pub fn mean_length_over(ell: &[f64], c: &[Option<f64>], range: &[usize]) -> Opti
     (den > 0.0 && l.is_finite()).then_some(l)
 }
 
+/// ⟨ℓ⟩ of Eq. 7 as written, with the signed C: Σ ℓ_k C_k / Σ C_k over the bins `range`.
+/// `None` if undefined (Σ C = 0) or if it falls outside the range (C of both signs with
+/// weights that cancel: the ratio is then not a mean of ℓ).
+pub fn signed_mean_length_over(ell: &[f64], c: &[Option<f64>], range: &[usize]) -> Option<f64> {
+    let (mut num, mut den) = (0.0, 0.0);
+    for &k in range {
+        let w = c[k]?;
+        num += ell[k] * w;
+        den += w;
+    }
+    let l = num / den;
+    let (lo, hi) = (ell[*range.first()?], ell[*range.last()?]);
+    (den != 0.0 && l.is_finite() && (lo..=hi).contains(&l)).then_some(l)
+}
+
+/// Least bins in the tail of C for [`tail_length`].
+pub const TAIL_MIN_BINS: usize = 5;
+/// The tail starts this far (σ) beyond the first bin of the integration range, past the
+/// contact shell.
+pub const TAIL_OFFSET: f64 = 1.0;
+
+/// The tail of C: the bins of `range` at least [`TAIL_OFFSET`] beyond its first bin. `None`
+/// when fewer than [`TAIL_MIN_BINS`] remain.
+pub fn tail_bins(ell: &[f64], range: &[usize]) -> Option<Vec<usize>> {
+    let first = ell[*range.first()?];
+    let tail: Vec<usize> = range
+        .iter()
+        .copied()
+        .filter(|&k| ell[k] >= first + TAIL_OFFSET - 1e-9)
+        .collect();
+    (tail.len() >= TAIL_MIN_BINS).then_some(tail)
+}
+
+/// Decay length λ of an exponential tail C ≈ A e^{−ℓ/λ} (A of either sign) over the bins
+/// `tail`: weighted least squares on C itself, with weights 1/err² (equal weights without
+/// errors), so that bins whose noise crosses zero count as they are. For a given λ the best A
+/// is linear; χ²(λ) is minimised over λ on a logarithmic grid from a tenth of a bin to ten
+/// times the tail's extent, then refined by golden section. `None` when the minimum lies at
+/// the grid's ends (no decay resolved: flat, growing, or shorter than a bin).
+pub fn tail_length(
+    ell: &[f64],
+    c: &[Option<f64>],
+    c_err: Option<&[Option<f64>]>,
+    tail: &[usize],
+) -> Option<f64> {
+    let pts: Vec<(f64, f64, f64)> = tail
+        .iter()
+        .map(|&k| {
+            let w = match c_err.and_then(|e| e[k]) {
+                Some(e) if e > 0.0 => 1.0 / (e * e),
+                _ => 1.0,
+            };
+            Some((ell[k], c[k]?, w))
+        })
+        .collect::<Option<_>>()?;
+    let (x0, x1) = (pts.first()?.0, pts.last()?.0);
+    let chi2 = |lambda: f64| {
+        let (mut cf, mut ff) = (0.0, 0.0);
+        for &(x, y, w) in &pts {
+            let f = (-(x - x0) / lambda).exp();
+            cf += w * y * f;
+            ff += w * f * f;
+        }
+        let a = cf / ff;
+        pts.iter()
+            .map(|&(x, y, w)| w * (y - a * (-(x - x0) / lambda).exp()).powi(2))
+            .sum::<f64>()
+    };
+    let spacing = (x1 - x0) / (pts.len() - 1).max(1) as f64;
+    let (lo, hi) = ((0.1 * spacing).ln(), (10.0 * (x1 - x0)).ln());
+    if hi.is_nan() || lo.is_nan() || hi <= lo {
+        return None;
+    }
+    const GRID: usize = 200;
+    let at = |k: usize| (lo + (hi - lo) * k as f64 / GRID as f64).exp();
+    let best = (0..=GRID)
+        .map(|k| (k, chi2(at(k))))
+        .min_by(|a, b| a.1.total_cmp(&b.1))?
+        .0;
+    if best == 0 || best == GRID {
+        return None;
+    }
+    // Golden section on ln λ within the neighbouring grid points.
+    let (mut a, mut b) = (at(best - 1).ln(), at(best + 1).ln());
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    for _ in 0..60 {
+        let (m1, m2) = (b - g * (b - a), a + g * (b - a));
+        if chi2(m1.exp()) < chi2(m2.exp()) {
+            b = m2;
+        } else {
+            a = m1;
+        }
+    }
+    let l = (0.5 * (a + b)).exp();
+    l.is_finite().then_some(l)
+}
+
 /// ⟨ℓ⟩ (Eq. 7) of a correlation function tabulated at bin centres `ell` (bins of width `bin`)
 /// with jackknife errors `c_err` (or `None`: no noise cut-off), over [`integration_bins`];
 /// returns (⟨ℓ⟩, lower edge, upper edge of the integration range).
@@ -545,6 +642,26 @@ impl Observable for ForceCorrelation {
             .iter()
             .map(|cb| range.as_ref().and_then(|r| mean_length_over(&ell, cb, r)))
             .collect();
+        // Eq. 7 with the signed C over the same bins, and the exponential tail; the tail's
+        // bins are chosen once on all steps, like the range.
+        let signed = |cb: &[Option<f64>]| {
+            range
+                .as_ref()
+                .and_then(|r| signed_mean_length_over(&ell, cb, r))
+        };
+        let full_signed = signed(&c);
+        let loo_signed: Vec<Option<f64>> = loo_c.iter().map(|cb| signed(cb)).collect();
+        let tail = range.as_ref().and_then(|r| tail_bins(&ell, r));
+        let lambda = |cb: &[Option<f64>], err: Option<&[Option<f64>]>| {
+            tail.as_ref().and_then(|t| tail_length(&ell, cb, err, t))
+        };
+        let full_lambda = lambda(&c, Some(&c_err));
+        let loo_lambda: Vec<Option<f64>> =
+            loo_c.iter().map(|cb| lambda(cb, Some(&c_err))).collect();
+        let mut in_tail = vec![false; self.nbins];
+        for &k in tail.iter().flatten() {
+            in_tail[k] = true;
+        }
         let c_raw: Vec<Option<f64>> = ff
             .iter()
             .zip(&np)
@@ -563,6 +680,7 @@ impl Observable for ForceCorrelation {
                 Column::new("ff".into(), c_raw),
                 Column::new("pairs".into(), np),
                 Column::new("in_range".into(), in_range),
+                Column::new("in_tail".into(), in_tail),
             ],
         )
         .map_err(AnalysisError::polars("building the C(ℓ) table"))?;
@@ -604,13 +722,29 @@ impl Observable for ForceCorrelation {
             });
         }
         Ok(Finished {
-            scalars: vec![Scalar {
-                name: "mean_l",
-                unit: "σ",
-                description: "mean force-correlation length ⟨ℓ⟩ = Σ ℓ |C| / Σ |C| from contact to where C(ℓ) is lost in its noise (Eq. 7)",
-                value: full.map(|m| m.0),
-                leave_one_out: loo_l,
-            }],
+            scalars: vec![
+                Scalar {
+                    name: "mean_l",
+                    unit: "σ",
+                    description: "mean force-correlation length ⟨ℓ⟩ = Σ ℓ C / Σ C (Eq. 7, signed C) from contact to where C(ℓ) is lost in its noise",
+                    value: full_signed,
+                    leave_one_out: loo_signed,
+                },
+                Scalar {
+                    name: "mean_l_abs",
+                    unit: "σ",
+                    description: "Σ ℓ |C| / Σ |C| over the same bins (a + λ for an exponential tail starting at contact a)",
+                    value: full.map(|m| m.0),
+                    leave_one_out: loo_l,
+                },
+                Scalar {
+                    name: "tail_length",
+                    unit: "σ",
+                    description: "decay length λ of the exponential tail C ∝ e^{−ℓ/λ} (weighted least squares on C from 1 σ past contact to the end of the ⟨ℓ⟩ range)",
+                    value: full_lambda,
+                    leave_one_out: loo_lambda,
+                },
+            ],
             tables: vec![("force_corr".into(), df)],
             warnings,
         })
@@ -660,6 +794,67 @@ mod tests {
             let neg: Vec<Option<f64>> = c.iter().map(|v| v.map(|x| -x)).collect();
             assert_eq!(mean_length(&ell, bin, &neg, None, &pairs).unwrap().0, l);
         }
+    }
+
+    #[test]
+    fn signed_eq_7_and_the_tail_fit_recover_an_exponential_decay() {
+        // C = −0.5 e^{−ℓ/λ} from contact a = 1 on, after a positive contact shell on [0.9, 1):
+        // the tail fit gives λ exactly (ln |C| is linear); Eq. 7 with the signed C is
+        // Σ ℓ C / Σ C over the same bins (by hand); with a single sign it equals the |C| mean.
+        let bin = 0.1;
+        let ell: Vec<f64> = (0..300).map(|k| (f64::from(k) + 0.5) * bin).collect();
+        for lambda in [0.7, 2.0, 4.0] {
+            let c: Vec<Option<f64>> = ell
+                .iter()
+                .map(|&l| {
+                    Some(if l < 0.9 {
+                        0.0
+                    } else if l < 1.0 {
+                        0.2
+                    } else {
+                        -0.5 * (-l / lambda).exp()
+                    })
+                })
+                .collect();
+            let range: Vec<usize> = (9..300).collect();
+            let tail = tail_bins(&ell, &range).unwrap();
+            assert_eq!(tail[0], 19, "the tail starts 1 σ past the first bin");
+            let fit = tail_length(&ell, &c, None, &tail).unwrap();
+            assert!((fit - lambda).abs() < 1e-6 * lambda, "{fit} vs {lambda}");
+            // Noise of zero mean that crosses zero in the far tail does not break the fit.
+            let noisy: Vec<Option<f64>> = c
+                .iter()
+                .enumerate()
+                .map(|(k, v)| v.map(|v| v + if k % 2 == 0 { 2e-4 } else { -2e-4 }))
+                .collect();
+            let err = vec![Some(2e-4); ell.len()];
+            let fit = tail_length(&ell, &noisy, Some(&err), &tail).unwrap();
+            assert!(
+                (fit / lambda - 1.0).abs() < 0.02,
+                "noisy: {fit} vs {lambda}"
+            );
+            let (mut num, mut den) = (0.0, 0.0);
+            for &k in &range {
+                num += ell[k] * c[k].unwrap();
+                den += c[k].unwrap();
+            }
+            let signed = signed_mean_length_over(&ell, &c, &range).unwrap();
+            assert!((signed - num / den).abs() < 1e-12);
+            let one_sign: Vec<usize> = (10..300).collect();
+            let a = signed_mean_length_over(&ell, &c, &one_sign).unwrap();
+            let b = mean_length_over(&ell, &c, &one_sign).unwrap();
+            assert!((a - b).abs() < 1e-12 * b);
+        }
+        // Weights that cancel: Σ C = 0 is undefined, a ratio outside the range is no mean.
+        let c = vec![Some(1.0), Some(-1.0), Some(0.5), Some(-0.6)];
+        let ell = [1.0, 2.0, 3.0, 4.0];
+        assert!(signed_mean_length_over(&ell, &c, &[0, 1]).is_none());
+        assert!(signed_mean_length_over(&ell, &c, &[0, 1, 2, 3]).is_none());
+        // Growth and a constant are no decay.
+        let grow: Vec<Option<f64>> = ell.iter().map(|l| Some(l.exp())).collect();
+        assert!(tail_length(&ell, &grow, None, &[0, 1, 2, 3]).is_none());
+        let flat = vec![Some(0.3); 4];
+        assert!(tail_length(&ell, &flat, None, &[0, 1, 2, 3]).is_none());
     }
 
     #[test]

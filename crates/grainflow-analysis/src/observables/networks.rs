@@ -1,13 +1,19 @@
-//! Contact networks (paper Fig. 2): within consecutive windows of `network_window` steps
-//! (aligned to the first analysed step; a last, incomplete window is dropped), grains are
-//! connected when they were in contact (impulse > 0) at any step of the window; the connected
-//! components with at least two grains are the clusters. Per window (value at its last step):
+//! Contact networks (paper Fig. 2: "grains that collide during a small time interval",
+//! coloured by network): within consecutive windows of `network_window` strain (time units
+//! without shear; aligned to the first analysed step; a window closes at the first step at
+//! which the steps it holds span at least that duration, so 0 means one step; a last,
+//! incomplete window is dropped), grains are connected when they were engaged in a common
+//! collision episode ([`crate::episodes`]: an impulse, or an episode not yet separated by ε)
+//! at any step of the window, so that the solver's flicker neither splits nor joins networks
+//! and the result converges as Δt → 0. The connected components with at least two grains are
+//! the clusters. Per window (value at its last step):
 //! number of clusters, number-mean size, grain-weighted mean size Σs²/Σs, largest size, and the
 //! fraction of grains in clusters. Tables: `cluster_sizes` (size distribution over all windows)
 //! and `network_snapshot` (the last window: grain positions at its last step, component, window length).
 
 use polars::prelude::*;
 
+use crate::episodes::key_pair;
 use crate::error::{AnalysisError, Result};
 use crate::frames::Batch;
 use crate::observable::{BatchValues, Finished, Observable, SeriesSpec};
@@ -82,8 +88,8 @@ impl UnionFind {
     }
 }
 
-/// Step, x, y and component label of the last window.
-type Snapshot = (u64, Vec<f64>, Vec<f64>, Vec<i32>);
+/// Step, x, y, component label and steps of the last window.
+type Snapshot = (u64, Vec<f64>, Vec<f64>, Vec<i32>, u64);
 
 /// The contact-network observable.
 #[derive(Debug, Default)]
@@ -92,6 +98,9 @@ pub struct Networks {
     sizes: Vec<u64>,
     windows: u64,
     snapshot: Option<Snapshot>,
+    /// Duration (strain, or time without shear) and steps of the current window so far.
+    span: f64,
+    steps: u64,
 }
 
 impl Observable for Networks {
@@ -118,24 +127,35 @@ impl Observable for Networks {
     }
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
-        let w = ctx.opts.network_window;
+        // The window closes once its steps span `w` (relative slack for the rounding of
+        // summed time steps).
+        let w = ctx.opts.network_window * (1.0 - 1e-9);
+        let rate = if ctx.bx.shear_rate == 0.0 {
+            1.0
+        } else {
+            ctx.bx.shear_rate.abs()
+        };
         let uf = self.uf.get_or_insert_with(|| UnionFind::new(ctx.n));
         let mut out: BatchValues = crate::observable::with_capacity(5, batch.len());
         for k in 0..batch.len() {
             let sd = batch.step(k);
-            let pos = sd.step - ctx.range.start;
-            if pos.is_multiple_of(w) {
+            if self.steps == 0 {
                 uf.reset();
             }
-            for (&i, &j) in sd.ci.iter().zip(sd.cj) {
+            for &key in sd.engaged {
+                let (i, j) = key_pair(key);
                 uf.union(i as usize, j as usize);
             }
-            if pos % w != w - 1 {
+            self.steps += 1;
+            self.span += sd.dt * rate;
+            if self.span < w {
                 for col in &mut out {
                     col.push(None);
                 }
                 continue;
             }
+            let window_steps = std::mem::take(&mut self.steps);
+            self.span = 0.0;
             let (labels, sizes) = uf.labels();
             self.windows += 1;
             for &s in &sizes {
@@ -152,7 +172,7 @@ impl Observable for Networks {
             out[2].push((in_clusters > 0).then(|| s2 as f64 / in_clusters as f64));
             out[3].push(Some(sizes.first().copied().unwrap_or(0) as f64));
             out[4].push(Some(in_clusters as f64 / ctx.n as f64));
-            self.snapshot = Some((sd.step, sd.x.to_vec(), sd.y.to_vec(), labels));
+            self.snapshot = Some((sd.step, sd.x.to_vec(), sd.y.to_vec(), labels, window_steps));
         }
         Ok(out)
     }
@@ -178,7 +198,7 @@ impl Observable for Networks {
         .map_err(AnalysisError::polars("building the cluster-size table"))?;
         let mut tables = vec![("cluster_sizes".to_owned(), dist)];
         let mut warnings = Vec::new();
-        if let Some((step, x, y, labels)) = self.snapshot.take() {
+        if let Some((step, x, y, labels, window_steps)) = self.snapshot.take() {
             let n = x.len();
             let snap = DataFrame::new(
                 n,
@@ -189,14 +209,15 @@ impl Observable for Networks {
                     Column::new("y".into(), y),
                     Column::new("diameter".into(), ctx.diameter.clone()),
                     Column::new("component".into(), labels),
-                    Column::new("window_steps".into(), vec![ctx.opts.network_window; n]),
+                    Column::new("window_steps".into(), vec![window_steps; n]),
+                    Column::new("window_strain".into(), vec![ctx.opts.network_window; n]),
                 ],
             )
             .map_err(AnalysisError::polars("building the network snapshot"))?;
             tables.push(("network_snapshot".to_owned(), snap));
         } else {
             warnings.push(format!(
-                "contact networks: the selection is shorter than one window of {} steps",
+                "contact networks: the selection is shorter than one window of {} strain",
                 ctx.opts.network_window
             ));
         }

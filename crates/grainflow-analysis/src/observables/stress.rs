@@ -1,8 +1,15 @@
 //! Stress tensors: static Σ^s (paper Eq. 3), collisional Σ^bc (Eq. 4) and kinetic Σ^k, with
 //! pressure p = (xx + yy)/2 and shear stress s = xy (positive in compression; s < 0 in a flow
-//! sheared with γ̇ > 0). Σ^s and Σ^bc use the simulator's formula and summation order, so they
-//! reproduce its online diagnostics bit for bit; `stress_check` is the largest relative
-//! difference per step.
+//! sheared with γ̇ > 0).
+//!
+//! Σ^bc is the momentum flux "if all forces resulted from binary collisions": each collision
+//! contributes the binary impulse (1+e) μ (−u⁻) once, at the first step of its episode
+//! ([`crate::episodes`]), so its time mean converges as Δt → 0. The literal per-step sum over
+//! every active contact (`p_bc_steps`, `s_bc_steps`) is what the simulator computes online; it
+//! is Δt-dependent in dense flow (pairs that separate by a hair and come back add impulses of
+//! the discretisation) and kept for comparison. Σ^s and the literal Σ^bc use the simulator's
+//! formula and summation order, so they reproduce its online diagnostics bit for bit;
+//! `stress_check` is the largest relative difference per step.
 
 use crate::error::Result;
 use crate::frames::{Batch, StepData};
@@ -14,8 +21,10 @@ use crate::options::RunContext;
 pub struct Stresses {
     /// Static stress (xx, xy, yy).
     pub s: [f64; 3],
-    /// Collisional stress (xx, xy, yy).
+    /// Collisional stress over every active contact (xx, xy, yy), the simulator's sum.
     pub bc: [f64; 3],
+    /// Collisional stress over the contacts that start a collision episode (xx, xy, yy).
+    pub bc_episodes: [f64; 3],
     /// Kinetic stress (xx, xy, yy).
     pub k: [f64; 3],
     /// Fluctuating kinetic energy ½ Σ m |δv|².
@@ -26,12 +35,14 @@ pub struct Stresses {
 ///
 /// Static: Σ^s A = Σ_c ½ (D_i + D_j) (P/Δt) n̂ ⊗ n̂. Collisional: Σ^bc A = Σ_c (1+e)/(2Δt)
 /// μ_ij (D_i + D_j) (−u⁻) n̂ ⊗ n̂ with μ_ij = 1/(1/m_i + 1/m_j), over every active contact as in
-/// the simulator. Kinetic: Σ^k A = Σ_i m_i δv_i ⊗ δv_i with δv = v − γ̇ (y − L_y/2) x̂.
+/// the simulator (`bc`) and over the contacts that start an episode (`bc_episodes`). Kinetic:
+/// Σ^k A = Σ_i m_i δv_i ⊗ δv_i with δv = v − γ̇ (y − L_y/2) x̂.
 #[allow(clippy::needless_range_loop)] // the simulator's loop, for the same summation order
 pub fn stresses(sd: &StepData<'_>, ctx: &RunContext) -> Stresses {
-    let (d, m, dt, e) = (&ctx.diameter, &ctx.mass, ctx.dt, ctx.restitution);
+    let (d, m, dt, e) = (&ctx.diameter, &ctx.mass, sd.dt, ctx.restitution);
     let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
     let (mut cxx, mut cxy, mut cyy) = (0.0, 0.0, 0.0);
+    let (mut exx, mut exy, mut eyy) = (0.0, 0.0, 0.0);
     for k in 0..sd.ci.len() {
         let (i, j) = (sd.ci[k] as usize, sd.cj[k] as usize);
         let (nx, ny) = (sd.nx[k], sd.ny[k]);
@@ -46,6 +57,11 @@ pub fn stresses(sd: &StepData<'_>, ctx: &RunContext) -> Stresses {
         cxx += fc * nx * nx;
         cxy += fc * nx * ny;
         cyy += fc * ny * ny;
+        if sd.episode_start[k] {
+            exx += fc * nx * nx;
+            exy += fc * nx * ny;
+            eyy += fc * ny * ny;
+        }
     }
     let (g, h) = (ctx.bx.shear_rate, 0.5 * ctx.bx.ly);
     let (mut kxx, mut kxy, mut kyy, mut ke) = (0.0, 0.0, 0.0, 0.0);
@@ -61,6 +77,7 @@ pub fn stresses(sd: &StepData<'_>, ctx: &RunContext) -> Stresses {
     Stresses {
         s: [sxx / a, sxy / a, syy / a],
         bc: [cxx / a, cxy / a, cyy / a],
+        bc_episodes: [exx / a, exy / a, eyy / a],
         k: [kxx / a, kxy / a, kyy / a],
         kinetic_energy: 0.5 * ke,
     }
@@ -101,24 +118,34 @@ impl Observable for Stress {
             SeriesSpec::new(
                 "sigma_bc_xx",
                 STRESS_UNIT,
-                "collisional stress Σ^bc_xx (Eq. 4)",
+                "collisional stress Σ^bc_xx over episode starts (Eq. 4)",
             )
             .series_only(),
             SeriesSpec::new(
                 "sigma_bc_yy",
                 STRESS_UNIT,
-                "collisional stress Σ^bc_yy (Eq. 4)",
+                "collisional stress Σ^bc_yy over episode starts (Eq. 4)",
             )
             .series_only(),
             SeriesSpec::new(
                 "p_bc",
                 STRESS_UNIT,
-                "collisional pressure (Σ^bc_xx + Σ^bc_yy)/2 (Eq. 4)",
+                "collisional pressure (Σ^bc_xx + Σ^bc_yy)/2, one binary impulse per collision episode (Eq. 4)",
             ),
             SeriesSpec::new(
                 "s_bc",
                 STRESS_UNIT,
-                "collisional shear stress Σ^bc_xy (Eq. 4)",
+                "collisional shear stress Σ^bc_xy, one binary impulse per collision episode (Eq. 4)",
+            ),
+            SeriesSpec::new(
+                "p_bc_steps",
+                STRESS_UNIT,
+                "collisional pressure summed over every active contact of each step (the simulator's; Δt-dependent)",
+            ),
+            SeriesSpec::new(
+                "s_bc_steps",
+                STRESS_UNIT,
+                "collisional shear stress summed over every active contact of each step (Δt-dependent)",
             ),
             SeriesSpec::new("p_k", STRESS_UNIT, "kinetic pressure Σ_i m δv²/(2A)"),
             SeriesSpec::new(
@@ -141,7 +168,7 @@ impl Observable for Stress {
     }
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
-        let mut out: BatchValues = crate::observable::with_capacity(12, batch.len());
+        let mut out: BatchValues = crate::observable::with_capacity(14, batch.len());
         for k in 0..batch.len() {
             let sd = batch.step(k);
             let st = stresses(&sd, ctx);
@@ -157,13 +184,18 @@ impl Observable for Stress {
             ]
             .into_iter()
             .fold(0.0, f64::max);
+            // Episode starts are unknown on the first analysed step.
+            let ep = |v: f64| if sd.episode_known { v } else { f64::NAN };
+            let b = st.bc_episodes;
             let vals = [
                 st.s[0],
                 st.s[2],
                 0.5 * (st.s[0] + st.s[2]),
                 st.s[1],
-                st.bc[0],
-                st.bc[2],
+                ep(b[0]),
+                ep(b[2]),
+                ep(0.5 * (b[0] + b[2])),
+                ep(b[1]),
                 0.5 * (st.bc[0] + st.bc[2]),
                 st.bc[1],
                 0.5 * (st.k[0] + st.k[2]),

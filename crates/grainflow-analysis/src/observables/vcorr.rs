@@ -1,9 +1,11 @@
 //! Pre-collisional velocity correlation (paper Fig. 4 insets): for every pair of grains a, b
 //! whose centres are within `vcorr_radius` (1.8 σ) of each other (minimum image, Lees–Edwards
 //! aware), the product of the normal components of their fluctuating velocities,
-//! (δv_a · n̂_ab)(δv_b · n̂_ab), n̂_ab = (r_b' − r_a)/|r_b' − r_a|. Pairs that carried an
-//! impulse during the step that produced this state (they have just collided) are excluded, so
-//! the velocities are pre-collisional for the next step. δv is invariant under the
+//! (δv_a · n̂_ab)(δv_b · n̂_ab), n̂_ab = (r_b' − r_a)/|r_b' − r_a|. Pairs engaged in a
+//! collision episode ([`crate::episodes`]: an impulse during the step that produced this state,
+//! or an episode still open at its end, i.e. not yet separated by ε since their last impulse)
+//! are excluded, so the velocities are pre-collisional: the pairs counted approach each other
+//! without having touched since they last separated. δv is invariant under the
 //! Lees–Edwards image map (the image moves with the shifted mean flow), so pairs across the
 //! sheared boundary need no velocity correction.
 //!
@@ -14,6 +16,7 @@
 
 use rayon::prelude::*;
 
+use crate::episodes::key_pair;
 use crate::error::Result;
 use crate::frames::{Adjacency, Batch, StepData};
 use crate::geometry::NeighbourGrid;
@@ -29,8 +32,11 @@ pub struct VelocityCorrelation;
 struct Scratch {
     dvx: Vec<f64>,
     grid: NeighbourGrid,
-    /// The step's contact partners (the pairs that carried an impulse during it).
+    /// The step's pairs engaged in a collision episode.
     collided: Adjacency,
+    /// Scratch: the engaged pairs split into grains.
+    ei: Vec<u32>,
+    ej: Vec<u32>,
     /// The step's pairs within the radius: (a, b, r_b' − r_a).
     pairs: Vec<(u32, u32, f64, f64)>,
 }
@@ -46,8 +52,15 @@ fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
             .zip(sd.y)
             .map(|(&v, &y)| v - ctx.bx.affine_vx(y)),
     );
-    // Pairs that carried an impulse during the step (i < j, as the grid's a < b).
-    s.collided.build(n, sd.ci, sd.cj);
+    // Pairs engaged in an episode (i < j, as the grid's a < b).
+    s.ei.clear();
+    s.ej.clear();
+    for &k in sd.engaged {
+        let (i, j) = key_pair(k);
+        s.ei.push(i);
+        s.ej.push(j);
+    }
+    s.collided.build(n, &s.ei, &s.ej);
     s.grid.build(&ctx.bx, sd.x, sd.y, radius);
     // The pairs first (a tiny closure the grid's loops inline), then the products in one
     // loop.
@@ -84,7 +97,7 @@ impl Observable for VelocityCorrelation {
             SeriesSpec::new(
                 "dv1dv2",
                 "σ²/t²",
-                "⟨(δv_a·n̂)(δv_b·n̂)⟩ over non-colliding pairs within the vcorr radius",
+                "⟨(δv_a·n̂)(δv_b·n̂)⟩ over pairs within the vcorr radius not in a collision episode",
             ),
             SeriesSpec::new(
                 "vcorr_pairs",
