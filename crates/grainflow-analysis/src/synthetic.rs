@@ -48,6 +48,7 @@ pub fn header(
             size_distribution: "synthetic".into(),
             initial_temperature: 0.0,
             solver: None,
+            stepping: None,
         }),
         first_step: 0,
     }
@@ -157,6 +158,7 @@ pub fn step(
             ..Default::default()
         }),
         diagnostics: None,
+        dt: 0.0,
     };
     st.diagnostics = Some(online_diagnostics(h, &st));
     st

@@ -78,6 +78,7 @@ fn steps() -> Vec<proto::Step> {
                     mean_overlap: 1e-5,
                 }),
                 diagnostics: Some(proto::Diagnostics::default()),
+                dt: 0.0,
             }
         })
         .collect()

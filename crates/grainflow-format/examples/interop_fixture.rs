@@ -61,7 +61,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 max_sweeps: 500,
                 relaxation: 1.0,
                 norm: "quad".into(),
+                activation: 0,
             }),
+            stepping: None,
         }),
         first_step: 0,
     };
@@ -115,6 +117,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 collisional_yy: value(&mut s),
                 kinetic_energy: value(&mut s).abs(),
             }),
+            dt: 0.0,
         };
         w.write_step(&StepView::of(&step))?;
         let g = step.grains.as_ref().ok_or("grains")?;

@@ -189,6 +189,7 @@ mod tests {
                 kinetic_energy: 2.0,
                 ..Default::default()
             }),
+            dt: 2.5e-4,
         }
     }
 

@@ -46,8 +46,13 @@ pub use writer::{RecordingWriter, WriterOptions};
 
 /// Major version of the schema this crate writes and the only one it reads.
 pub const SCHEMA_MAJOR: u32 = 1;
-/// Minor version of the schema this crate writes (additions only).
-pub const SCHEMA_MINOR: u32 = 0;
+/// Highest minor version of the schema this crate writes (additions only). 1 added
+/// `Step.dt`, `ResolvedScene.stepping` and `SolverSettings.activation`. A writer puts the
+/// lowest minor version whose fields the file uses ([`SCHEMA_MINOR_BASE`] for a fixed-step run
+/// with overlap activation), so such files stay byte-identical to 1.0 files.
+pub const SCHEMA_MINOR: u32 = 1;
+/// Minor version of a file that uses no field added after 1.0.
+pub const SCHEMA_MINOR_BASE: u32 = 0;
 
 /// Topic of the single [`proto::RunHeader`] message.
 pub const RUN_TOPIC: &str = "/grainflow/run";

@@ -49,7 +49,7 @@ pub struct ContactsView<'a> {
 pub struct StepView<'a> {
     /// Step index n.
     pub step: u64,
-    /// Time n·Δt.
+    /// Time t_n: n·Δt with fixed steps, accumulated with adaptive steps (see `proto::Step`).
     pub time: f64,
     /// Strain γ̇ t.
     pub strain: f64,
@@ -63,6 +63,8 @@ pub struct StepView<'a> {
     pub solver: proto::SolverStats,
     /// Online observables.
     pub diagnostics: proto::Diagnostics,
+    /// Δt_n of the step that produced this state; 0 in fixed-step runs (the header's dt).
+    pub dt: f64,
 }
 
 impl<'a> GrainsView<'a> {
@@ -199,6 +201,7 @@ impl<'a> StepView<'a> {
                 .unwrap_or_default(),
             solver: s.solver.unwrap_or_default(),
             diagnostics: s.diagnostics.unwrap_or_default(),
+            dt: s.dt,
         }
     }
 
@@ -235,6 +238,10 @@ impl<'a> StepView<'a> {
         self.contacts.encode_raw(buf);
         encoding::message::encode(7, &self.solver, buf);
         encoding::message::encode(8, &self.diagnostics, buf);
+        // Absent in fixed-step runs (0), so their bytes are those of schema 1.0.
+        if self.dt.to_bits() != 0 {
+            encoding::double::encode(9, &self.dt, buf);
+        }
         Ok(())
     }
 
@@ -266,6 +273,7 @@ impl<'a> StepView<'a> {
             }),
             solver: Some(self.solver),
             diagnostics: Some(self.diagnostics),
+            dt: self.dt,
         }
     }
 }
@@ -284,6 +292,7 @@ pub fn bitwise_eq(a: &proto::Step, b: &proto::Step) -> bool {
     let scalars = |v: &StepView<'_>, s: &proto::SolverStats, p: &proto::Diagnostics| {
         [
             v.time,
+            v.dt,
             v.strain,
             v.lees_edwards_offset,
             s.residual,

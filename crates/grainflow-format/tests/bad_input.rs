@@ -159,6 +159,7 @@ fn a_newer_major_version_is_refused() {
     let path = dir.path().join("v2.mcap");
     let mut h = header(1);
     h.schema_major = 2;
+    h.schema_minor = 0;
     let w = RecordingWriter::create(&path, &h, WriterOptions::default()).unwrap();
     w.finish().unwrap();
     let e = open_err(&path);

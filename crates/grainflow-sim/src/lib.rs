@@ -18,7 +18,7 @@ pub mod sink;
 pub mod solver;
 pub mod world;
 
-pub use run::{Progress, RunError, RunSummary, emit_current, run_until};
+pub use run::{Progress, RunError, RunSummary, emit_current, run_scene, run_until};
 pub use scene::{DEFAULT_SCENE, ResolvedScene, Scene, SceneError};
 pub use sink::{FnSink, MemorySink, NullSink, OwnedStep, StepSink, StepView};
 pub use world::{SimError, World};

@@ -17,8 +17,8 @@ use std::time::Duration;
 
 use grainflow_format::{FormatError, Recording, RecordingWriter, StepRange, WriterOptions, proto};
 
-use crate::run::{Progress, RunError, RunSummary, emit_current, run_until};
-use crate::scene::{NORM_NAME, ResolvedScene, Scene, SceneError};
+use crate::run::{Progress, RunError, RunSummary, emit_current, run_scene};
+use crate::scene::{Activation, NORM_NAME, ResolvedScene, Scene, SceneError, Stepping};
 use crate::sink::{StepSink, StepView};
 use crate::world::{SimError, World};
 
@@ -84,7 +84,28 @@ pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
             max_sweeps: scene.solver.max_sweeps,
             relaxation: scene.solver.relaxation,
             norm: NORM_NAME.to_string(),
+            activation: match scene.solver.activation {
+                Activation::Overlap => proto::Activation::Overlap,
+                Activation::Predictive => proto::Activation::Predictive,
+            } as i32,
         }),
+        stepping: match scene.stepping {
+            Stepping::Fixed => None,
+            Stepping::Adaptive { max_approach } => Some(proto::AdaptiveStepping {
+                max_approach,
+                end_time: scene.end_time,
+            }),
+        },
+    }
+}
+
+/// The lowest schema minor version whose fields a recording of `scene` uses (1.0 files for
+/// fixed steps with overlap activation stay byte-identical to those written before 1.1).
+pub fn schema_minor(scene: &ResolvedScene) -> u32 {
+    if scene.stepping == Stepping::Fixed && scene.solver.activation == Activation::Overlap {
+        grainflow_format::SCHEMA_MINOR_BASE
+    } else {
+        grainflow_format::SCHEMA_MINOR
     }
 }
 
@@ -92,7 +113,7 @@ pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
 pub fn run_header(scene: &ResolvedScene, scene_toml: &str) -> proto::RunHeader {
     proto::RunHeader {
         schema_major: grainflow_format::SCHEMA_MAJOR,
-        schema_minor: grainflow_format::SCHEMA_MINOR,
+        schema_minor: schema_minor(scene),
         software: grainflow_format::software_version(),
         scene_toml: scene_toml.to_string(),
         scene: Some(resolved_scene_proto(scene)),
@@ -225,13 +246,7 @@ fn run_and_finish<W: Write + Seek + Send + 'static>(
     mut sink: McapSink<W>,
     progress: Option<&mut Progress>,
 ) -> Result<RunSummary, RecordError> {
-    let r = run_until(
-        world,
-        scene.total_steps,
-        scene.warmup_steps,
-        &mut sink,
-        progress,
-    );
+    let r = run_scene(world, scene, &mut sink, progress);
     let f = sink.finish();
     let summary = r?;
     f?;
@@ -281,7 +296,7 @@ pub struct ResumeSummary {
 
 /// Names the first field where two resolved scenes differ.
 fn first_difference(a: &proto::ResolvedScene, b: &proto::ResolvedScene) -> Option<&'static str> {
-    let fields: [(&'static str, bool); 16] = [
+    let fields: [(&'static str, bool); 17] = [
         ("grain_count", a.grain_count == b.grain_count),
         ("diameter", a.diameter == b.diameter),
         ("mass", a.mass == b.mass),
@@ -304,6 +319,7 @@ fn first_difference(a: &proto::ResolvedScene, b: &proto::ResolvedScene) -> Optio
             a.initial_temperature == b.initial_temperature,
         ),
         ("solver", a.solver == b.solver),
+        ("stepping", a.stepping == b.stepping),
     ];
     fields.iter().find(|f| !f.1).map(|f| f.0)
 }
@@ -360,7 +376,7 @@ pub fn resume(
     let warm: Vec<(u32, u32, f64)> = (0..c.i.len())
         .map(|k| (c.i[k], c.j[k], c.impulse[k]))
         .collect();
-    let mut world = World::from_state(&scene, last.step, g.x, g.y, g.vx, g.vy, &warm)
+    let mut world = World::from_state(&scene, last.step, last.time, g.x, g.y, g.vx, g.vy, &warm)
         .map_err(|e| bad(format!("last step {} is not a valid state: {e}", last.step)))?;
 
     let mut tmp = path.as_os_str().to_owned();

@@ -4,6 +4,7 @@
 use std::io::Write;
 use std::time::{Duration, Instant};
 
+use crate::scene::ResolvedScene;
 use crate::sink::{StepSink, StepView};
 use crate::world::{SimError, World};
 
@@ -128,6 +129,51 @@ pub fn run_until<S>(
     until: u64,
     warmup_steps: u64,
     sink: &mut S,
+    progress: Option<&mut Progress>,
+) -> Result<RunSummary, RunError<S::Error>>
+where
+    S: StepSink,
+    S::Error: std::error::Error + 'static,
+{
+    run_while(
+        world,
+        |w| w.step_index() < until,
+        until,
+        warmup_steps,
+        sink,
+        progress,
+    )
+}
+
+/// Advances `world` to the end of `scene`'s run (step `total_steps` with fixed steps, the end
+/// time with adaptive steps), handing every new step to `sink`.
+pub fn run_scene<S>(
+    world: &mut World,
+    scene: &ResolvedScene,
+    sink: &mut S,
+    progress: Option<&mut Progress>,
+) -> Result<RunSummary, RunError<S::Error>>
+where
+    S: StepSink,
+    S::Error: std::error::Error + 'static,
+{
+    let total = scene.total_steps;
+    run_while(
+        world,
+        |w| !w.finished(total),
+        total,
+        scene.warmup_steps,
+        sink,
+        progress,
+    )
+}
+
+fn run_while<S>(
+    world: &mut World,
+    more: impl Fn(&World) -> bool,
+    until: u64,
+    warmup_steps: u64,
+    sink: &mut S,
     mut progress: Option<&mut Progress>,
 ) -> Result<RunSummary, RunError<S::Error>>
 where
@@ -140,7 +186,7 @@ where
         p.start_step = world.step_index();
         p.start = start;
     }
-    while world.step_index() < until {
+    while more(world) {
         let r = world.step();
         let v = world.view();
         summary.record(&v, warmup_steps);

@@ -89,6 +89,11 @@ pub struct TimeScene {
     pub warmup_strain: Option<f64>,
     /// Warm-up as time; default 0.
     pub warmup_time: Option<f64>,
+    /// "fixed" (default): Δt = `dt` every step; "adaptive": Δt_n = min(dt, max_approach / v_max).
+    pub stepping: Option<String>,
+    /// Adaptive stepping only: the largest distance, in σ, that any touching pair may approach
+    /// in one step (default 0.005).
+    pub max_approach: Option<f64>,
 }
 
 /// `[solver]`.
@@ -101,6 +106,9 @@ pub struct SolverScene {
     pub max_sweeps: Option<u64>,
     /// Relaxation factor ω ∈ (0, 2) (default 1).
     pub relaxation: Option<f64>,
+    /// Which pairs enter the system and with which target: "overlap" or "predictive"
+    /// (see [`Activation`]).
+    pub activation: Option<String>,
 }
 
 /// `[record]`.
@@ -179,6 +187,43 @@ pub struct RecordOptions {
     pub flush_interval_seconds: Option<f64>,
 }
 
+/// Which pairs enter the contact system of a step, and the complementarity target of each
+/// (docs/simulator.md, "Time stepping").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Activation {
+    /// Pairs with mid-step gap g_m ≤ 0 only, velocity law u⁺ + e·min(u⁻, 0) ≥ 0 ⊥ P ≥ 0
+    /// (the law of every recording made before the option existed).
+    Overlap,
+    /// Also pairs with g_m > 0 within a margin that covers every pair able to touch before
+    /// the end of the step: a pair whose free flight reaches contact (g_m + Δt/2 · u⁻ ≤ 0)
+    /// gets Newton's law u⁺ ≥ −e u⁻, any other g_m > 0 pair the end-of-step gap condition
+    /// g_m + Δt/2 · u⁺ ≥ 0; overlapping pairs keep the overlap law.
+    Predictive,
+}
+
+impl Activation {
+    /// The scene-file spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Overlap => "overlap",
+            Activation::Predictive => "predictive",
+        }
+    }
+}
+
+/// How the time step is chosen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Stepping {
+    /// Δt = the scene's dt every step, t_n = n·Δt computed from the index.
+    Fixed,
+    /// Δt_n = min(dt, max_approach / v_max(state n)), t_{n+1} = t_n + Δt_n accumulated, the
+    /// last step shortened to end exactly at the run's end time.
+    Adaptive {
+        /// Largest approach of a touching pair in one step, in σ.
+        max_approach: f64,
+    },
+}
+
 /// Solver settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SolverSettings {
@@ -188,7 +233,15 @@ pub struct SolverSettings {
     pub max_sweeps: u32,
     /// Relaxation factor ω.
     pub relaxation: f64,
+    /// Contact activation law.
+    pub activation: Activation,
 }
+
+/// Default of `solver.activation`.
+pub const DEFAULT_ACTIVATION: Activation = Activation::Overlap;
+
+/// Default of `time.max_approach` (adaptive stepping), in σ.
+pub const DEFAULT_MAX_APPROACH: f64 = 0.005;
 
 /// Name of the convergence norm (see `docs/simulator.md`).
 pub const NORM_NAME: &str = "quad";
@@ -210,11 +263,17 @@ pub struct ResolvedScene {
     pub restitution: f64,
     /// Shear rate γ̇ (0 = no Lees–Edwards).
     pub shear_rate: f64,
-    /// Time step Δt in time units.
+    /// Time step Δt in time units (the largest step when stepping is adaptive).
     pub dt: f64,
+    /// Fixed or adaptive time step.
+    pub stepping: Stepping,
+    /// Time at which the run ends: `total_steps · dt` for fixed steps (for information; the
+    /// fixed-step run ends at step `total_steps`), the run length for adaptive steps.
+    pub end_time: f64,
     /// Seed.
     pub seed: u64,
-    /// Steps after the initial state.
+    /// Steps after the initial state (fixed stepping; 0 with adaptive stepping, whose step
+    /// count is known only at the end).
     pub total_steps: u64,
     /// Steps before this index are warm-up.
     pub warmup_steps: u64,
@@ -537,7 +596,65 @@ impl Scene {
             let warm = steps_of("time.warmup_time", t.warmup_time.unwrap_or(0.0), dt)?;
             (total, warm)
         };
-        if total_steps == 0 {
+        let stepping = match t.stepping.as_deref().unwrap_or("fixed") {
+            "fixed" => {
+                if let Some(c) = t.max_approach {
+                    return Err(invalid(
+                        "time.max_approach",
+                        c,
+                        "only applies to time.stepping = \"adaptive\"",
+                    ));
+                }
+                Stepping::Fixed
+            }
+            "adaptive" => Stepping::Adaptive {
+                max_approach: range(
+                    "time.max_approach",
+                    t.max_approach.unwrap_or(DEFAULT_MAX_APPROACH),
+                    0.0,
+                    true,
+                    0.5,
+                    false,
+                )?,
+            },
+            other => {
+                return Err(invalid(
+                    "time.stepping",
+                    format!("\"{other}\""),
+                    "one of \"fixed\", \"adaptive\"",
+                ));
+            }
+        };
+        // The run's end time: from the step count for fixed steps, from the length as given
+        // (strain / γ̇ or duration) for adaptive ones.
+        let end_time = match stepping {
+            Stepping::Fixed => total_steps as f64 * dt,
+            Stepping::Adaptive { .. } => {
+                if warmup_steps > 0 {
+                    return Err(invalid(
+                        if sheared {
+                            "time.warmup_strain"
+                        } else {
+                            "time.warmup_time"
+                        },
+                        t.warmup_strain.or(t.warmup_time).unwrap_or_default(),
+                        "must be 0 with time.stepping = \"adaptive\" (the step index where the \
+                         warm-up ends is not known before the run; cut the analysis by strain \
+                         or time instead)",
+                    ));
+                }
+                match (sheared, t.strain, t.duration) {
+                    (true, Some(s), _) => s / shear_rate,
+                    (_, _, Some(d)) => d,
+                    _ => 0.0,
+                }
+            }
+        };
+        let total_steps = match stepping {
+            Stepping::Fixed => total_steps,
+            Stepping::Adaptive { .. } => 0,
+        };
+        if end_time <= 0.0 {
             return Err(invalid(
                 if sheared {
                     "time.strain"
@@ -585,6 +702,18 @@ impl Scene {
             2.0,
             true,
         )?;
+        let activation = match s.activation.as_deref() {
+            None => DEFAULT_ACTIVATION,
+            Some("overlap") => Activation::Overlap,
+            Some("predictive") => Activation::Predictive,
+            Some(other) => {
+                return Err(invalid(
+                    "solver.activation",
+                    format!("\"{other}\""),
+                    "one of \"overlap\", \"predictive\"",
+                ));
+            }
+        };
 
         let r = &self.record;
         if let Some(c) = r.chunk_size
@@ -644,6 +773,8 @@ impl Scene {
             restitution,
             shear_rate,
             dt,
+            stepping,
+            end_time,
             seed,
             total_steps,
             warmup_steps,
@@ -654,6 +785,7 @@ impl Scene {
                 tolerance,
                 max_sweeps: max_sweeps as u32,
                 relaxation,
+                activation,
             },
             record: RecordOptions {
                 path: r.path.clone(),
@@ -768,6 +900,36 @@ mod tests {
                 "count = 100\ndistribution = \"monodisperse\"\ndiameter_ratio = 2.0",
                 "grains.diameter_ratio",
             ),
+            (
+                "strain = 1.0",
+                "strain = 1.0\n[solver]\nactivation = \"sometimes\"",
+                "solver.activation",
+            ),
+            (
+                "strain = 1.0",
+                "strain = 1.0\n[solver]\nactivation = \"sometimes\"",
+                "one of \"overlap\", \"predictive\"",
+            ),
+            (
+                "strain = 1.0",
+                "strain = 1.0\nstepping = \"variable\"",
+                "time.stepping",
+            ),
+            (
+                "strain = 1.0",
+                "strain = 1.0\nmax_approach = 0.01",
+                "time.max_approach",
+            ),
+            (
+                "strain = 1.0",
+                "strain = 1.0\nstepping = \"adaptive\"\nmax_approach = 0.0",
+                "time.max_approach",
+            ),
+            (
+                "strain = 1.0",
+                "strain = 1.0\nstepping = \"adaptive\"\nwarmup_strain = 0.5",
+                "time.warmup_strain",
+            ),
         ];
         for (from, to, expect) in cases {
             let msg = err_of(&base().replace(from, to));
@@ -777,6 +939,27 @@ mod tests {
             );
         }
         assert!(err_of("[grains]\ncount = 10\n").contains("flow.packing_fraction"));
+    }
+
+    #[test]
+    fn activation_and_stepping_resolve() {
+        let s = Scene::from_toml(&base()).unwrap().resolve().unwrap();
+        assert_eq!(s.solver.activation, DEFAULT_ACTIVATION);
+        assert_eq!(s.stepping, Stepping::Fixed);
+        assert_eq!(s.end_time, 1.0);
+        let text = base().replace(
+            "strain = 1.0",
+            "strain = 2.0\nstepping = \"adaptive\"\n[solver]\nactivation = \"predictive\"",
+        );
+        let s = Scene::from_toml(&text).unwrap().resolve().unwrap();
+        assert_eq!(s.solver.activation, Activation::Predictive);
+        assert_eq!(
+            s.stepping,
+            Stepping::Adaptive {
+                max_approach: DEFAULT_MAX_APPROACH
+            }
+        );
+        assert_eq!((s.end_time, s.total_steps), (2.0, 0));
     }
 
     #[test]

@@ -22,7 +22,7 @@ use crate::contact::ContactSet;
 use crate::lees_edwards::{CellList, LeesEdwardsBox};
 use crate::packing::{self, PackingError};
 use crate::rng::Rng;
-use crate::scene::{ResolvedScene, SceneError};
+use crate::scene::{Activation, ResolvedScene, SceneError, Stepping};
 use crate::sink::{ContactsView, Diagnostics, GrainsView, SolverStats, StepView};
 use crate::solver::{self, Body, Colouring, Row};
 
@@ -72,11 +72,20 @@ pub struct World {
     mass: Vec<f64>,
     dmax: f64,
     restitution: f64,
+    /// The scene's Δt (every step's with fixed stepping, the largest with adaptive stepping).
     dt: f64,
+    stepping: Stepping,
+    activation: Activation,
+    /// End time of an adaptive run (its last step is shortened to end there).
+    end_time: f64,
     tolerance: f64,
     max_sweeps: u32,
     relaxation: f64,
     step: u64,
+    /// t_n: n·dt with fixed stepping (computed from the index), accumulated with adaptive.
+    time: f64,
+    /// Δt of the step that produced the current state (0 before the first step).
+    last_dt: f64,
     x: Vec<f64>,
     y: Vec<f64>,
     vx: Vec<f64>,
@@ -109,14 +118,20 @@ impl World {
             &mut rng,
         )?;
         let (vx, vy) = initial_velocities(scene, &y);
-        World::from_state(scene, 0, x, y, vx, vy, &[])
+        World::from_state(scene, 0, 0.0, x, y, vx, vy, &[])
     }
 
-    /// A world in a given state after step `step`: positions, velocities and the impulses of
-    /// the contacts active in that step (warm start), keyed by pair (i, j).
+    /// A world in a given state after step `step` at time `time`: positions, velocities and
+    /// the impulses of the contacts active in that step (warm start), keyed by pair (i, j).
+    ///
+    /// `time` is the recorded step's `time`. With fixed stepping it must be n·dt bit for bit
+    /// (it is computed from the index anyway); with adaptive stepping it is part of the state,
+    /// since t_n = Σ Δt_k depends on the history.
+    #[allow(clippy::too_many_arguments)] // the state between steps, field by field
     pub fn from_state(
         scene: &ResolvedScene,
         step: u64,
+        time: f64,
         x: Vec<f64>,
         y: Vec<f64>,
         vx: Vec<f64>,
@@ -146,6 +161,23 @@ impl World {
             return Err(SimError::State(
                 "positions must lie in the primary cell [0, Lx) × [0, Ly)".into(),
             ));
+        }
+        match scene.stepping {
+            Stepping::Fixed => {
+                let t = step as f64 * scene.dt;
+                if time.to_bits() != t.to_bits() {
+                    return Err(SimError::State(format!(
+                        "time {time} of step {step} is not step · dt = {t} (fixed stepping)"
+                    )));
+                }
+            }
+            Stepping::Adaptive { .. } => {
+                if !(time.is_finite() && time >= 0.0) {
+                    return Err(SimError::State(format!(
+                        "time {time} must be finite and ≥ 0"
+                    )));
+                }
+            }
         }
         let mut active = ContactSet::default();
         let mut ws: Vec<(u32, u32, f64)> = warm_start.to_vec();
@@ -181,10 +213,15 @@ impl World {
             dmax: scene.max_diameter(),
             restitution: scene.restitution,
             dt: scene.dt,
+            stepping: scene.stepping,
+            activation: scene.solver.activation,
+            end_time: scene.end_time,
             tolerance: scene.solver.tolerance,
             max_sweeps: scene.solver.max_sweeps,
             relaxation: scene.solver.relaxation,
             step,
+            time,
+            last_dt: 0.0,
             x,
             y,
             vx,
@@ -212,15 +249,27 @@ impl World {
     pub fn step_index(&self) -> u64 {
         self.step
     }
-    /// Time of the current state, n·Δt.
+    /// Time t_n of the current state (n·Δt with fixed stepping).
     pub fn time(&self) -> f64 {
-        self.step as f64 * self.dt
+        self.time
+    }
+    /// Δt of the step that produced the current state (0 before the first step).
+    pub fn last_dt(&self) -> f64 {
+        self.last_dt
+    }
+    /// Whether the run of the scene this world was made from is complete: step
+    /// `total_steps` reached (fixed stepping) or the end time (adaptive).
+    pub fn finished(&self, total_steps: u64) -> bool {
+        match self.stepping {
+            Stepping::Fixed => self.step >= total_steps,
+            Stepping::Adaptive { .. } => self.time >= self.end_time,
+        }
     }
     /// The box.
     pub fn lees_edwards_box(&self) -> LeesEdwardsBox {
         self.bx
     }
-    /// Time step Δt.
+    /// The scene's time step Δt (the largest step with adaptive stepping).
     pub fn dt(&self) -> f64 {
         self.dt
     }
@@ -270,6 +319,10 @@ impl World {
         StepView {
             step: self.step,
             time: t,
+            dt: match self.stepping {
+                Stepping::Fixed => 0.0,
+                Stepping::Adaptive { .. } => self.last_dt,
+            },
             strain: self.bx.shear_rate * t,
             lees_edwards_offset: self.bx.offset(t),
             grains: GrainsView {
@@ -305,15 +358,65 @@ impl World {
         0.5 * e
     }
 
+    /// Largest fluctuating speed max_k |v_k − γ̇ (y_k − L_y/2) x̂| of the current state.
+    fn max_fluctuating_speed(&self) -> f64 {
+        let (g, h) = (self.bx.shear_rate, 0.5 * self.bx.ly);
+        let mut m2 = 0.0f64;
+        for k in 0..self.x.len() {
+            let ux = self.vx[k] - g * (self.y[k] - h);
+            m2 = m2.max(ux * ux + self.vy[k] * self.vy[k]);
+        }
+        m2.sqrt()
+    }
+
     /// Advances one time step.
     pub fn step(&mut self) -> Result<(), SimError> {
         let n = self.x.len();
-        let dt = self.dt;
-        let half = 0.5 * dt;
         let step = self.step;
-        let delta_mid = self.bx.offset((step as f64 + 0.5) * dt);
-        let delta_end = self.bx.offset((step + 1) as f64 * dt);
+        let predictive = self.activation == Activation::Predictive;
+        // Upper bound of the normal relative speed of any pair closer than dmax + margin:
+        // two fluctuating speeds plus the affine shear across the pair (v_max of the adaptive
+        // step, and the margin of predictive activation).
+        let v_fluct = match (self.stepping, predictive) {
+            (Stepping::Fixed, false) => 0.0,
+            _ => self.max_fluctuating_speed(),
+        };
+        let g = self.bx.shear_rate;
+        let (dt, t_mid, t_end) = match self.stepping {
+            // Fixed: from the index, never accumulated (the bits of every older recording).
+            Stepping::Fixed => (
+                self.dt,
+                (step as f64 + 0.5) * self.dt,
+                (step + 1) as f64 * self.dt,
+            ),
+            Stepping::Adaptive { max_approach } => {
+                let v_max = 2.0 * v_fluct + g * self.dmax;
+                let mut h = self.dt;
+                if v_max * h > max_approach {
+                    h = max_approach / v_max;
+                }
+                let t = self.time;
+                let rest = self.end_time - t;
+                // The last step ends exactly at the end time (not one rounding short of it).
+                if rest > 0.0 && rest <= h {
+                    (rest, t + 0.5 * rest, self.end_time)
+                } else {
+                    (h, t + 0.5 * h, t + h)
+                }
+            }
+        };
+        let half = 0.5 * dt;
+        let delta_mid = self.bx.offset(t_mid);
+        let delta_end = self.bx.offset(t_end);
         let u_image = self.bx.image_velocity();
+        // Predictive activation: every pair whose free flight can reach contact by the end of
+        // the step has g_m ≤ Δt/2 |u⁻| ≤ Δt/2 (2 v_fluct + γ̇ (D_max + m)), solved for the
+        // margin m (Δt γ̇ ≤ 1, so the denominator is ≥ 1/2).
+        let margin = if predictive {
+            half * (2.0 * v_fluct + g * self.dmax) / (1.0 - half * g)
+        } else {
+            0.0
+        };
 
         // 1. Mid-step configuration.
         for k in 0..n {
@@ -323,14 +426,14 @@ impl World {
 
         // 2. Contact detection at q_m.
         self.cells
-            .build(&self.bx, &self.xm, &self.ym, delta_mid, self.dmax);
+            .build(&self.bx, &self.xm, &self.ym, delta_mid, self.dmax + margin);
         self.candidates.clear();
         {
             let (xm, ym, d, bx) = (&self.xm, &self.ym, &self.diameter, &self.bx);
             let cands = &mut self.candidates;
             self.cells.for_each_candidate(n, delta_mid, |i, j| {
                 let p = bx.pair_vector(xm[i], ym[i], xm[j], ym[j], delta_mid);
-                let s = 0.5 * (d[i] + d[j]);
+                let s = 0.5 * (d[i] + d[j]) + margin;
                 if p.dx * p.dx + p.dy * p.dy <= s * s {
                     cands.push(Candidate {
                         i: i as u32,
@@ -370,18 +473,35 @@ impl World {
             } else {
                 0.0
             };
+            let gap = r - 0.5 * (self.diameter[i] + self.diameter[j]);
+            // Overlapping pairs (every pair of the overlap law): u⁺ ≥ −e min(u⁻, 0).
+            // Predictive, g_m > 0: a pair whose free flight reaches contact within the step
+            // collides, u⁺ ≥ −e u⁻ (the collision placed at the mid-step nearest to its
+            // contact time, so the timing error averages out instead of being a delay of
+            // Δt/2 on average); any other pair ("pushed") is kept from overlapping at the end
+            // of the step, g_m + Δt/2 · u⁺ ≥ 0, i.e. u⁺ ≥ −g_m / (Δt/2), and gets Poisson's
+            // restitution e·P after the solve (below), so that a pair pushed into contact by
+            // its neighbours bounces like one that collides on its own.
+            let pushed = gap > 0.0 && gap + half * u > 0.0;
+            let target = if gap <= 0.0 {
+                -e * u.min(0.0)
+            } else if !pushed {
+                -e * u
+            } else {
+                -gap / half
+            };
             sys.i.push(c.i);
             sys.j.push(c.j);
             sys.nx.push(nx);
             sys.ny.push(ny);
-            sys.gap
-                .push(r - 0.5 * (self.diameter[i] + self.diameter[j]));
+            sys.gap.push(gap);
             sys.impulse.push(warm);
             sys.u_pre.push(u);
             sys.image_x.push(c.image_x);
             sys.image_y.push(c.image_y);
             sys.mu.push(1.0 / (self.inv_mass[i] + self.inv_mass[j]));
-            sys.target.push(-e * u.min(0.0));
+            sys.target.push(target);
+            sys.pushed.push(pushed);
             sys.svx.push(svx);
         }
         // Free velocity = v_n (no body forces); apply the warm-start impulses.
@@ -445,6 +565,20 @@ impl World {
         };
         for (r, &k) in self.rows.iter().zip(&self.colouring.order) {
             sys.impulse[k as usize] = r.p;
+        }
+        // Restitution of the pushed predictive rows: P → (1 + e) P (Poisson), applied once
+        // after the solve (for a pair pushed onto a resting neighbour, the e·P pushes them
+        // apart as a collision would; with e = 0 nothing changes).
+        for k in 0..sys.len() {
+            if sys.pushed[k] && sys.impulse[k] > 0.0 && e > 0.0 {
+                let dp = e * sys.impulse[k];
+                let (i, j) = (sys.i[k] as usize, sys.j[k] as usize);
+                self.vx[i] -= dp * sys.nx[k] * self.inv_mass[i];
+                self.vy[i] -= dp * sys.ny[k] * self.inv_mass[i];
+                self.vx[j] += dp * sys.nx[k] * self.inv_mass[j];
+                self.vy[j] += dp * sys.ny[k] * self.inv_mass[j];
+                sys.impulse[k] += dp;
+            }
         }
 
         // 5. Positions, then end-of-step overlaps of the active contacts, then wrap.
@@ -512,6 +646,8 @@ impl World {
             },
         };
         self.step += 1;
+        self.time = t_end;
+        self.last_dt = dt;
         let ke = self.fluctuating_kinetic_energy();
         self.diag = Diagnostics {
             static_xx: sxx / area,

@@ -78,6 +78,7 @@ fn collide(
     let mut w = World::from_state(
         &scene,
         0,
+        0.0,
         vec![r0[0], r1[0]],
         vec![r0[1], r1[1]],
         vec![v0[0], v1[0]],
@@ -216,4 +217,73 @@ fn collision_across_the_lees_edwards_boundary() {
             o.v1
         );
     }
+}
+
+/// Final surface gap of a head-on pair (grains 0 and 1 at x = 5 and 5 + 1 + g0, velocities ±1)
+/// after `steps` steps of Δt = L_DT, simulated with `activation`, and the exact event-driven
+/// gap at the same time.
+fn head_on_final_gap(e: f64, g0: f64, steps: u64, activation: &str) -> (f64, f64) {
+    let nu = 2.0 * std::f64::consts::PI / 4.0 / (12.5f64 * 12.5);
+    let scene = common::scene(&format!(
+        "[grains]\ncount = 2\ndistribution = \"monodisperse\"\n\
+         [flow]\npacking_fraction = {nu}\nrestitution = {e}\nshear_rate = 0.0\n\
+         [time]\ndt = {L_DT}\nduration = 1.0\n[solver]\nactivation = \"{activation}\"\n"
+    ));
+    let (x0, x1) = (5.0, 6.0 + g0);
+    let mut w = World::from_state(
+        &scene,
+        0,
+        0.0,
+        vec![x0, x1],
+        vec![6.0, 6.0],
+        vec![1.0, -1.0],
+        vec![0.0, 0.0],
+        &[],
+    )
+    .unwrap();
+    run_until(&mut w, steps, 0, &mut grainflow_sim::NullSink, None).unwrap();
+    let v = w.view();
+    let gap = v.grains.x[1] - v.grains.x[0] - 1.0;
+    // Exact: approach at 2 until contact at t_c = g0/2, then separate at 2e.
+    let t = steps as f64 * L_DT;
+    let exact = 2.0 * e * (t - 0.5 * g0);
+    (gap, exact)
+}
+
+#[test]
+fn predictive_activation_times_collisions_without_bias() {
+    // The time step places every collision at a mid-step; the position error after a
+    // collision is (1 + e)|u⁻| (t_c − t_m) (exact event-driven reference). With the overlap
+    // law the collision waits for the first mid-step after contact, a delay of Δt/2 on
+    // average; with predictive activation it goes to the mid-step nearest to the contact
+    // time, so over contact times spread uniformly across a step the mean error vanishes and
+    // no error exceeds half a step's worth. 64 phases of the initial gap over one step of
+    // approach (2Δt), e = 0.5, |u⁻| = 2: one step's worth is (1 + e)|u⁻|Δt = 3·10⁻³ σ.
+    let e = 0.5;
+    let scale = (1.0 + e) * 2.0 * L_DT;
+    let stats = |activation: &str| {
+        let (mut sum, mut max) = (0.0, 0.0f64);
+        let phases = 64u32;
+        for k in 0..phases {
+            let g0 = 0.1 + 2.0 * L_DT * (f64::from(k) + 0.5) / f64::from(phases);
+            let (gap, exact) = head_on_final_gap(e, g0, 200, activation);
+            sum += gap - exact;
+            max = max.max((gap - exact).abs());
+        }
+        (sum / f64::from(phases) / scale, max / scale)
+    };
+    let (mean_p, max_p) = stats("predictive");
+    let (mean_o, max_o) = stats("overlap");
+    eprintln!(
+        "error / ((1+e)|u|Δt): predictive mean {mean_p:.4} max {max_p:.4}; overlap mean {mean_o:.4} max {max_o:.4}"
+    );
+    // Uniform phases: the mean is 0 up to the discreteness of 64 phases (≤ 1/64) and the
+    // largest error is half a step's worth (+ 1/64).
+    assert!(
+        mean_p.abs() < 0.02,
+        "predictive: mean error {mean_p} step's worth"
+    );
+    assert!(max_p < 0.5 + 0.02, "predictive: largest error {max_p}");
+    // The overlap law's delay (what predictive activation removes): mean −1/2.
+    assert!((mean_o + 0.5).abs() < 0.02, "overlap: mean error {mean_o}");
 }

@@ -45,6 +45,7 @@ fn two_runs_are_bitwise_equal_and_resume_reproduces_the_uninterrupted_run() {
         let mut w = World::from_state(
             &scene,
             k,
+            s.time,
             s.grains.x.to_vec(),
             s.grains.y.to_vec(),
             s.grains.vx.to_vec(),
@@ -72,6 +73,7 @@ fn two_runs_are_bitwise_equal_and_resume_reproduces_the_uninterrupted_run() {
     let mut w = World::from_state(
         &scene,
         k as u64,
+        s.time,
         s.grains.x.to_vec(),
         s.grains.y.to_vec(),
         s.grains.vx.to_vec(),

@@ -112,6 +112,7 @@ fn shear_after_thousands_of_offset_wraps() {
     let mut w = World::from_state(
         &scene,
         n0,
+        n0 as f64 * scene.dt,
         v.grains.x.to_vec(),
         v.grains.y.to_vec(),
         v.grains.vx.to_vec(),

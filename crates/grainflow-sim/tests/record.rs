@@ -151,3 +151,61 @@ fn the_recorder_thread_writes_the_bytes_of_a_direct_write() {
         fb.len()
     );
 }
+
+#[test]
+fn the_committed_sample_regenerates_message_for_message() {
+    // recordings/README.md: `grainflow simulate recordings/sample-nu080-e050.toml --out ...`
+    // is `record_to_file` on the file's text. A fixed-step run with the default (overlap)
+    // activation writes no field added after schema 1.0 (Step.dt = 0 is not encoded, the
+    // header's minor version stays 0), so every message of the committed file must come out
+    // byte-identical. (The file as a whole also embeds the schema's descriptors, which change
+    // with any schema addition; the committed file was regenerated with the 1.1 schema.)
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let toml = std::fs::read_to_string(root.join("recordings/sample-nu080-e050.toml")).unwrap();
+    let committed = std::fs::read(root.join("recordings/sample-nu080-e050.mcap")).unwrap();
+    let scene = Scene::from_toml(&toml).unwrap().resolve().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("sample.mcap");
+    record_to_file(&scene, &toml, &path, None).unwrap();
+    let fresh = std::fs::read(&path).unwrap();
+    type Msg = (String, u64, u64, u32, Vec<u8>);
+    let messages = |b: &[u8]| -> Vec<Msg> {
+        mcap::MessageStream::new(b)
+            .unwrap()
+            .map(|m| {
+                let m = m.unwrap();
+                let topic = m.channel.topic.clone();
+                (
+                    topic,
+                    m.log_time,
+                    m.publish_time,
+                    m.sequence,
+                    m.data.into_owned(),
+                )
+            })
+            .collect()
+    };
+    let (a, b) = (messages(&fresh), messages(&committed));
+    assert_eq!(a.len(), 302, "header + steps 0..=300");
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert!(x == y, "message {} at log time {} differs", x.0, x.1);
+    }
+    let schema = |b: &[u8]| {
+        mcap::MessageStream::new(b)
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .channel
+            .schema
+            .as_ref()
+            .unwrap()
+            .data
+            .to_vec()
+    };
+    assert!(
+        fresh == committed || schema(&fresh) != schema(&committed),
+        "the files differ elsewhere than in the embedded schema"
+    );
+}

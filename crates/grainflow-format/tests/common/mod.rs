@@ -55,6 +55,11 @@ pub fn header(n: u32) -> proto::RunHeader {
                 max_sweeps: 1000,
                 relaxation: 1.0,
                 norm: "quad".into(),
+                activation: proto::Activation::Predictive as i32,
+            }),
+            stepping: Some(proto::AdaptiveStepping {
+                max_approach: 0.005,
+                end_time: 0.1,
             }),
         }),
         first_step: 0,
@@ -102,6 +107,7 @@ pub fn step(rng: &mut Rng, index: u64, n: usize, c: usize) -> proto::Step {
             collisional_yy: rng.unit(),
             kinetic_energy: rng.unit(),
         }),
+        dt: rng.any_f64(),
     }
 }
 
