@@ -3,7 +3,7 @@
 //!
 //! Convention (schemas/grainflow/v1): the image of the box above (y + L_y) is shifted by +δ in
 //! x and moves with +γ̇ L_y in x, δ = (γ̇ L_y t) mod L_x with t = n·Δt computed from the step
-//! index. A grain at (x, y) therefore has images at (x + k_x L_x + k_y δ, y + k_y L_y).
+//! index (fixed stepping) or the accumulated time (adaptive stepping). A grain at (x, y) therefore has images at (x + k_x L_x + k_y δ, y + k_y L_y).
 
 /// The simulation box.
 #[derive(Clone, Copy, Debug, PartialEq)]

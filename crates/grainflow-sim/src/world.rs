@@ -2,21 +2,28 @@
 //! with a non-linear Gauss–Seidel solver for the normal impulses (Newton restitution per
 //! contact) in a Lees–Edwards box.
 //!
-//! One step n → n+1 (Δt, δ(t) = (γ̇ L_y t) mod L_x, t_n = n Δt computed from n):
+//! One step n → n+1 (Δt, δ(t) = (γ̇ L_y t) mod L_x; with fixed stepping t_n = n Δt computed
+//! from n, with adaptive stepping Δt = min(dt, max_approach / v_max) from the state and
+//! t_{n+1} = t_n + Δt accumulated):
 //! 1. mid-step configuration q_m = q_n + Δt/2 · v_n (not wrapped), offset δ_m = δ(t_n + Δt/2);
 //! 2. contact detection on q_m: every pair with gap g_m = |r_j' − r_i| − (D_i + D_j)/2 ≤ 0
-//!    (no positive margin) enters the system, sorted by (i, j);
-//! 3. impact law per contact, u = (v_j' − v_i)·n̂, u⁻ from v_n:
+//!    enters the system (overlap activation), or every pair with g_m ≤ a margin that covers
+//!    any pair able to touch before the end of the step (predictive activation), sorted by
+//!    (i, j);
+//! 3. impact law per contact, u = (v_j' − v_i)·n̂, u⁻ from v_n: for g_m ≤ 0
 //!    u⁺ + e·min(u⁻, 0) ≥ 0 ⊥ P ≥ 0 (a separating contact, u⁻ > 0, is only kept from
-//!    approaching: target u⁺ ≥ 0);
-//! 4. NLGS sweeps P ← max(0, P + ω μ (b − u)) with b = −e min(u⁻, 0), μ the reduced mass,
+//!    approaching: target u⁺ ≥ 0); predictive pairs with g_m > 0: Newton u⁺ ≥ −e u⁻ if the free
+//!    flight reaches contact (g_m + Δt/2 · u⁻ ≤ 0), otherwise the end-of-step gap condition
+//!    u⁺ ≥ −g_m/(Δt/2) and Poisson restitution P → (1 + e) P after the solve;
+//! 4. NLGS sweeps P ← max(0, P + ω μ (b − u)) with b the target above, μ the reduced mass,
 //!    warm-started from the previous step's impulses of the same pairs, until the "quad" norm
 //!    r = sqrt(Σ ΔP²/μ / Σ P²/μ) < tolerance or `max_sweeps`;
 //! 5. v_{n+1} = v_n + Σ impulses / m, q_{n+1} = q_m + Δt/2 · v_{n+1}, wrapped with δ(t_{n+1})
 //!    (a grain crossing the top moves by −δ in x and −γ̇ L_y in v_x).
 //!
-//! The state between steps is exactly (n, x, y, v_x, v_y, impulses of the active contacts):
-//! everything else is rebuilt from it, so a recording is its own checkpoint.
+//! The state between steps is exactly (n, t_n, x, y, v_x, v_y, impulses of the active
+//! contacts), t_n being n·dt with fixed stepping: everything else is rebuilt from it, so a
+//! recording is its own checkpoint.
 
 use crate::contact::ContactSet;
 use crate::lees_edwards::{CellList, LeesEdwardsBox};

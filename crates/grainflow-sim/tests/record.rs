@@ -153,13 +153,13 @@ fn the_recorder_thread_writes_the_bytes_of_a_direct_write() {
 }
 
 #[test]
-fn the_committed_sample_regenerates_message_for_message() {
+fn the_committed_sample_regenerates_byte_for_byte() {
     // recordings/README.md: `grainflow simulate recordings/sample-nu080-e050.toml --out ...`
     // is `record_to_file` on the file's text. A fixed-step run with the default (overlap)
     // activation writes no field added after schema 1.0 (Step.dt = 0 is not encoded, the
     // header's minor version stays 0), so every message of the committed file must come out
-    // byte-identical. (The file as a whole also embeds the schema's descriptors, which change
-    // with any schema addition; the committed file was regenerated with the 1.1 schema.)
+    // byte-identical. The file as a whole also embeds the schema's descriptors, which change
+    // with any schema addition.
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let toml = std::fs::read_to_string(root.join("recordings/sample-nu080-e050.toml")).unwrap();
     let committed = std::fs::read(root.join("recordings/sample-nu080-e050.mcap")).unwrap();
@@ -204,8 +204,16 @@ fn the_committed_sample_regenerates_message_for_message() {
             .data
             .to_vec()
     };
+    // The committed file was regenerated with the 1.1 schema (its messages unchanged since
+    // 1.0, as checked above), so the whole file must match too; if only this fails, the
+    // schema descriptors changed: regenerate the sample with the command in
+    // recordings/README.md.
     assert!(
-        fresh == committed || schema(&fresh) != schema(&committed),
-        "the files differ elsewhere than in the embedded schema"
+        schema(&fresh) == schema(&committed),
+        "the embedded schema changed: regenerate the sample"
+    );
+    assert!(
+        fresh == committed,
+        "the files differ outside the messages and schema"
     );
 }
