@@ -2,13 +2,14 @@
 """Convergence table of docs/bench/stepping.md from the TSV lines of
 `cargo run --release -p grainflow-sim --example stepping` (one line per run).
 
-usage: stepping_table.py RUNS.tsv [RUNS.tsv ...]
+usage: stepping_table.py [--fit-max-dt DT] [--degree 1|2] [--n N] RUNS.tsv [RUNS.tsv ...]
 
 Per (ν, e, law, Δt): mean over independent seeds and its standard error (scatter of the seeds
 / sqrt(count)). The Δt → 0 limit X0 of each observable is the weighted least-squares fit of
-X = X0 + a_law Δt + b_law Δt² over every Δt and both laws, with X0 common to the laws (both
-must converge to the same flow); its error is the fit's, scaled by sqrt(χ²/dof) when that is
-above 1. The deviation of a point is (X − X0)/X0 with the errors of X and X0 combined.
+X = X0 + a_law Δt (+ b_law Δt² with --degree 2) over the points with Δt ≤ --fit-max-dt
+(default: all) of both laws, with X0 common to the laws (both must converge to the same flow);
+its error is the fit's, scaled by sqrt(χ²/dof) when that is above 1. The deviation of a point
+is (X − X0)/X0 with the errors of X and X0 combined. --n keeps only runs with that N.
 """
 import math
 import sys
@@ -51,7 +52,20 @@ def load(paths):
 
 
 def main():
-    rows = load(sys.argv[1:])
+    args = sys.argv[1:]
+    fit_max_dt, degree, only_n = float("inf"), 1, None
+    while args and args[0].startswith("--"):
+        flag, val = args[0], args[1]
+        args = args[2:]
+        if flag == "--fit-max-dt":
+            fit_max_dt = float(val)
+        elif flag == "--degree":
+            degree = int(val)
+        elif flag == "--n":
+            only_n = val
+        else:
+            sys.exit(f"unknown option {flag}")
+    rows = [r for r in load(args) if only_n is None or r["n"] == only_n]
     groups = defaultdict(list)
     for r in rows:
         key = (float(r["nu"]), float(r["e"]), r["law"], float(r["dt"]))
@@ -74,7 +88,7 @@ def main():
         for li, law in enumerate(laws):
             for dt in dts:
                 k = (nu, e, law, dt)
-                if k not in groups:
+                if k not in groups or dt > fit_max_dt:
                     continue
                 m, s, n = stat(k, obs)
                 if not (s > 0):
@@ -83,14 +97,14 @@ def main():
                 ys.append(m)
                 ws.append(1.0 / s)
                 lab.append(li)
-        if len(ys) < 2 * len(laws) + 1:
+        if len(ys) < degree * len(laws) + 2:
             return float("nan"), float("nan"), float("nan")
         # Design matrix rows: [1, Δt (law 0), Δt² (law 0), Δt (law 1), ...], weighted.
         a = []
         for x, l, w in zip(xs, lab, ws):
             row = [1.0]
             for li in range(len(laws)):
-                row += [x if l == li else 0.0, x * x if l == li else 0.0]
+                row += [x**pw if l == li else 0.0 for pw in range(1, degree + 1)]
             a.append([w * c for c in row])
         b = [w * y for y, w in zip(ys, ws)]
         p = len(a[0])

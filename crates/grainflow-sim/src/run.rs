@@ -103,6 +103,25 @@ impl Progress {
         let v = w.view();
         let p = 0.5 * (v.diagnostics.static_xx + v.diagnostics.static_yy);
         let mut e = std::io::stderr().lock();
+        // Adaptive steps (until = 0): the step count is unknown, show Δt instead of an ETA.
+        if until == 0 {
+            let _ = write!(
+                e,
+                "\rstep {} time {:.4} strain {:.3}  {:.0} steps/s  Δt {:.2e}  p^s {:.4e}  sweeps {}  overlap {:.2e}   ",
+                w.step_index(),
+                v.time,
+                v.strain,
+                rate,
+                v.dt,
+                p,
+                v.solver.sweeps,
+                v.solver.max_overlap
+            );
+            if force {
+                let _ = writeln!(e);
+            }
+            return;
+        }
         let _ = write!(
             e,
             "\rstep {}/{} strain {:.3}  {:.0} steps/s  p^s {:.4e}  sweeps {}  overlap {:.2e}  ETA {:.0} s   ",
