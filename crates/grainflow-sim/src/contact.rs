@@ -20,8 +20,6 @@ pub(crate) struct ContactSet {
     pub target: Vec<f64>,
     /// x velocity of j's image relative to the primary cell (k_y γ̇ L_y).
     pub svx: Vec<f64>,
-    /// Predictive row of a pair that does not reach contact in free flight.
-    pub pushed: Vec<bool>,
 }
 
 impl ContactSet {
@@ -38,7 +36,6 @@ impl ContactSet {
         self.mu.clear();
         self.target.clear();
         self.svx.clear();
-        self.pushed.clear();
     }
 
     pub fn len(&self) -> usize {

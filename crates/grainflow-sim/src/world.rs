@@ -14,7 +14,7 @@
 //!    u⁺ + e·min(u⁻, 0) ≥ 0 ⊥ P ≥ 0 (a separating contact, u⁻ > 0, is only kept from
 //!    approaching: target u⁺ ≥ 0); predictive pairs with g_m > 0: Newton u⁺ ≥ −e u⁻ if the free
 //!    flight reaches contact (g_m + Δt/2 · u⁻ ≤ 0), otherwise the end-of-step gap condition
-//!    u⁺ ≥ −g_m/(Δt/2) and Poisson restitution P → (1 + e) P after the solve;
+//!    u⁺ ≥ −g_m/(Δt/2) (no restitution in the step a neighbour pushes it into contact);
 //! 4. NLGS sweeps P ← max(0, P + ω μ (b − u)) with b the target above, μ the reduced mass,
 //!    warm-started from the previous step's impulses of the same pairs, until the "quad" norm
 //!    r = sqrt(Σ ΔP²/μ / Σ P²/μ) < tolerance or `max_sweeps`;
@@ -485,10 +485,10 @@ impl World {
             // Predictive, g_m > 0: a pair whose free flight reaches contact within the step
             // collides, u⁺ ≥ −e u⁻ (the collision placed at the mid-step nearest to its
             // contact time, so the timing error averages out instead of being a delay of
-            // Δt/2 on average); any other pair ("pushed") is kept from overlapping at the end
-            // of the step, g_m + Δt/2 · u⁺ ≥ 0, i.e. u⁺ ≥ −g_m / (Δt/2), and gets Poisson's
-            // restitution e·P after the solve (below), so that a pair pushed into contact by
-            // its neighbours bounces like one that collides on its own.
+            // Δt/2 on average); any other pair ("pushed") is only kept from overlapping at the
+            // end of the step, g_m + Δt/2 · u⁺ ≥ 0, i.e. u⁺ ≥ −g_m / (Δt/2): an impulse only
+            // if its neighbours push it into contact, without restitution in that step (its
+            // restitution variants measured worse, docs/bench/stepping.md).
             let pushed = gap > 0.0 && gap + half * u > 0.0;
             let target = if gap <= 0.0 {
                 -e * u.min(0.0)
@@ -508,7 +508,6 @@ impl World {
             sys.image_y.push(c.image_y);
             sys.mu.push(1.0 / (self.inv_mass[i] + self.inv_mass[j]));
             sys.target.push(target);
-            sys.pushed.push(pushed);
             sys.svx.push(svx);
         }
         // Free velocity = v_n (no body forces); apply the warm-start impulses.
@@ -573,21 +572,6 @@ impl World {
         for (r, &k) in self.rows.iter().zip(&self.colouring.order) {
             sys.impulse[k as usize] = r.p;
         }
-        // Restitution of the pushed predictive rows: P → (1 + e) P (Poisson), applied once
-        // after the solve (for a pair pushed onto a resting neighbour, the e·P pushes them
-        // apart as a collision would; with e = 0 nothing changes).
-        for k in 0..sys.len() {
-            if sys.pushed[k] && sys.impulse[k] > 0.0 && e > 0.0 {
-                let dp = e * sys.impulse[k];
-                let (i, j) = (sys.i[k] as usize, sys.j[k] as usize);
-                self.vx[i] -= dp * sys.nx[k] * self.inv_mass[i];
-                self.vy[i] -= dp * sys.ny[k] * self.inv_mass[i];
-                self.vx[j] += dp * sys.nx[k] * self.inv_mass[j];
-                self.vy[j] += dp * sys.ny[k] * self.inv_mass[j];
-                sys.impulse[k] += dp;
-            }
-        }
-
         // 5. Positions, then end-of-step overlaps of the active contacts, then wrap.
         for k in 0..n {
             self.x[k] = self.xm[k] + half * self.vx[k];

@@ -20,7 +20,35 @@ fn full_run(scene: &grainflow_sim::ResolvedScene, steps: u64) -> Vec<OwnedStep> 
 #[test]
 fn two_runs_are_bitwise_equal_and_resume_reproduces_the_uninterrupted_run() {
     // Dense e = 0 shear: persistent contacts, so the warm start matters for the bits.
-    let scene = common::sheared(150, 0.8, 0.0, 0.3, 1e-3, 21);
+    check_determinism_and_resume(&common::sheared(150, 0.8, 0.0, 0.3, 1e-3, 21));
+}
+
+#[test]
+fn predictive_activation_is_deterministic_and_resumes_bit_for_bit() {
+    // Predictive rows (positive gap: Newton for free-flight contacts, the end-of-step gap
+    // condition for pushed pairs) carry impulses too; the recorded active contacts are still
+    // the whole warm start.
+    let text = "seed = 22\n[grains]\ncount = 150\n[flow]\npacking_fraction = 0.8\n\
+                restitution = 0.0\n[time]\ndt = 1e-3\nstrain = 0.3\n[solver]\n\
+                tolerance = 1e-6\nmax_sweeps = 20000\nactivation = \"predictive\"\n";
+    let scene = common::scene(text);
+    let a = full_run(&scene, scene.total_steps);
+    let positive = a
+        .iter()
+        .map(|s| {
+            let c = StepView::of(s).contacts;
+            c.gap.iter().filter(|&&g| g > 0.0).count()
+        })
+        .sum::<usize>();
+    assert!(
+        positive > 100,
+        "predictive contacts with gap > 0: {positive}"
+    );
+    check_determinism_and_resume(&scene);
+}
+
+fn check_determinism_and_resume(scene: &grainflow_sim::ResolvedScene) {
+    let scene = scene.clone();
     let n = scene.total_steps;
     let a = full_run(&scene, n);
     let b = full_run(&scene, n);
