@@ -15,8 +15,8 @@
 //! `measure` strain: T = δv² = ⟨|v − γ̇ (y − L_y/2) x̂|²⟩ (grain average, both components),
 //! p^s = (Σ^s_xx + Σ^s_yy)/2 and s^s = −Σ^s_xy from the online diagnostics (static stress from
 //! the impulses), plus steps/s and sweeps per step. One line per run on stdout (TSV, header
-//! first); errors come from the scatter of independent seeds, done by the report
-//! (`stepping_table`).
+//! first); errors come from the scatter of independent seeds, computed with the Δt → 0 fit by
+//! `docs/bench/stepping_table.py`.
 use grainflow_sim::{FnSink, Scene, World, run_until};
 use std::sync::Mutex;
 use std::time::Instant;
