@@ -4,6 +4,7 @@
 use std::io::Write;
 use std::time::{Duration, Instant};
 
+use crate::scene::ResolvedScene;
 use crate::sink::{StepSink, StepView};
 use crate::world::{SimError, World};
 
@@ -102,6 +103,25 @@ impl Progress {
         let v = w.view();
         let p = 0.5 * (v.diagnostics.static_xx + v.diagnostics.static_yy);
         let mut e = std::io::stderr().lock();
+        // Adaptive steps (until = 0): the step count is unknown, show Δt instead of an ETA.
+        if until == 0 {
+            let _ = write!(
+                e,
+                "\rstep {} time {:.4} strain {:.3}  {:.0} steps/s  Δt {:.2e}  p^s {:.4e}  sweeps {}  overlap {:.2e}   ",
+                w.step_index(),
+                v.time,
+                v.strain,
+                rate,
+                v.dt,
+                p,
+                v.solver.sweeps,
+                v.solver.max_overlap
+            );
+            if force {
+                let _ = writeln!(e);
+            }
+            return;
+        }
         let _ = write!(
             e,
             "\rstep {}/{} strain {:.3}  {:.0} steps/s  p^s {:.4e}  sweeps {}  overlap {:.2e}  ETA {:.0} s   ",
@@ -128,6 +148,51 @@ pub fn run_until<S>(
     until: u64,
     warmup_steps: u64,
     sink: &mut S,
+    progress: Option<&mut Progress>,
+) -> Result<RunSummary, RunError<S::Error>>
+where
+    S: StepSink,
+    S::Error: std::error::Error + 'static,
+{
+    run_while(
+        world,
+        |w| w.step_index() < until,
+        until,
+        warmup_steps,
+        sink,
+        progress,
+    )
+}
+
+/// Advances `world` to the end of `scene`'s run (step `total_steps` with fixed steps, the end
+/// time with adaptive steps), handing every new step to `sink`.
+pub fn run_scene<S>(
+    world: &mut World,
+    scene: &ResolvedScene,
+    sink: &mut S,
+    progress: Option<&mut Progress>,
+) -> Result<RunSummary, RunError<S::Error>>
+where
+    S: StepSink,
+    S::Error: std::error::Error + 'static,
+{
+    let total = scene.total_steps;
+    run_while(
+        world,
+        |w| !w.finished(total),
+        total,
+        scene.warmup_steps,
+        sink,
+        progress,
+    )
+}
+
+fn run_while<S>(
+    world: &mut World,
+    more: impl Fn(&World) -> bool,
+    until: u64,
+    warmup_steps: u64,
+    sink: &mut S,
     mut progress: Option<&mut Progress>,
 ) -> Result<RunSummary, RunError<S::Error>>
 where
@@ -140,7 +205,7 @@ where
         p.start_step = world.step_index();
         p.start = start;
     }
-    while world.step_index() < until {
+    while more(world) {
         let r = world.step();
         let v = world.view();
         summary.record(&v, warmup_steps);
