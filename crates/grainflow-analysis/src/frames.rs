@@ -580,7 +580,8 @@ impl FrameBuilder {
                 }
             }
             episode_known.push(known_here);
-            dt.push(ctx.dt);
+            // Δt_n of adaptive runs; fixed-step runs record 0 (the header's dt).
+            dt.push(if s.dt > 0.0 { s.dt } else { ctx.dt });
         }
         let (diameter, mass) = self
             .grains

@@ -260,7 +260,16 @@ impl RunContext {
         if s.mass.iter().any(|m| !(m.is_finite() && *m > 0.0)) {
             return Err(bad("every grain mass must be finite and > 0".into()));
         }
-        let range = resolve_range(rec, opts, &path, s.dt, s.shear_rate, s.warmup_steps)?;
+        let adaptive = s.stepping.is_some();
+        let range = resolve_range(
+            rec,
+            opts,
+            &path,
+            s.dt,
+            s.shear_rate,
+            s.warmup_steps,
+            adaptive,
+        )?;
         let area = s.box_x * s.box_y;
         let nf = n as f64;
         Ok(Self {
@@ -308,6 +317,7 @@ fn resolve_range(
     dt: f64,
     shear_rate: f64,
     warmup: u64,
+    adaptive: bool,
 ) -> Result<StepRange> {
     let empty = |what: String| AnalysisError::EmptySelection {
         path: path.to_owned(),
@@ -319,6 +329,12 @@ fn resolve_range(
     let requested = match opts.selection {
         Selection::All => StepRange::all(),
         Selection::Steps(a, b) => StepRange::new(a, b),
+        Selection::Time(..) | Selection::Strain(..) if adaptive => {
+            return Err(AnalysisError::Option(format!(
+                "{}: --time and --strain select by n Δt, which does not hold in a run with                  adaptive time steps (its steps record their own time); select with --steps",
+                path.display()
+            )));
+        }
         Selection::Time(t0, t1) => StepRange::from_time(t0, t1, dt),
         Selection::Strain(g0, g1) => {
             if shear_rate == 0.0 {

@@ -150,6 +150,7 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
     let mut columns: Vec<Vec<Vec<Option<f64>>>> =
         specs.iter().map(|s| vec![Vec::new(); s.len()]).collect();
     let (mut steps, mut times, mut strains) = (Vec::new(), Vec::new(), Vec::new());
+    let mut dts = Vec::new();
     let mut timings = Timings::new(obs.iter().map(|o| o.name()));
     // Pipeline: the next chunk is decoded and checked while the observables process this one.
     let mut builder = FrameBuilder::default();
@@ -177,6 +178,7 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
                     let sd = b.step(k);
                     steps.push(sd.step);
                     times.push(sd.time);
+                    dts.push(sd.dt);
                     strains.push(sd.strain);
                 }
                 for ((o, cols), t) in obs
@@ -246,12 +248,28 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
     let mut full: HashMap<String, f64> = HashMap::new();
     let mut loo: Vec<HashMap<String, f64>> = vec![HashMap::new(); blocks];
     let mut unconverged: Vec<String> = Vec::new();
+    // Time averages: each step stands for its Δt_n. With a fixed step every weight is 1 and
+    // the means are plain step means (bit for bit as before); with adaptive steps a value
+    // enters as v Δt_n / ⟨Δt⟩, whose plain mean is the time average Σ v Δt / Σ Δt over the
+    // steps where the series is defined.
+    let adaptive = dts.iter().any(|&d| d != ctx.dt);
     for (spec, cols) in specs.iter().zip(&columns) {
         for (s, c) in spec.iter().zip(cols) {
             let mut bs = BlockSums::new(blocks);
             let mut vals = Vec::with_capacity(n);
-            for (&st, v) in steps.iter().zip(c) {
+            let mean_dt = if adaptive {
+                let (sum, count) = c
+                    .iter()
+                    .zip(&dts)
+                    .filter(|(v, _)| v.is_some())
+                    .fold((0.0, 0usize), |(s, k), (_, &d)| (s + d, k + 1));
+                sum / count.max(1) as f64
+            } else {
+                ctx.dt
+            };
+            for ((&st, v), &d) in steps.iter().zip(c).zip(&dts) {
                 if let Some(v) = *v {
+                    let v = if adaptive { v * (d / mean_dt) } else { v };
                     bs.add(ctx.block_of(st), v);
                     vals.push(v);
                 }

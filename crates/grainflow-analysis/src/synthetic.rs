@@ -28,7 +28,7 @@ pub fn header(
     let nu = mass.iter().sum::<f64>() / (box_x * box_y);
     proto::RunHeader {
         schema_major: grainflow_format::SCHEMA_MAJOR,
-        schema_minor: grainflow_format::SCHEMA_MINOR,
+        schema_minor: grainflow_format::SCHEMA_MINOR_BASE,
         software: grainflow_format::software_version(),
         scene_toml: String::new(),
         scene: Some(proto::ResolvedScene {

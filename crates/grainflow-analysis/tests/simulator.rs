@@ -134,3 +134,49 @@ const TOLERANCE_SIGMAS: f64 = 3.0;
 /// Systematic part: the episode ω at ε = 10⁻³ σ moves by 3 % between Δt γ̇ = 3·10⁻⁴ and
 /// 3·10⁻⁵ at ν = 0.8, e = 0 (N = 400, docs/observables.md, "Collision episodes").
 const TOLERANCE_SYSTEMATIC: f64 = 0.05;
+
+/// A run with adaptive time steps (e = 1 under shear): the analysis takes each step's own Δt_n
+/// (the static stress P/Δt_n reproduces the online diagnostics exactly) and weights the means
+/// by Δt_n, so that they are time averages: the summary's p^s equals Σ p^s_n Δt_n / Σ Δt_n of
+/// the time series (recomputed here from the recorded times).
+#[test]
+fn adaptive_steps_are_analysed_with_their_own_dt_and_time_weighted_means() {
+    let dir = tempfile::tempdir().unwrap();
+    let toml = "seed = 4\n[grains]\ncount = 120\n[flow]\npacking_fraction = 0.7\nrestitution = 1.0\n\
+                initial_temperature = 1.0\n[time]\ndt = 1e-3\nstrain = 0.5\nstepping = \"adaptive\"\n\
+                [record]\nflush_every_steps = 100\n";
+    let path = record(dir.path(), "adaptive.mcap", toml);
+    let run = analyze_run(&path, &opts()).unwrap();
+    let col = |name: &str| -> Vec<Option<f64>> {
+        run.timeseries
+            .column(name)
+            .unwrap()
+            .f64()
+            .unwrap()
+            .iter()
+            .collect()
+    };
+    assert!(col("stress_check").iter().all(|v| *v == Some(0.0)));
+    let (t, ps) = (col("time"), col("p_s"));
+    let dt: Vec<f64> = t
+        .windows(2)
+        .map(|w| w[1].unwrap() - w[0].unwrap())
+        .collect();
+    let (min, max) = dt
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(a, b), &d| (a.min(d), b.max(d)));
+    assert!(max > 1.5 * min, "the steps do vary: {min}..{max}");
+    // Step 0, the initial state, records no Δt: it stands for the header's dt.
+    let mut w = vec![1e-3];
+    w.extend_from_slice(&dt);
+    let num: f64 = ps.iter().zip(&w).map(|(p, d)| p.unwrap() * d).sum();
+    let den: f64 = w.iter().sum();
+    let want = num / den;
+    let got = run.value("p_s").unwrap();
+    assert!((got - want).abs() < 1e-9 * want.abs(), "{got} vs {want}");
+    let plain = ps.iter().map(|p| p.unwrap()).sum::<f64>() / ps.len() as f64;
+    assert!(
+        (plain - want).abs() > 1e3 * (got - want).abs(),
+        "the weighting matters here: plain mean {plain} vs time mean {want}"
+    );
+}

@@ -308,7 +308,7 @@ fn log_frame(
             colour::by_magnitude(&speed, 3.0 * rms(&speed))
         }
         ColourBy::Force => {
-            let forces = scene::force_magnitudes(sd, n, ctx.dt);
+            let forces = scene::force_magnitudes(sd, n, sd.dt);
             colour::by_magnitude(&forces, 3.0 * rms(&forces))
         }
     };

@@ -104,14 +104,21 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         (None, None, None) => PathBuf::from("grainflow-default.mcap"),
     };
     if !args.quiet {
+        let steps = match scene.stepping {
+            grainflow_sim::scene::Stepping::Fixed => {
+                format!("Δt = {}, {} steps", scene.dt, scene.total_steps)
+            }
+            grainflow_sim::scene::Stepping::Adaptive { max_approach } => format!(
+                "adaptive Δt ≤ {} (approach ≤ {max_approach} σ per step) up to t = {}",
+                scene.dt, scene.end_time
+            ),
+        };
         eprintln!(
-            "simulating {name}: N = {}, ν = {}, e = {}, γ̇ = {}, Δt = {}, {} steps → {}",
+            "simulating {name}: N = {}, ν = {}, e = {}, γ̇ = {}, {steps} → {}",
             scene.grain_count(),
             scene.packing_fraction,
             scene.restitution,
             scene.shear_rate,
-            scene.dt,
-            scene.total_steps,
             out.display()
         );
     }

@@ -479,7 +479,7 @@ impl ForceCorrelation {
         s.fy.resize(n, 0.0);
         s.bears.clear();
         s.bears.resize(n, false);
-        add_forces(sd, ctx.dt, &mut s.fx, &mut s.fy, &mut s.bears);
+        add_forces(sd, sd.dt, &mut s.fx, &mut s.fy, &mut s.bears);
         // The force-bearing grains, contiguous, in order of y (then grain id) when the
         // positions are wrapped (see `accumulate_sorted`), else in grain order.
         let (bx, delta) = (ctx.bx, sd.delta);
