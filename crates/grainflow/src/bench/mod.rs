@@ -8,12 +8,16 @@
 //! - `kernel`: the contact update against this machine's limits (micro-benchmark);
 //! - `error`: speed against error over a grid of Δt·γ̇ and solver tolerance;
 //! - `stability`: the hard cases of rigid-grain solvers;
-//! - `all`: the four in turn.
+//! - `convergence`: every paper observable against Δt·γ̇, episode and per-step definitions side
+//!   by side (simulated, recorded, analysed from the recording);
+//! - `all`: the five in turn.
 
+mod convergence;
 mod error;
 mod kernel;
 mod plot;
 mod probe;
+mod recorded;
 mod report;
 mod sim;
 mod stability;
@@ -35,11 +39,12 @@ pub struct BenchArgs {
     /// not for publication (the report says so).
     #[arg(long, global = true)]
     quick: bool,
-    /// `error` only: re-draw error.md and error.png from the error.json an earlier run wrote
-    /// to `--out`, without simulating.
+    /// `error` and `convergence`: re-draw the Markdown report and the PNG from the JSON data an
+    /// earlier run wrote to `--out`, without simulating.
     #[arg(long, global = true)]
     from_data: bool,
-    /// Threads running independent simulations at once (error study, stability suite).
+    /// Threads running independent simulations at once (error study, stability suite,
+    /// convergence study).
     #[arg(long, default_value_t = 2, global = true, value_parser = clap::value_parser!(u32).range(1..=64))]
     jobs: u32,
 }
@@ -50,10 +55,13 @@ enum What {
     Sim,
     /// Contact-update micro-benchmark against the machine's throughput and latency limits.
     Kernel,
-    /// Speed against error: grid of Δt·γ̇ × tolerance on two reference scenes.
+    /// Speed against error: grid of Δt·γ̇ × tolerance on three reference scenes.
     Error,
     /// Stability on the hard cases of rigid-grain solvers.
     Stability,
+    /// Every paper observable against Δt·γ̇ at ν = 0.8, e ∈ {0, 0.9}: episode and per-step
+    /// definitions side by side.
+    Convergence,
     /// Everything above, in turn.
     All,
 }
@@ -119,6 +127,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             error::render_from_data(&ctx)?;
         } else {
             error::run(&ctx)?;
+        }
+    }
+    if all || args.what == What::Convergence {
+        if args.from_data {
+            convergence::render_from_data(&ctx)?;
+        } else {
+            convergence::run(&ctx)?;
         }
     }
     Ok(())

@@ -170,6 +170,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             points: cost.clone(),
             line: true,
             hollow: false,
+            colour: None,
         }],
     )?;
 

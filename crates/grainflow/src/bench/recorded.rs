@@ -1,0 +1,172 @@
+//! A benchmark run as the product does it: warm-up in memory, then every measured step
+//! recorded to a temporary MCAP file (deleted afterwards), analysed from the recording by
+//! `grainflow_analysis::analyze_run` with the default options. The [`Probe`] watches every step
+//! as well, for the solver statistics (sweeps, convergence, overlaps).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use anyhow::Result;
+use grainflow_analysis::{AnalysisOptions, analyze_run};
+use grainflow_format::RecordingWriter;
+use grainflow_sim::record::{McapSink, run_header, writer_options};
+use grainflow_sim::{FnSink, StepSink, StepView, World, run_until};
+use serde::{Deserialize, Serialize};
+
+use super::probe::Probe;
+use super::report::Spec;
+
+/// A summary value of the analysis with its error bar (None = undefined).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Val {
+    pub value: Option<f64>,
+    pub error: Option<f64>,
+}
+
+/// One simulated, recorded and analysed run.
+pub struct Measured {
+    /// Wall seconds of the measured part: simulation + recording (writer thread), until the
+    /// recording is closed.
+    pub seconds: f64,
+    /// Wall seconds of `analyze_run` on the recording.
+    pub analyse_seconds: f64,
+    /// Solver statistics of every step (warm-up included) and the measured-step counts.
+    pub probe: Probe,
+    /// The requested summary values.
+    pub values: BTreeMap<String, Val>,
+    /// The analysis's warnings.
+    pub warnings: Vec<String>,
+    /// Why the run stopped early, if it did (no analysis then).
+    pub failure: Option<String>,
+    /// Bytes of the recording.
+    pub bytes: u64,
+    /// Steps the analysis read.
+    pub steps_analysed: u64,
+}
+
+/// A temporary recording path, removed on drop (also when the run fails).
+struct TempRecording(PathBuf);
+
+impl TempRecording {
+    fn new() -> Self {
+        static NEXT: AtomicU64 = AtomicU64::new(0);
+        let k = NEXT.fetch_add(1, Ordering::Relaxed);
+        TempRecording(
+            std::env::temp_dir().join(format!("grainflow-bench-{}-{k}.mcap", std::process::id())),
+        )
+    }
+}
+
+impl Drop for TempRecording {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+/// Hands every step to the probe and to the recording.
+struct Tee<'a, S> {
+    probe: &'a mut Probe,
+    rec: &'a mut S,
+}
+
+impl<S: StepSink> StepSink for Tee<'_, S> {
+    type Error = S::Error;
+    fn step(&mut self, s: &StepView<'_>) -> Result<(), S::Error> {
+        self.probe.observe(s);
+        self.rec.step(s)
+    }
+}
+
+/// Runs `spec` (whose `length` is warm-up + measured strain) with the first `warmup` strain
+/// unrecorded, records the rest (the warmed-up state first, so that the analysis has the
+/// previous step of the first measured one), analyses the recording and returns `names`.
+pub fn simulate_and_analyse(spec: &Spec, warmup: f64, names: &[&str]) -> Result<Measured> {
+    let text = spec.toml();
+    let scene = spec.resolve()?;
+    let warm_steps = (warmup / spec.dt).round() as u64;
+    let mut world = World::new(&scene)?;
+    let mut probe = Probe::new(&scene, warm_steps + 1);
+    let mut failure = None;
+    {
+        let mut sink = FnSink(|v: &StepView<'_>| probe.observe(v));
+        if let Err(e) = run_until(&mut world, warm_steps, 0, &mut sink, None) {
+            failure = Some(format!("warm-up: {e}"));
+        }
+    }
+    let path = TempRecording::new();
+    let mut seconds = 0.0;
+    if failure.is_none() {
+        let writer =
+            RecordingWriter::create(&path.0, &run_header(&scene, &text), writer_options(&scene))?;
+        let t0 = Instant::now();
+        let mut rec = McapSink::new(writer)?;
+        rec.step(&world.view())?;
+        let r = {
+            let mut tee = Tee {
+                probe: &mut probe,
+                rec: &mut rec,
+            };
+            run_until(&mut world, scene.total_steps, 0, &mut tee, None)
+        };
+        rec.finish()?;
+        seconds = t0.elapsed().as_secs_f64();
+        if let Err(e) = r {
+            failure = Some(format!("{e}"));
+        }
+    }
+    let mut values = BTreeMap::new();
+    let (mut warnings, mut analyse_seconds, mut steps_analysed) = (Vec::new(), 0.0, 0);
+    let bytes = std::fs::metadata(&path.0).map_or(0, |m| m.len());
+    if failure.is_none() {
+        let t0 = Instant::now();
+        let run = analyze_run(&path.0, &AnalysisOptions::default())?;
+        analyse_seconds = t0.elapsed().as_secs_f64();
+        steps_analysed = run.steps_analysed;
+        for &n in names {
+            let v = run.estimate(n).map_or_else(Val::default, |e| Val {
+                value: e.value,
+                error: e.error,
+            });
+            values.insert(n.to_owned(), v);
+        }
+        warnings = run.warnings;
+    }
+    Ok(Measured {
+        seconds,
+        analyse_seconds,
+        probe,
+        values,
+        warnings,
+        failure,
+        bytes,
+        steps_analysed,
+    })
+}
+
+/// Relative deviation of `x` from `reference` and its statistical uncertainty
+/// √(σ² + σ_ref²)/|ref| (None where an error bar is missing).
+pub fn deviation(x: Val, reference: Val) -> Option<(f64, Option<f64>)> {
+    let (v, r) = (x.value?, reference.value?);
+    if r == 0.0 {
+        return None;
+    }
+    let unc = match (x.error, reference.error) {
+        (Some(e), Some(er)) => Some((e * e + er * er).sqrt() / r.abs()),
+        _ => None,
+    };
+    Some(((v - r) / r.abs(), unc))
+}
+
+/// `+1.23 % ± 0.45`, in parentheses when within twice the uncertainty (not resolved).
+pub fn deviation_cell(d: Option<(f64, Option<f64>)>) -> String {
+    match d {
+        None => "—".into(),
+        Some((rel, Some(unc))) if rel.abs() <= 2.0 * unc => {
+            format!("({:+.1} % ± {:.1})", 100.0 * rel, 100.0 * unc)
+        }
+        Some((rel, Some(unc))) => format!("{:+.1} % ± {:.1}", 100.0 * rel, 100.0 * unc),
+        Some((rel, None)) => format!("{:+.1} %", 100.0 * rel),
+    }
+}
