@@ -1,8 +1,11 @@
 //! Synthetic recordings with known answers (see docs/analysis.md, "Tests").
 
+mod common;
+
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
+use common::series;
 use grainflow_analysis::synthetic::{self, Contact, Rng};
 use grainflow_analysis::{
     AnalysisError, AnalysisOptions, NcReference, RunResult, Selection, analyze, analyze_run,
@@ -16,16 +19,6 @@ fn opts() -> AnalysisOptions {
         vcorr_stride: 1,
         ..AnalysisOptions::default()
     }
-}
-
-fn series(run: &RunResult, name: &str) -> Vec<Option<f64>> {
-    run.timeseries
-        .column(name)
-        .unwrap()
-        .f64()
-        .unwrap()
-        .iter()
-        .collect()
 }
 
 fn small_chunks() -> WriterOptions {

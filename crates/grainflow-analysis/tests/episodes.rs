@@ -4,26 +4,20 @@
 //! three sensitivity thresholds, ω, the episode Σ^bc, the velocity-correlation exclusion and the
 //! instantaneous networks are checked exactly against the hand-counted schedule.
 
-use grainflow_analysis::synthetic::{self, Contact};
-use grainflow_analysis::{AnalysisOptions, RunResult, Selection, analyze_run};
-use grainflow_format::{WriterOptions, proto};
+mod common;
 
-fn series(run: &RunResult, name: &str) -> Vec<Option<f64>> {
-    run.timeseries
-        .column(name)
-        .unwrap()
-        .f64()
-        .unwrap()
-        .iter()
-        .collect()
-}
+use common::series;
+use grainflow_analysis::synthetic::{self, Contact};
+use grainflow_analysis::{AnalysisOptions, Selection, analyze_run};
+use grainflow_format::{WriterOptions, proto};
 
 const STEPS: usize = 12;
 const DT: f64 = 1e-3;
 const E: f64 = 0.5;
 const L: f64 = 10.0;
 
-/// Schedule index k is recorded as step k + 1. Pair A = (0, 1) across the sheared boundary (grain 1's image above grain 0, normal +ŷ),
+/// Schedule index k is recorded as step k + 1. Pair A = (0, 1) across the sheared boundary
+/// (grain 1's image above grain 0, normal +ŷ),
 /// pair B = (2, 3) in the bulk along x̂: per step, (gap of A at the end of the step, whether A
 /// carried an impulse, the same for B). Comments: what the episode rule makes of it at
 /// ε = 10⁻³ σ.

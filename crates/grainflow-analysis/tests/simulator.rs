@@ -2,6 +2,9 @@
 //! must reproduce its online stresses exactly; at e close to 1 and low density collisions are
 //! binary and p^s/p^bc = 1 within its error bar, and χ and p^kt agree with kinetic theory.
 
+mod common;
+
+use common::series;
 use grainflow_analysis::{AnalysisOptions, analyze_run};
 use grainflow_sim::Scene;
 use grainflow_sim::record::record_to_file;
@@ -147,15 +150,7 @@ fn adaptive_steps_are_analysed_with_their_own_dt_and_time_weighted_means() {
                 [record]\nflush_every_steps = 100\n";
     let path = record(dir.path(), "adaptive.mcap", toml);
     let run = analyze_run(&path, &opts()).unwrap();
-    let col = |name: &str| -> Vec<Option<f64>> {
-        run.timeseries
-            .column(name)
-            .unwrap()
-            .f64()
-            .unwrap()
-            .iter()
-            .collect()
-    };
+    let col = |name: &str| series(&run, name);
     assert!(col("stress_check").iter().all(|v| *v == Some(0.0)));
     let (t, ps) = (col("time"), col("p_s"));
     let dt: Vec<f64> = t

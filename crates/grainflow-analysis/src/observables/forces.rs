@@ -7,14 +7,16 @@
 //!   grains of the same step, with ℓ = |r_b' − r_a| the minimum-image distance (Lees–Edwards
 //!   aware), binned in bins of `corr_bin` σ up to half the smaller box side. The bin mean is over
 //!   pairs (not weighted by the pair density). C(0) = 1 by the normalisation.
-//! - ⟨ℓ⟩ (Eq. 7) = Σ ℓ |C(ℓ)| / Σ |C(ℓ)| over [`integration_bins`]: from contact (the first
-//!   bin where C differs from zero) to where C is lost in its noise (the first window of one
-//!   grain diameter whose χ² of C against its jackknife errors is that of noise, see
-//!   [`NOISE_RUN_LENGTH`]). C changes sign between the first
-//!   neighbour shells on dense data (action–reaction makes it negative at contact for binary
-//!   collisions, Σ_{a≠b} F_a·F_b = −Σ|F_a|²), hence |C| as the weight (the paper plots |C|).
-//!   For C(ℓ) = A e^{−ℓ/λ} over [a, b] it gives λ + (a e^{−a/λ} − b e^{−b/λ}) /
-//!   (e^{−a/λ} − e^{−b/λ}) (tested). See `docs/observables.md` for why not the first lobe.
+//! - ⟨ℓ⟩ (Eq. 7, `mean_l`) = Σ ℓ C(ℓ) / Σ C(ℓ) with the signed C over [`integration_bins`]:
+//!   from contact (the first bin where C differs from zero) to where C is lost in its noise
+//!   (the first window of one grain diameter whose χ² of C against its jackknife errors is that
+//!   of noise, see [`NOISE_RUN_LENGTH`]); null where the signed weights cancel
+//!   ([`signed_mean_length_over`]). Also the |C|-weighted mean over the same bins
+//!   (`mean_l_abs`; for C(ℓ) = A e^{−ℓ/λ} over [a, b] it gives λ + (a e^{−a/λ} − b e^{−b/λ}) /
+//!   (e^{−a/λ} − e^{−b/λ}), tested) and the decay length of the tail ([`tail_length`]). C
+//!   changes sign between the first neighbour shells on dense data (action–reaction makes it
+//!   negative at contact for binary collisions, Σ_{a≠b} F_a·F_b = −Σ|F_a|²). All three depend
+//!   on Δt in dense inelastic flow (`docs/observables.md`).
 //! - N_c = 2 (⟨ℓ⟩ / ⟨ℓ⟩_ref)² with the reference run named by the user (cross-run, in
 //!   [`crate::report`]).
 //!
