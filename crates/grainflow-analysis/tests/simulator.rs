@@ -86,6 +86,17 @@ fn nearly_elastic_dilute_flow_has_binary_collisions() {
     );
     let kt = run.value("p_kt_over_p_bc").unwrap();
     assert!((kt - 1.0).abs() < 0.06, "p_kt/p_bc = {kt}");
+    // Binary collisions: the instantaneous networks are pairs (a third grain joins a pair
+    // only if it collides within ε of the same moment).
+    let (mean, weighted) = (
+        run.value("cluster_mean").unwrap(),
+        run.value("cluster_mean_w").unwrap(),
+    );
+    eprintln!("clusters: mean {mean}, weighted {weighted}");
+    assert!(
+        mean < 2.1 && weighted < 2.2,
+        "mean {mean}, weighted {weighted}"
+    );
 }
 
 /// The test that would have caught per-step collision counting: in dense inelastic flow
