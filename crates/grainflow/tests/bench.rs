@@ -137,7 +137,11 @@ fn convergence_report_has_its_sections_and_both_definitions() {
     let runs = data["runs"].as_array().unwrap();
     let grid = runs.iter().filter(|r| r["seed"] == 1).count();
     assert_eq!(grid, 6, "two restitutions × three Δt in --quick");
-    assert_eq!(runs.len(), 12, "plus three more seeds per restitution");
+    assert_eq!(
+        runs.len(),
+        18,
+        "plus three more seeds at two Δt per restitution"
+    );
     for r in runs {
         assert!(
             r["values"]["omega"]["value"].as_f64().unwrap() > 0.0,

@@ -153,16 +153,23 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         };
     let strain = |_dt: f64| if ctx.quick { 0.1 } else { MEASURED_STRAIN };
     let nu = 0.8;
-    // The Δt grid at seed 1, and other initial packings (seeds) at one Δt: the
-    // sample-to-sample spread that the blocking error bars of one run may not show.
-    let seed_dt = if ctx.quick { 1e-3 } else { 1e-4 };
+    // The Δt grid at seed 1, and other initial packings (seeds) at two Δt: the
+    // sample-to-sample spread that the blocking error bars of one run may not show, and a
+    // comparison of seed means that does not rest on one reference run.
+    let seed_dts = if ctx.quick {
+        [1e-3, 3e-4]
+    } else {
+        [1e-4, 1e-5]
+    };
     let mut points: Vec<(f64, f64, u64)> = Vec::new();
     for &e in &restitutions {
         for &dt in &dts {
             points.push((e, dt, 1));
         }
         for seed in SEEDS {
-            points.push((e, seed_dt, seed));
+            for dt in seed_dts {
+                points.push((e, dt, seed));
+            }
         }
     }
     // Longest first, so that the workers finish together.
@@ -425,12 +432,13 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
          *per step*.{}\n\n",
         dt_cell(dt_min),
         match seed_spread_ratio(&grid, &seeded) {
-            Some((k, name, e)) => format!(
+            Some((k, name, e, dt)) => format!(
                 " **The 2σ criterion uses one run's error bars, which are optimistic here:** over \
                  four initial packings (section \"Spread over initial packings\") the standard \
-                 deviation is up to {k:.1} × the mean error bar ({name} at e = {e}), so a \
-                 \"never\" can be a fluctuation of the reference run rather than a Δt effect; \
-                 read the deviations against that spread."
+                 deviation is up to {k:.1} × the mean error bar ({name} at e = {e}, Δt·γ̇ = {}), \
+                 so a \"never\" can be a fluctuation of the reference run rather than a Δt \
+                 effect; the seed means compared there do not have that problem.",
+                dt_cell(dt)
             ),
             None => String::new(),
         }
@@ -612,20 +620,56 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
     Ok(())
 }
 
-/// Other initial packings at one Δt: the spread over seeds against the runs' own error bars.
+/// Mean, standard deviation over seeds and mean own error bar of `name` over `rows`.
+fn seed_stats(rows: &[&Run], name: &str) -> Option<(f64, f64, Option<f64>, usize)> {
+    let v: Vec<f64> = rows.iter().filter_map(|r| val(r, name).value).collect();
+    let errs: Vec<f64> = rows.iter().filter_map(|r| val(r, name).error).collect();
+    if v.len() < 2 {
+        return None;
+    }
+    let k = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / k;
+    let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (k - 1.0)).sqrt();
+    let err = (!errs.is_empty()).then(|| errs.iter().sum::<f64>() / errs.len() as f64);
+    Some((mean, sd, err, v.len()))
+}
+
+/// The runs of restitution `e` at `dt` over every seed.
+fn seed_rows<'a>(grid: &[&'a Run], seeded: &[&'a Run], e: f64, dt: f64) -> Vec<&'a Run> {
+    grid.iter()
+        .chain(seeded.iter())
+        .copied()
+        .filter(|r| r.e == e && r.dt == dt)
+        .collect()
+}
+
+/// The Δt at which other seeds ran, largest first.
+fn seeded_dts(seeded: &[&Run]) -> Vec<f64> {
+    let mut v: Vec<f64> = seeded.iter().map(|r| r.dt).collect();
+    v.sort_by(|a, b| b.total_cmp(a));
+    v.dedup();
+    v
+}
+
+/// Other initial packings: the spread over seeds against the runs' own error bars, and the
+/// seed means compared between the seeded Δt.
 fn seed_section(grid: &[&Run], seeded: &[&Run], restitutions: &[f64]) -> String {
-    let Some(dt) = seeded.first().map(|r| r.dt) else {
+    let dts = seeded_dts(seeded);
+    if dts.is_empty() {
         return String::new();
-    };
+    }
     let mut md = format!(
-        "## Spread over initial packings\n\nThe same runs at Δt·γ̇ = {} from seeds 1 (the grid \
+        "## Spread over initial packings\n\nThe runs at Δt·γ̇ = {} from seeds 1 (the grid \
          above) and {}: the standard deviation over seeds, against the mean of the runs' own \
          error bars (blocking / jackknife within one run). Were the error bars right, the two would \
          agree (within the ±40 % scatter of a standard deviation from four runs); a spread well \
          above the error bar means that one run's error bar underestimates its uncertainty (slow \
          fluctuations beyond the measured strain), and deviations between Δt in the tables above \
          must then be read against the spread.\n\n",
-        dt_cell(dt),
+        dts.iter()
+            .map(|d| dt_cell(*d))
+            .collect::<Vec<_>>()
+            .join(" and "),
         seeded
             .iter()
             .map(|r| r.seed)
@@ -636,81 +680,98 @@ fn seed_section(grid: &[&Run], seeded: &[&Run], restitutions: &[f64]) -> String 
             .join(", ")
     );
     for &e in restitutions {
-        let mut rows: Vec<&Run> = grid
-            .iter()
-            .copied()
-            .filter(|r| r.e == e && r.dt == dt)
-            .collect();
-        rows.extend(seeded.iter().copied().filter(|r| r.e == e && r.dt == dt));
-        if rows.len() < 2 {
-            continue;
-        }
-        md.push_str(&format!("### e = {e}\n\n"));
-        let mut head = vec!["seed"];
-        head.extend(SEED_TABLE.iter().map(|p| p.1));
-        let mut t = Table::new(&head);
-        for r in &rows {
-            let mut cells = vec![format!("{}", r.seed)];
-            cells.extend(SEED_TABLE.iter().map(|p| value_cell(val(r, p.0))));
-            t.row(cells);
-        }
-        let mut spread = vec!["sd over seeds / mean".to_owned()];
-        let mut own = vec!["mean error bar / mean".to_owned()];
-        for (name, _) in SEED_TABLE {
-            let v: Vec<f64> = rows.iter().filter_map(|r| val(r, name).value).collect();
-            let errs: Vec<f64> = rows.iter().filter_map(|r| val(r, name).error).collect();
-            if v.len() < 2 {
-                spread.push("—".into());
-                own.push("—".into());
+        for &dt in &dts {
+            let rows = seed_rows(grid, seeded, e, dt);
+            if rows.len() < 2 {
                 continue;
             }
-            let k = v.len() as f64;
-            let mean = v.iter().sum::<f64>() / k;
-            let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (k - 1.0)).sqrt();
-            spread.push(format!("{:.1} %", 100.0 * sd / mean.abs()));
-            own.push(if errs.is_empty() {
-                "—".into()
-            } else {
-                format!(
-                    "{:.1} %",
-                    100.0 * errs.iter().sum::<f64>() / errs.len() as f64 / mean.abs()
-                )
-            });
+            md.push_str(&format!("### e = {e}, Δt·γ̇ = {}\n\n", dt_cell(dt)));
+            let mut head = vec!["seed"];
+            head.extend(SEED_TABLE.iter().map(|p| p.1));
+            let mut t = Table::new(&head);
+            for r in &rows {
+                let mut cells = vec![format!("{}", r.seed)];
+                cells.extend(SEED_TABLE.iter().map(|p| value_cell(val(r, p.0))));
+                t.row(cells);
+            }
+            let mut mean_row = vec!["mean ± sd over seeds".to_owned()];
+            let mut spread = vec!["sd over seeds / mean".to_owned()];
+            let mut own = vec!["mean error bar / mean".to_owned()];
+            for (name, _) in SEED_TABLE {
+                match seed_stats(&rows, name) {
+                    Some((mean, sd, err, _)) => {
+                        mean_row.push(format!("{} ± {}", sig(mean, 3), sig(sd, 2)));
+                        spread.push(format!("{:.1} %", 100.0 * sd / mean.abs()));
+                        own.push(err.map_or("—".into(), |err| {
+                            format!("{:.1} %", 100.0 * err / mean.abs())
+                        }));
+                    }
+                    None => {
+                        mean_row.push("—".into());
+                        spread.push("—".into());
+                        own.push("—".into());
+                    }
+                }
+            }
+            t.row(mean_row);
+            t.row(spread);
+            t.row(own);
+            md.push_str(&t.markdown());
+            md.push('\n');
         }
-        t.row(spread);
-        t.row(own);
+    }
+    // Seed means at the larger Δt against those at the smallest: a convergence test that does
+    // not rest on one reference run.
+    if dts.len() >= 2 {
+        let (a, b) = (dts[0], dts[dts.len() - 1]);
+        md.push_str(&format!(
+            "### Seed means: Δt·γ̇ = {} against {}\n\n(mean(Δt) − mean(Δt_min)) / |mean(Δt_min)| \
+             ± √(sd² / k + sd_min² / k_min) / |mean(Δt_min)| from the spread over the k seeds (not \
+             from the runs' error bars); in parentheses when within twice that.\n\n",
+            dt_cell(a),
+            dt_cell(b)
+        ));
+        let mut head = vec!["e"];
+        head.extend(SEED_TABLE.iter().map(|p| p.1));
+        let mut t = Table::new(&head);
+        for &e in restitutions {
+            let (ra, rb) = (seed_rows(grid, seeded, e, a), seed_rows(grid, seeded, e, b));
+            let mut cells = vec![format!("{e}")];
+            for (name, _) in SEED_TABLE {
+                cells.push(match (seed_stats(&ra, name), seed_stats(&rb, name)) {
+                    (Some((ma, sa, _, ka)), Some((mb, sb, _, kb))) if mb != 0.0 => {
+                        let rel = (ma - mb) / mb.abs();
+                        let unc = (sa * sa / ka as f64 + sb * sb / kb as f64).sqrt() / mb.abs();
+                        deviation_cell(Some((rel, Some(unc))))
+                    }
+                    _ => "—".into(),
+                });
+            }
+            t.row(cells);
+        }
         md.push_str(&t.markdown());
         md.push('\n');
     }
     md
 }
 
-/// The largest ratio (standard deviation over seeds) / (mean error bar) of the seed table, with
-/// its observable and restitution.
-fn seed_spread_ratio(grid: &[&Run], seeded: &[&Run]) -> Option<(f64, &'static str, f64)> {
-    let dt = seeded.first()?.dt;
-    let mut best: Option<(f64, &'static str, f64)> = None;
+/// The largest ratio (standard deviation over seeds) / (mean error bar) of the seed tables,
+/// with its observable, restitution and Δt.
+fn seed_spread_ratio(grid: &[&Run], seeded: &[&Run]) -> Option<(f64, &'static str, f64, f64)> {
+    let mut best: Option<(f64, &'static str, f64, f64)> = None;
     let mut es: Vec<f64> = seeded.iter().map(|r| r.e).collect();
+    es.sort_by(f64::total_cmp);
     es.dedup();
-    for e in es {
-        let rows: Vec<&Run> = grid
-            .iter()
-            .chain(seeded.iter())
-            .copied()
-            .filter(|r| r.e == e && r.dt == dt)
-            .collect();
-        for (name, label) in SEED_TABLE {
-            let v: Vec<f64> = rows.iter().filter_map(|r| val(r, name).value).collect();
-            let errs: Vec<f64> = rows.iter().filter_map(|r| val(r, name).error).collect();
-            if v.len() < 2 || errs.is_empty() {
-                continue;
-            }
-            let k = v.len() as f64;
-            let mean = v.iter().sum::<f64>() / k;
-            let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (k - 1.0)).sqrt();
-            let err = errs.iter().sum::<f64>() / errs.len() as f64;
-            if err > 0.0 && best.is_none_or(|b| sd / err > b.0) {
-                best = Some((sd / err, label, e));
+    for dt in seeded_dts(seeded) {
+        for &e in &es {
+            let rows = seed_rows(grid, seeded, e, dt);
+            for (name, label) in SEED_TABLE {
+                if let Some((_, sd, Some(err), _)) = seed_stats(&rows, name)
+                    && err > 0.0
+                    && best.is_none_or(|b| sd / err > b.0)
+                {
+                    best = Some((sd / err, label, e, dt));
+                }
             }
         }
     }
