@@ -259,18 +259,22 @@ fn network_png(path: &Path, run: &RunResult, snap: &DataFrame) -> Result<()> {
         .copied()
         .flatten()
         .unwrap_or(0.0);
+    // The cell padded by the largest radius on every side, so that no disk reaches the
+    // caption or leaves the image.
+    let pad = 0.5 * run.scene.diameter.iter().copied().fold(0.0, f64::max);
     let mut chart = ChartBuilder::on(&root)
         .caption(
             format!(
-                "{}: contact networks over {window} steps ending at step {step} (grey: no contact)",
+                "{}: collision-episode networks over {window} step(s) ending at step {step} \
+                 (grey: in no episode)",
                 run.name
             ),
             ("sans-serif", 18),
         )
         .margin(5)
-        .build_cartesian_2d(0.0..lx, 0.0..ly)
+        .build_cartesian_2d(-pad..lx + pad, -pad..ly + pad)
         .map_err(|x| e(x.to_string()))?;
-    let scale = f64::from(w - 10) / lx;
+    let scale = f64::from(w - 10) / (lx + 2.0 * pad);
     let (x, y, d, c) = (
         column(snap, "x"),
         column(snap, "y"),

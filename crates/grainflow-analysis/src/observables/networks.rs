@@ -110,7 +110,11 @@ impl Observable for Networks {
 
     fn series(&self) -> Vec<SeriesSpec> {
         vec![
-            SeriesSpec::new("clusters", "1", "contact networks (≥ 2 grains) per window"),
+            SeriesSpec::new(
+                "clusters",
+                "1",
+                "collision-episode networks (≥ 2 grains) per window",
+            ),
             SeriesSpec::new(
                 "cluster_mean",
                 "grains",
