@@ -133,21 +133,7 @@ fn adaptive_runs_are_deterministic_and_restart_bit_for_bit() {
         .fold((f64::INFINITY, 0.0f64), |(l, h), &d| (l.min(d), h.max(d)));
     assert!(hi > 1.5 * lo, "Δt_n in [{lo}, {hi}]");
     for k in [1, n / 3, n / 2 + 7, n - 1] {
-        let s = StepView::of(&a[k]);
-        let warm: Vec<(u32, u32, f64)> = (0..s.contacts.i.len())
-            .map(|c| (s.contacts.i[c], s.contacts.j[c], s.contacts.impulse[c]))
-            .collect();
-        let mut w = World::from_state(
-            &scene,
-            k as u64,
-            s.time,
-            s.grains.x.to_vec(),
-            s.grains.y.to_vec(),
-            s.grains.vx.to_vec(),
-            s.grains.vy.to_vec(),
-            &warm,
-        )
-        .unwrap();
+        let mut w = common::world_from_record(&scene, &a[k]);
         let mut sink = MemorySink::new();
         run_scene(&mut w, &scene, &mut sink, None).unwrap();
         assert_eq!(

@@ -66,21 +66,7 @@ fn check_determinism_and_resume(scene: &grainflow_sim::ResolvedScene) {
     );
     for k in [1u64, 137, 200] {
         // Rebuild the world from step k's record only.
-        let s = StepView::of(&a[k as usize]);
-        let warm: Vec<(u32, u32, f64)> = (0..s.contacts.i.len())
-            .map(|c| (s.contacts.i[c], s.contacts.j[c], s.contacts.impulse[c]))
-            .collect();
-        let mut w = World::from_state(
-            &scene,
-            k,
-            s.time,
-            s.grains.x.to_vec(),
-            s.grains.y.to_vec(),
-            s.grains.vx.to_vec(),
-            s.grains.vy.to_vec(),
-            &warm,
-        )
-        .unwrap();
+        let mut w = common::world_from_record(&scene, &a[k as usize]);
         let mut sink = MemorySink::new();
         run_until(&mut w, n, 0, &mut sink, None).unwrap();
         assert_eq!(sink.steps.len() as u64, n - k);

@@ -28,3 +28,26 @@ pub fn fit_line(x: &[f64], y: &[f64]) -> (f64, f64) {
     let slope = sxy / sxx;
     (slope, my - slope * mx)
 }
+
+/// The world rebuilt from one recorded step alone (positions, velocities, time and the
+/// impulses of its contacts as the warm start): what a resume does.
+pub fn world_from_record(
+    scene: &ResolvedScene,
+    step: &grainflow_sim::OwnedStep,
+) -> grainflow_sim::World {
+    let s = grainflow_sim::StepView::of(step);
+    let warm: Vec<(u32, u32, f64)> = (0..s.contacts.i.len())
+        .map(|c| (s.contacts.i[c], s.contacts.j[c], s.contacts.impulse[c]))
+        .collect();
+    grainflow_sim::World::from_state(
+        scene,
+        s.step,
+        s.time,
+        s.grains.x.to_vec(),
+        s.grains.y.to_vec(),
+        s.grains.vx.to_vec(),
+        s.grains.vy.to_vec(),
+        &warm,
+    )
+    .unwrap()
+}
