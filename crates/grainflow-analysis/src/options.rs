@@ -85,8 +85,14 @@ pub struct AnalysisOptions {
     pub vcorr_stride: u64,
     /// Bin width of the force–force correlation C(ℓ), in σ.
     pub corr_bin: f64,
-    /// Compute C(ℓ) every this many steps (it costs O(N²) per step).
+    /// Compute C(ℓ) every this many steps (it costs O(N²) per step), or every this many force
+    /// windows when `force_window` > 0.
     pub force_corr_stride: u64,
+    /// C(ℓ) of the forces averaged over consecutive windows of this strain (time units
+    /// without shear), F̄ = Σ P n̂ / T, instead of the step's own forces P n̂/Δt (0, the
+    /// paper's). The step's forces make C(ℓ), ⟨ℓ⟩ and N_c depend on Δt in dense flow
+    /// (`docs/observables.md`); window means converge as Δt → 0 at a fixed window.
+    pub force_window: f64,
     /// C(ℓ) is tabulated up to min(this, half the smaller box side), in σ. Beyond a few tens
     /// of σ it is noise, and the pairs it skips make large boxes cheaper (the cost is
     /// ∝ N_f² × 2 ℓ_max / L_y instead of N_f²).
@@ -120,6 +126,7 @@ impl Default for AnalysisOptions {
             corr_bin: 0.1,
             force_corr_stride: 10,
             corr_range: 25.0,
+            force_window: 0.0,
             episode_threshold: EPISODE_THRESHOLD_DEFAULT,
             network_window: NETWORK_WINDOW_DEFAULT,
             nc_reference: None,
@@ -164,6 +171,12 @@ impl AnalysisOptions {
         }
         if self.force_corr_stride == 0 || self.vcorr_stride == 0 {
             return bad("strides must be ≥ 1".into());
+        }
+        if !(self.force_window.is_finite() && self.force_window >= 0.0) {
+            return bad(format!(
+                "--force-window must be ≥ 0 (strain), got {}",
+                self.force_window
+            ));
         }
         if !(self.network_window.is_finite() && self.network_window >= 0.0) {
             return bad(format!(

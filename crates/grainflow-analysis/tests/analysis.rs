@@ -1133,3 +1133,63 @@ fn export_writes_the_frames_as_parquet() {
     assert!(w.iter().flatten().any(|b| b));
     assert_eq!(read("steps.parquet").height(), 20);
 }
+
+/// `--force-window`: C(ℓ) and ⟨|F|²⟩ use the window-mean force Σ P n̂ / T. A pair with impulse
+/// P at every other step has |F̄| = P / (2Δt) over windows of two steps, and P/Δt at its own
+/// steps without a window.
+#[test]
+fn force_window_averages_the_impulses_over_its_duration() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("window.mcap");
+    let (dt, p) = (1e-3, 0.02);
+    let h = synthetic::header(vec![1.0; 4], 20.0, 20.0, 0.5, 0.0, dt, 8, 0);
+    let c = Contact {
+        i: 0,
+        j: 1,
+        n: (1.0, 0.0),
+        impulse: p,
+        u_pre: -1.0,
+        image: (0, 0),
+    };
+    let steps: Vec<proto::Step> = (0..8)
+        .map(|k| {
+            let cs = if k % 2 == 0 { vec![c] } else { vec![] };
+            synthetic::step(
+                &h,
+                k,
+                vec![2.0, 3.5, 10.0, 15.0],
+                vec![5.0, 5.0, 10.0, 15.0],
+                vec![0.0; 4],
+                vec![0.0; 4],
+                &cs,
+            )
+        })
+        .collect();
+    synthetic::write(&path, &h, steps, WriterOptions::default()).unwrap();
+    let o = AnalysisOptions {
+        force_corr_stride: 1,
+        ..opts()
+    };
+    let own = analyze_run(&path, &o).unwrap();
+    let f2 = series(&own, "f2");
+    assert_eq!(f2[0], Some((p / dt).powi(2)));
+    assert_eq!(f2[1], None, "no force at odd steps");
+    let windowed = analyze_run(
+        &path,
+        &AnalysisOptions {
+            force_window: 2.0 * dt,
+            ..o
+        },
+    )
+    .unwrap();
+    let f2 = series(&windowed, "f2");
+    let want = (p / (2.0 * dt)).powi(2);
+    assert_eq!(f2[0], None, "the first window ends at step 1");
+    for k in [1, 3, 5, 7] {
+        let got = f2[k].unwrap();
+        assert!(
+            (got - want).abs() < 1e-9 * want,
+            "step {k}: {got} vs {want}"
+        );
+    }
+}

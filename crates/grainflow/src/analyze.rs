@@ -37,6 +37,10 @@ pub struct AnalyzeArgs {
     /// Compute C(ℓ) every N steps (O(N²) per sampled step).
     #[arg(long, default_value_t = 10)]
     pub force_corr_stride: u64,
+    /// C(ℓ) of forces averaged over windows of this strain (time units without shear) instead
+    /// of each step's own forces (0, the paper's); see docs/observables.md.
+    #[arg(long, default_value_t = 0.0)]
+    pub force_window: f64,
     /// Largest ℓ of C(ℓ), in σ (at most half the smaller box side).
     #[arg(long, default_value_t = 25.0)]
     pub corr_range: f64,
@@ -79,6 +83,7 @@ impl AnalyzeArgs {
             corr_bin: self.corr_bin,
             force_corr_stride: self.force_corr_stride,
             corr_range: self.corr_range,
+            force_window: self.force_window,
             network_window: self.network_window,
             episode_threshold: self.episode_threshold,
             nc_reference,

@@ -437,7 +437,26 @@ pub struct ForceCorrelation {
     sampled: u64,
     /// The r² → bin table, built once per run.
     bins: Bins,
+    /// With a force window (`--force-window` > 0): impulses Σ P n̂ per grain, whether the
+    /// grain carried one, the strain (time without shear) and the time the current window
+    /// spans so far.
+    window: Window,
+    /// Windows completed so far (every `force_corr_stride`-th is sampled).
+    sampled_windows: u64,
 }
+
+/// The running window of [`ForceCorrelation`] (see `AnalysisOptions::force_window`).
+#[derive(Debug, Default)]
+struct Window {
+    jx: Vec<f64>,
+    jy: Vec<f64>,
+    bears: Vec<bool>,
+    span: f64,
+    time: f64,
+}
+
+/// The forces of one sample: per grain F_x, F_y and whether it bears force.
+type Forces = (Vec<f64>, Vec<f64>, Vec<bool>);
 
 struct Sample {
     block: usize,
@@ -473,15 +492,29 @@ impl ForceCorrelation {
         Ok(())
     }
 
-    fn sample(&self, sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> Sample {
+    /// One sample of C(ℓ) at step `sd`: with the step's own forces P n̂/Δt, or with the
+    /// window-mean forces `window` when given.
+    fn sample(
+        &self,
+        sd: &StepData<'_>,
+        window: Option<&Forces>,
+        ctx: &RunContext,
+        s: &mut Scratch,
+    ) -> Sample {
         let n = ctx.n;
         s.fx.clear();
-        s.fx.resize(n, 0.0);
         s.fy.clear();
-        s.fy.resize(n, 0.0);
         s.bears.clear();
-        s.bears.resize(n, false);
-        add_forces(sd, sd.dt, &mut s.fx, &mut s.fy, &mut s.bears);
+        if let Some((fx, fy, bears)) = window {
+            s.fx.extend_from_slice(fx);
+            s.fy.extend_from_slice(fy);
+            s.bears.extend_from_slice(bears);
+        } else {
+            s.fx.resize(n, 0.0);
+            s.fy.resize(n, 0.0);
+            s.bears.resize(n, false);
+            add_forces(sd, sd.dt, &mut s.fx, &mut s.fy, &mut s.bears);
+        }
         // The force-bearing grains, contiguous, in order of y (then grain id) when the
         // positions are wrapped (see `accumulate_sorted`), else in grain order.
         let (bx, delta) = (ctx.bx, sd.delta);
@@ -520,6 +553,61 @@ impl ForceCorrelation {
         }
     }
 
+    /// Advances the force window over the batch: accumulates the impulses Σ P n̂ of every step;
+    /// at the step where the window spans `force_window` strain (time without shear) it yields
+    /// the window-mean forces F̄ = Σ P n̂ / T (T the window's duration; force-bearing = any
+    /// impulse in the window), and a new window starts. Windows follow each other without
+    /// gaps from the first analysed step; every `force_corr_stride`-th one is sampled.
+    fn windows(&mut self, batch: &Batch, ctx: &RunContext) -> Vec<(usize, Option<Forces>)> {
+        let n = ctx.n;
+        let rate = if ctx.bx.shear_rate == 0.0 {
+            1.0
+        } else {
+            ctx.bx.shear_rate.abs()
+        };
+        let target = ctx.opts.force_window * (1.0 - 1e-9);
+        let stride = ctx.opts.force_corr_stride;
+        let w = &mut self.window;
+        let mut out = Vec::new();
+        for k in 0..batch.len() {
+            let sd = batch.step(k);
+            if w.jx.len() != n {
+                *w = Window {
+                    jx: vec![0.0; n],
+                    jy: vec![0.0; n],
+                    bears: vec![false; n],
+                    ..Window::default()
+                };
+            }
+            // Impulses: add_forces with Δt = 1.
+            add_forces(&sd, 1.0, &mut w.jx, &mut w.jy, &mut w.bears);
+            w.span += sd.dt * rate;
+            w.time += sd.dt;
+            if w.span < target {
+                continue;
+            }
+            let index = self.sampled_windows;
+            self.sampled_windows += 1;
+            if index.is_multiple_of(stride) {
+                let t = w.time;
+                out.push((
+                    k,
+                    Some((
+                        w.jx.iter().map(|j| j / t).collect(),
+                        w.jy.iter().map(|j| j / t).collect(),
+                        w.bears.clone(),
+                    )),
+                ));
+            }
+            w.jx.fill(0.0);
+            w.jy.fill(0.0);
+            w.bears.fill(false);
+            w.span = 0.0;
+            w.time = 0.0;
+        }
+        out
+    }
+
     fn table(ff: &[f64], np: &[f64], f2: f64, nf: f64) -> Vec<Option<f64>> {
         let norm = f2 / nf;
         ff.iter()
@@ -552,15 +640,24 @@ impl Observable for ForceCorrelation {
         self.init(ctx)?;
         let stride = ctx.opts.force_corr_stride;
         let start = ctx.range.start;
-        let ks: Vec<usize> = (0..batch.len())
-            .filter(|&k| (batch.step(k).step - start).is_multiple_of(stride))
-            .collect();
+        // Sampled steps, with the window-mean forces when there is a window.
+        let ks: Vec<(usize, Option<Forces>)> = if ctx.opts.force_window > 0.0 {
+            self.windows(batch, ctx)
+        } else {
+            (0..batch.len())
+                .filter(|&k| (batch.step(k).step - start).is_multiple_of(stride))
+                .map(|k| (k, None))
+                .collect()
+        };
         let mut samples: Vec<Option<Sample>> = (0..batch.len()).map(|_| None).collect();
         let this = &*self;
         let done: Vec<(usize, Sample)> = ks
             .par_iter()
-            .map_init(Scratch::default, |scratch, &k| {
-                (k, this.sample(&batch.step(k), ctx, scratch))
+            .map_init(Scratch::default, |scratch, (k, forces)| {
+                (
+                    *k,
+                    this.sample(&batch.step(*k), forces.as_ref(), ctx, scratch),
+                )
             })
             .collect();
         for (k, s) in done {
