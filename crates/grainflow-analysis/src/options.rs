@@ -323,6 +323,26 @@ impl RunContext {
     }
 }
 
+/// The steps whose recorded time lies in `[t0, t1)`, for runs with adaptive time steps (where
+/// t_n is not n Δt): one pass over the recording's steps.
+fn steps_in_time(rec: &Recording, t0: f64, t1: f64) -> Result<StepRange> {
+    let (mut start, mut end) = (None, None);
+    for s in rec.steps(StepRange::all()) {
+        let s = s?;
+        if start.is_none() && s.time >= t0 {
+            start = Some(s.step);
+        }
+        if s.time >= t1 {
+            end = Some(s.step);
+            break;
+        }
+    }
+    Ok(match start {
+        Some(a) => StepRange::new(a, end.unwrap_or(u64::MAX)),
+        None => StepRange::new(u64::MAX, u64::MAX),
+    })
+}
+
 fn resolve_range(
     rec: &Recording,
     opts: &AnalysisOptions,
@@ -342,11 +362,9 @@ fn resolve_range(
     let requested = match opts.selection {
         Selection::All => StepRange::all(),
         Selection::Steps(a, b) => StepRange::new(a, b),
-        Selection::Time(..) | Selection::Strain(..) if adaptive => {
-            return Err(AnalysisError::Option(format!(
-                "{}: --time and --strain select by n Δt, which does not hold in a run with                  adaptive time steps (its steps record their own time); select with --steps",
-                path.display()
-            )));
+        Selection::Time(t0, t1) if adaptive => steps_in_time(rec, t0, t1)?,
+        Selection::Strain(g0, g1) if adaptive && shear_rate != 0.0 => {
+            steps_in_time(rec, g0 / shear_rate, g1 / shear_rate)?
         }
         Selection::Time(t0, t1) => StepRange::from_time(t0, t1, dt),
         Selection::Strain(g0, g1) => {

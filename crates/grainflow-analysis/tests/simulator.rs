@@ -185,4 +185,20 @@ fn adaptive_steps_are_analysed_with_their_own_dt_and_time_weighted_means() {
         (plain - want).abs() > 1e3 * (got - want).abs(),
         "the weighting matters here: plain mean {plain} vs time mean {want}"
     );
+    // A strain selection uses the recorded times (not n Δt).
+    let sel = analyze_run(
+        &path,
+        &AnalysisOptions {
+            selection: grainflow_analysis::Selection::Strain(0.2, 0.4),
+            ..opts()
+        },
+    )
+    .unwrap();
+    let ts = series(&sel, "strain");
+    let (first, last) = (ts[0].unwrap(), ts[ts.len() - 1].unwrap());
+    let all_strain = series(&run, "strain");
+    let before = all_strain[sel.first_step as usize - 1].unwrap();
+    let after = all_strain[sel.last_step as usize + 1].unwrap();
+    assert!(before < 0.2 && first >= 0.2, "{before} {first}");
+    assert!(last < 0.4 && after >= 0.4, "{last} {after}");
 }

@@ -640,8 +640,7 @@ impl Scene {
                         t.warmup_strain.or(t.warmup_time).unwrap_or_default(),
                         "must be 0 with time.stepping = \"adaptive\" (the step index where the \
                          warm-up ends is not known before the run; cut the analysis with \
-                         `grainflow analyze --steps A..` instead, `grainflow inspect` shows the \
-                         recorded times)",
+                         `grainflow analyze --strain G0..` instead)",
                     ));
                 }
                 match (sheared, t.strain, t.duration) {
