@@ -20,6 +20,9 @@ pub struct RunArgs {
     /// No progress display on stderr.
     #[arg(long)]
     pub quiet: bool,
+    /// Replace an existing recording `<out>/<scene>.mcap` (refused without it).
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 /// Runs `grainflow run`.
@@ -37,6 +40,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         out: Some(recording.clone()),
         quiet: args.quiet,
         resume: None,
+        overwrite: args.overwrite,
     })?;
     println!("\n== analyse");
     let analysis = args.out.join("analysis");

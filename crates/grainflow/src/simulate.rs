@@ -23,6 +23,10 @@ pub struct SimulateArgs {
     /// rewritten in place, complete). A scene file, if given, must match the recorded scene.
     #[arg(long, conflicts_with = "out")]
     pub resume: Option<PathBuf>,
+    /// Replace an existing recording at the output path (without it, an existing file is
+    /// refused: a recording is never replaced silently).
+    #[arg(long, conflicts_with = "resume")]
+    pub overwrite: bool,
 }
 
 fn print_summary(s: &RunSummary, out: &Path) {
@@ -103,6 +107,14 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         }
         (None, None, None) => PathBuf::from("grainflow-default.mcap"),
     };
+    if out.exists() && !args.overwrite {
+        anyhow::bail!(
+            "{} already exists and is not replaced: continue that run with `grainflow simulate \
+             --resume {0}`, or replace it with --overwrite (the path is relative to the working \
+             directory, like the scene's record.path)",
+            out.display()
+        );
+    }
     if !args.quiet {
         let steps = match scene.stepping {
             grainflow_sim::scene::Stepping::Fixed => {

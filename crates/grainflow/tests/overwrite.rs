@@ -1,0 +1,62 @@
+//! A recording is never replaced silently: `simulate` and `run` refuse an existing output file
+//! (clear error naming it, suggesting --resume and --overwrite) and leave it byte-identical;
+//! `--overwrite` replaces it.
+
+use std::process::{Command, Output};
+
+fn grainflow(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_grainflow"))
+        .args(args)
+        .output()
+        .expect("running grainflow")
+}
+
+const SCENE: &str = "seed = 3\n[grains]\ncount = 40\n[flow]\npacking_fraction = 0.5\n\
+                     restitution = 0.5\n[time]\ndt = 1e-3\nstrain = 0.02\n";
+
+#[test]
+fn an_existing_recording_is_refused_and_kept_byte_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, SCENE).unwrap();
+    let rec = dir.path().join("keep.mcap");
+    let (scene_s, rec_s) = (scene.to_str().unwrap(), rec.to_str().unwrap());
+    let first = grainflow(&["simulate", scene_s, "--out", rec_s, "--quiet"]);
+    assert!(first.status.success(), "{first:?}");
+    // Something else than a fresh recording of the same scene, so that a rewrite would show.
+    let mut before = std::fs::read(&rec).unwrap();
+    before.extend_from_slice(b"user data");
+    std::fs::write(&rec, &before).unwrap();
+    let again = grainflow(&["simulate", scene_s, "--out", rec_s, "--quiet"]);
+    assert!(!again.status.success());
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(
+        err.contains("keep.mcap") && err.contains("--resume") && err.contains("--overwrite"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(&rec).unwrap(),
+        before,
+        "the old file was touched"
+    );
+    // `run` into the same directory: the same refusal.
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("s.mcap"), b"precious").unwrap();
+    let run = grainflow(&["run", scene_s, "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(!run.status.success());
+    assert_eq!(std::fs::read(out.join("s.mcap")).unwrap(), b"precious");
+    // --overwrite replaces it with a readable recording.
+    let forced = grainflow(&[
+        "simulate",
+        scene_s,
+        "--out",
+        rec_s,
+        "--quiet",
+        "--overwrite",
+    ]);
+    assert!(forced.status.success(), "{forced:?}");
+    let inspect = grainflow(&["inspect", rec_s]);
+    assert!(inspect.status.success(), "{inspect:?}");
+    assert_ne!(std::fs::read(&rec).unwrap(), before);
+}
