@@ -65,6 +65,59 @@ pub enum NcReference {
     Length(f64),
 }
 
+/// Strain per unit time of the windows that options give "in strain (time units without
+/// shear)" (`network_window`, `force_window`): |γ̇|, or 1 in a run without shear.
+pub fn window_rate(shear_rate: f64) -> f64 {
+    if shear_rate == 0.0 {
+        1.0
+    } else {
+        shear_rate.abs()
+    }
+}
+
+/// Relative slack of a window's end, for the rounding of summed time steps: a window of 10 Δt
+/// is 10 steps, not 11.
+pub const WINDOW_SLACK: f64 = 1e-9;
+
+/// Consecutive windows of one duration over the analysed steps: a window closes at the first
+/// step at which its steps, each standing for its Δt_n, span at least the duration (0: every
+/// step is a window), and the next one starts with the following step.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct WindowClock {
+    /// The duration in strain (time without shear), less the slack.
+    target: f64,
+    /// [`window_rate`] of the run.
+    rate: f64,
+    /// Strain and time the current window spans so far.
+    span: f64,
+    time: f64,
+}
+
+impl WindowClock {
+    /// Windows of `window` strain (time units without shear) in a run sheared at `shear_rate`.
+    pub fn new(window: f64, shear_rate: f64) -> Self {
+        Self {
+            target: window * (1.0 - WINDOW_SLACK),
+            rate: window_rate(shear_rate),
+            ..Self::default()
+        }
+    }
+
+    /// Adds a step of time step `dt`; when it closes the window, returns the window's duration
+    /// in time and starts the next one.
+    pub fn tick(&mut self, dt: f64) -> Option<f64> {
+        self.span += dt * self.rate;
+        self.time += dt;
+        if self.span < self.target {
+            return None;
+        }
+        let time = self.time;
+        self.span = 0.0;
+        self.time = 0.0;
+        Some(time)
+    }
+}
+
 /// Default network window (strain), chosen in `docs/observables.md` ("Contact networks").
 pub const NETWORK_WINDOW_DEFAULT: f64 = 0.0;
 /// Default separation threshold ε (σ) of collision episodes, chosen in `docs/observables.md`

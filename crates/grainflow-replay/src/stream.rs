@@ -7,6 +7,7 @@ use std::time::Instant;
 use grainflow_analysis::episodes::key_pair;
 use grainflow_analysis::frames::{FrameBuilder, StepData};
 use grainflow_analysis::observables::networks::UnionFind;
+use grainflow_analysis::options::{WINDOW_SLACK, window_rate};
 use grainflow_analysis::{AnalysisOptions, RunContext, Selection};
 use grainflow_format::{Recording, StepRange, proto};
 use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, TimeSeriesView, Vertical};
@@ -137,12 +138,8 @@ pub fn replay(
     };
     let scene = rec.header().scene.clone().unwrap_or_default();
     // The window in strain (or time), and the steps it reaches back.
-    let rate = if scene.shear_rate == 0.0 {
-        1.0
-    } else {
-        scene.shear_rate.abs()
-    };
-    let window = opts.network_window * (1.0 - 1e-9);
+    let rate = window_rate(scene.shear_rate);
+    let window = opts.network_window * (1.0 - WINDOW_SLACK);
     if !(window.is_finite() && window >= 0.0) {
         return Err(ReplayError::NetworkWindow(opts.network_window));
     }

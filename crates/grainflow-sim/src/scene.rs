@@ -627,17 +627,21 @@ impl Scene {
         };
         // The run's end time: from the step count for fixed steps, from the length as given
         // (strain / γ̇ or duration) for adaptive ones.
+        // The fields that name the run's length and warm-up in errors, with their values.
+        let (length_field, warmup_field) = if sheared {
+            ("time.strain", "time.warmup_strain")
+        } else {
+            ("time.duration", "time.warmup_time")
+        };
+        let length_given = t.strain.or(t.duration).unwrap_or_default();
+        let warmup_given = t.warmup_strain.or(t.warmup_time).unwrap_or_default();
         let end_time = match stepping {
             Stepping::Fixed => total_steps as f64 * dt,
             Stepping::Adaptive { .. } => {
                 if warmup_steps > 0 {
                     return Err(invalid(
-                        if sheared {
-                            "time.warmup_strain"
-                        } else {
-                            "time.warmup_time"
-                        },
-                        t.warmup_strain.or(t.warmup_time).unwrap_or_default(),
+                        warmup_field,
+                        warmup_given,
                         "must be 0 with time.stepping = \"adaptive\" (the step index where the \
                          warm-up ends is not known before the run; cut the analysis with \
                          `grainflow analyze --strain G0..` instead)",
@@ -656,23 +660,15 @@ impl Scene {
         };
         if end_time <= 0.0 {
             return Err(invalid(
-                if sheared {
-                    "time.strain"
-                } else {
-                    "time.duration"
-                },
-                t.strain.or(t.duration).unwrap_or_default(),
+                length_field,
+                length_given,
                 "the run must be at least one time step long",
             ));
         }
         if warmup_steps > total_steps {
             return Err(invalid(
-                if sheared {
-                    "time.warmup_strain"
-                } else {
-                    "time.warmup_time"
-                },
-                t.warmup_strain.or(t.warmup_time).unwrap_or_default(),
+                warmup_field,
+                warmup_given,
                 "warm-up must not be longer than the run",
             ));
         }

@@ -29,7 +29,7 @@ use crate::error::{AnalysisError, Result};
 use crate::frames::{Batch, StepData};
 use crate::geometry::LeBox;
 use crate::observable::{BatchValues, Finished, Observable, Scalar, SeriesSpec};
-use crate::options::RunContext;
+use crate::options::{RunContext, WindowClock};
 
 /// Bins with fewer pairs (over the whole run) than this, or than [`MIN_PAIR_FRACTION`] of the
 /// mean pair count of the populated bins, are ignored by ⟨ℓ⟩.
@@ -437,9 +437,8 @@ pub struct ForceCorrelation {
     sampled: u64,
     /// The r² → bin table, built once per run.
     bins: Bins,
-    /// With a force window (`--force-window` > 0): impulses Σ P n̂ per grain, whether the
-    /// grain carried one, the strain (time without shear) and the time the current window
-    /// spans so far.
+    /// With a force window (`--force-window` > 0): impulses Σ P n̂ per grain and whether
+    /// the grain carried one in the current window, and the windows' clock.
     window: Window,
     /// Windows completed so far (every `force_corr_stride`-th is sampled).
     sampled_windows: u64,
@@ -451,8 +450,7 @@ struct Window {
     jx: Vec<f64>,
     jy: Vec<f64>,
     bears: Vec<bool>,
-    span: f64,
-    time: f64,
+    clock: WindowClock,
 }
 
 /// The forces of one sample: per grain F_x, F_y and whether it bears force.
@@ -560,12 +558,6 @@ impl ForceCorrelation {
     /// gaps from the first analysed step; every `force_corr_stride`-th one is sampled.
     fn windows(&mut self, batch: &Batch, ctx: &RunContext) -> Vec<(usize, Option<Forces>)> {
         let n = ctx.n;
-        let rate = if ctx.bx.shear_rate == 0.0 {
-            1.0
-        } else {
-            ctx.bx.shear_rate.abs()
-        };
-        let target = ctx.opts.force_window * (1.0 - 1e-9);
         let stride = ctx.opts.force_corr_stride;
         let w = &mut self.window;
         let mut out = Vec::new();
@@ -576,20 +568,17 @@ impl ForceCorrelation {
                     jx: vec![0.0; n],
                     jy: vec![0.0; n],
                     bears: vec![false; n],
-                    ..Window::default()
+                    clock: WindowClock::new(ctx.opts.force_window, ctx.bx.shear_rate),
                 };
             }
             // Impulses: add_forces with Δt = 1.
             add_forces(&sd, 1.0, &mut w.jx, &mut w.jy, &mut w.bears);
-            w.span += sd.dt * rate;
-            w.time += sd.dt;
-            if w.span < target {
+            let Some(t) = w.clock.tick(sd.dt) else {
                 continue;
-            }
+            };
             let index = self.sampled_windows;
             self.sampled_windows += 1;
             if index.is_multiple_of(stride) {
-                let t = w.time;
                 out.push((
                     k,
                     Some((
@@ -602,8 +591,6 @@ impl ForceCorrelation {
             w.jx.fill(0.0);
             w.jy.fill(0.0);
             w.bears.fill(false);
-            w.span = 0.0;
-            w.time = 0.0;
         }
         out
     }

@@ -17,7 +17,7 @@ use crate::episodes::key_pair;
 use crate::error::{AnalysisError, Result};
 use crate::frames::Batch;
 use crate::observable::{BatchValues, Finished, Observable, SeriesSpec};
-use crate::options::RunContext;
+use crate::options::{RunContext, WindowClock};
 
 /// Union–find with path halving and union by size.
 #[derive(Debug, Clone)]
@@ -98,8 +98,8 @@ pub struct Networks {
     sizes: Vec<u64>,
     windows: u64,
     snapshot: Option<Snapshot>,
-    /// Duration (strain, or time without shear) and steps of the current window so far.
-    span: f64,
+    /// The windows (created with the run's options) and the steps of the current one so far.
+    clock: Option<WindowClock>,
     steps: u64,
 }
 
@@ -131,14 +131,9 @@ impl Observable for Networks {
     }
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
-        // The window closes once its steps span `w` (relative slack for the rounding of
-        // summed time steps).
-        let w = ctx.opts.network_window * (1.0 - 1e-9);
-        let rate = if ctx.bx.shear_rate == 0.0 {
-            1.0
-        } else {
-            ctx.bx.shear_rate.abs()
-        };
+        let clock = self
+            .clock
+            .get_or_insert_with(|| WindowClock::new(ctx.opts.network_window, ctx.bx.shear_rate));
         let uf = self.uf.get_or_insert_with(|| UnionFind::new(ctx.n));
         let mut out: BatchValues = crate::observable::with_capacity(5, batch.len());
         for k in 0..batch.len() {
@@ -151,15 +146,13 @@ impl Observable for Networks {
                 uf.union(i as usize, j as usize);
             }
             self.steps += 1;
-            self.span += sd.dt * rate;
-            if self.span < w {
+            if clock.tick(sd.dt).is_none() {
                 for col in &mut out {
                     col.push(None);
                 }
                 continue;
             }
             let window_steps = std::mem::take(&mut self.steps);
-            self.span = 0.0;
             let (labels, sizes) = uf.labels();
             self.windows += 1;
             for &s in &sizes {
