@@ -86,8 +86,6 @@ pub struct Episodes {
     open: Vec<u64>,
     /// Step the open set belongs to.
     last_step: Option<u64>,
-    /// Scratch: the step's contact keys, sorted.
-    keys: Vec<u64>,
     /// Scratch: open ∪ contacts.
     union: Vec<u64>,
     /// Scratch for the near-pair search of a step without history.
@@ -113,15 +111,15 @@ impl Episodes {
         &self.open
     }
 
-    /// Advances over one step whose contacts with P > 0 are (ci[k], cj[k]), i < j, in any
-    /// order. Appends to `starts` one flag per contact: whether its impulse starts an episode.
-    /// Returns whether the step had a history (the previous step was seen); when it did not,
-    /// every flag is false and the step's count is undefined.
+    /// Advances over one step whose contacts with P > 0 are the pair keys `keys` (i < j, in
+    /// the recorded order; `sorted`: the same keys sorted, see [`StepPairs`]). Appends to
+    /// `starts` one flag per contact: whether its impulse starts an episode. Returns whether
+    /// the step had a history (the previous step was seen); when it did not, every flag is
+    /// false and the step's count is undefined.
     pub fn advance(
         &mut self,
         state: &State<'_>,
-        ci: &[u32],
-        cj: &[u32],
+        pairs: &StepPairs,
         starts: &mut Vec<bool>,
     ) -> bool {
         // Step 0 is the initial state: no impulse ever, so no open episode (its history is
@@ -132,27 +130,22 @@ impl Episodes {
         } else {
             self.last_step == Some(state.step - 1)
         };
-        self.keys.clear();
-        self.keys
-            .extend(ci.iter().zip(cj).map(|(&i, &j)| pair_key(i, j)));
         if known {
             starts.extend(
-                self.keys
+                pairs
+                    .keys
                     .iter()
                     .map(|k| self.open.binary_search(k).is_err()),
             );
         } else {
-            starts.extend(std::iter::repeat_n(false, self.keys.len()));
-        }
-        if !self.keys.is_sorted() {
-            self.keys.sort_unstable();
+            starts.extend(std::iter::repeat_n(false, pairs.keys.len()));
         }
         self.union.clear();
         if known {
-            merge_sorted(&self.open, &self.keys, &mut self.union);
+            merge_sorted(&self.open, &pairs.sorted, &mut self.union);
         } else {
             // No history: the contacts and every pair already within ε of contact.
-            self.union.extend_from_slice(&self.keys);
+            self.union.extend_from_slice(&pairs.sorted);
             let dmax = state.diameter.iter().copied().fold(0.0, f64::max);
             let range = dmax + self.threshold;
             self.grid.build(&state.bx, state.x, state.y, range);
@@ -179,8 +172,31 @@ impl Episodes {
     }
 }
 
-/// `out` = the sorted union of the sorted, duplicate-free `a` and `b`.
-fn merge_sorted(a: &[u64], b: &[u64], out: &mut Vec<u64>) {
+/// The contact pairs of one step as keys, built once for every threshold's [`Episodes`].
+#[derive(Debug, Default)]
+pub struct StepPairs {
+    /// [`pair_key`] of each contact, in the recorded order.
+    pub keys: Vec<u64>,
+    /// The same, sorted.
+    pub sorted: Vec<u64>,
+}
+
+impl StepPairs {
+    /// Rebuilds from the contacts (ci[k], cj[k]), i < j.
+    pub fn build(&mut self, ci: &[u32], cj: &[u32]) {
+        self.keys.clear();
+        self.keys
+            .extend(ci.iter().zip(cj).map(|(&i, &j)| pair_key(i, j)));
+        self.sorted.clear();
+        self.sorted.extend_from_slice(&self.keys);
+        if !self.sorted.is_sorted() {
+            self.sorted.sort_unstable();
+        }
+    }
+}
+
+/// Appends to `out` the sorted union of the sorted, duplicate-free `a` and `b`.
+pub fn merge_sorted(a: &[u64], b: &[u64], out: &mut Vec<u64>) {
     let (mut p, mut q) = (0, 0);
     while p < a.len() && q < b.len() {
         match a[p].cmp(&b[q]) {
@@ -224,8 +240,10 @@ mod tests {
             },
         };
         let (ci, cj): (&[u32], &[u32]) = if contact { (&[0], &[1]) } else { (&[], &[]) };
+        let mut pairs = StepPairs::default();
+        pairs.build(ci, cj);
         let mut starts = Vec::new();
-        let known = ep.advance(&state, ci, cj, &mut starts);
+        let known = ep.advance(&state, &pairs, &mut starts);
         (known, starts)
     }
 

@@ -23,7 +23,7 @@ use std::sync::Arc;
 use grainflow_format::proto;
 use polars::prelude::*;
 
-use crate::episodes::{Episodes, SENSITIVITY_THRESHOLDS, State, pair_key};
+use crate::episodes::{Episodes, SENSITIVITY_THRESHOLDS, State, StepPairs, merge_sorted};
 use crate::error::{AnalysisError, Result};
 use crate::options::RunContext;
 
@@ -401,6 +401,8 @@ pub struct FrameBuilder {
     prev: Adjacency,
     /// Episode trackers: the chosen threshold, then [`SENSITIVITY_THRESHOLDS`].
     episodes: Vec<Episodes>,
+    /// The current step's contact keys, shared by the trackers.
+    pairs: StepPairs,
     /// Diameters and masses of the header, shared by the batches.
     grains: Option<GrainConstants>,
 }
@@ -558,24 +560,14 @@ impl FrameBuilder {
                 diameter: &ctx.diameter,
                 bx: ctx.bx,
             };
+            self.pairs.build(&c.i, &c.j);
             let mut known_here = true;
             for (t, (ep, st)) in self.episodes.iter_mut().zip(&mut starts).enumerate() {
-                let known = ep.advance(&state, &c.i, &c.j, st);
+                let known = ep.advance(&state, &self.pairs, st);
                 if t == 0 {
                     known_here = known;
                     // Engaged: the step's contacts ∪ the episodes open at its end.
-                    let from = engaged.len();
-                    engaged.extend(c.i.iter().zip(&c.j).map(|(&i, &j)| pair_key(i, j)));
-                    engaged.extend_from_slice(ep.open());
-                    engaged[from..].sort_unstable();
-                    let mut w = from;
-                    for r in from..engaged.len() {
-                        if r == from || engaged[r] != engaged[w - 1] {
-                            engaged[w] = engaged[r];
-                            w += 1;
-                        }
-                    }
-                    engaged.truncate(w);
+                    merge_sorted(&self.pairs.sorted, ep.open(), &mut engaged);
                     engaged_off.push(engaged.len());
                 }
             }
