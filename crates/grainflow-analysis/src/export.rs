@@ -5,7 +5,7 @@
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use grainflow_format::Recording;
+use grainflow_format::{PartialFile, Recording};
 use polars::prelude::*;
 
 use crate::error::{AnalysisError, Result};
@@ -38,7 +38,8 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
         .iter()
         .map(|n| dir.join(format!("{n}.parquet")))
         .collect();
-    let mut writers: Vec<Option<polars::io::parquet::write::BatchedWriter<File>>> =
+    // Each file is written under its temporary name and published once all are complete.
+    let mut writers: Vec<Option<(PartialFile, polars::io::parquet::write::BatchedWriter<File>)>> =
         vec![None, None, None];
     let mut builder = FrameBuilder::default();
     let (mut steps, mut grain_rows, mut contact_rows) = (0u64, 0u64, 0u64);
@@ -50,17 +51,19 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
         contact_rows += frames[2].height() as u64;
         for (k, df) in frames.iter().enumerate() {
             if writers[k].is_none() {
-                let f = File::create(&files[k]).map_err(AnalysisError::io(&files[k]))?;
-                writers[k] = Some(
-                    ParquetWriter::new(f)
-                        .batched(df.schema().as_ref())
-                        .map_err(AnalysisError::polars(format!(
-                            "opening {}",
-                            files[k].display()
-                        )))?,
-                );
+                let partial = PartialFile::new(&files[k]);
+                let f = partial
+                    .create()
+                    .map_err(AnalysisError::io(partial.path()))?;
+                let w = ParquetWriter::new(f)
+                    .batched(df.schema().as_ref())
+                    .map_err(AnalysisError::polars(format!(
+                        "opening {}",
+                        files[k].display()
+                    )))?;
+                writers[k] = Some((partial, w));
             }
-            if let Some(w) = writers[k].as_mut() {
+            if let Some((_, w)) = writers[k].as_mut() {
                 w.write_batch(df).map_err(AnalysisError::polars(format!(
                     "writing {}",
                     files[k].display()
@@ -74,13 +77,19 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
             what: format!("no steps could be read in {}", ctx.range),
         });
     }
+    let mut finished = Vec::new();
     for (k, w) in writers.into_iter().enumerate() {
-        if let Some(w) = w {
+        if let Some((partial, w)) = w {
             w.finish().map_err(AnalysisError::polars(format!(
                 "closing {}",
                 files[k].display()
             )))?;
+            drop(w);
+            finished.push((k, partial));
         }
+    }
+    for (k, partial) in finished {
+        partial.publish().map_err(AnalysisError::io(&files[k]))?;
     }
     let warnings = rec
         .truncation()

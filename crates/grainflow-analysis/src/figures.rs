@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
+use grainflow_format::PartialFile;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use polars::prelude::DataFrame;
@@ -86,7 +87,10 @@ pub fn line_chart(
         return Ok(false);
     };
     let e = fig_err(path);
-    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    let partial = PartialFile::new(path);
+    // Owned, so that the drawing areas borrow it and not `partial`, which publish consumes.
+    let tmp = partial.path().to_owned();
+    let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
     let mut b = ChartBuilder::on(&root);
     b.caption(title, ("sans-serif", 22))
@@ -144,6 +148,8 @@ pub fn line_chart(
         );
     }
     root.present().map_err(|x| e(x.to_string()))?;
+    drop(root);
+    partial.publish().map_err(AnalysisError::io(path))?;
     Ok(true)
 }
 
@@ -247,7 +253,10 @@ fn network_png(path: &Path, run: &RunResult, snap: &DataFrame) -> Result<()> {
     let (lx, ly) = (run.scene.box_x, run.scene.box_y);
     let w = 900u32;
     let h = ((f64::from(w) * ly / lx) as u32).clamp(200, 1800) + 40;
-    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    let partial = PartialFile::new(path);
+    // Owned, so that the drawing areas borrow it and not `partial`, which publish consumes.
+    let tmp = partial.path().to_owned();
+    let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
     let window = column(snap, "window_steps")
         .first()
@@ -295,6 +304,8 @@ fn network_png(path: &Path, run: &RunResult, snap: &DataFrame) -> Result<()> {
         .collect();
     chart.draw_series(items).map_err(|x| e(x.to_string()))?;
     root.present().map_err(|x| e(x.to_string()))?;
+    drop(root);
+    partial.publish().map_err(AnalysisError::io(path))?;
     Ok(())
 }
 
@@ -556,7 +567,10 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
     let hull = convex_hull(pts.iter().map(|p| (p.0, p.1)).collect());
     let log_pts: Vec<(f64, f64, f64)> = pts.iter().map(|&(x, y, c)| (x, y, c.ln())).collect();
 
-    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    let partial = PartialFile::new(path);
+    // Owned, so that the drawing areas borrow it and not `partial`, which publish consumes.
+    let tmp = partial.path().to_owned();
+    let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
     let (left, right) = root.split_horizontally(SIZE.0 - 120);
     let mut chart = ChartBuilder::on(&left)
@@ -659,6 +673,8 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
         .draw(&Text::new("N_c", (10, 30), ("sans-serif", 16).into_font()))
         .map_err(|x| e(x.to_string()))?;
     root.present().map_err(|x| e(x.to_string()))?;
+    drop(root);
+    partial.publish().map_err(AnalysisError::io(path))?;
     Ok(true)
 }
 

@@ -5,6 +5,8 @@ use std::fmt::Write as _;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
+use grainflow_format::PartialFile;
+
 use polars::prelude::*;
 
 use crate::error::{AnalysisError, Result};
@@ -155,12 +157,24 @@ pub struct Written {
     pub files: Vec<PathBuf>,
 }
 
+/// Writes `path` atomically ([`PartialFile`]): under its temporary name, renamed onto `path`
+/// once `write` succeeded; on error the temporary file is removed and `path` is untouched.
+pub(crate) fn write_file(path: &Path, write: impl FnOnce(File) -> Result<()>) -> Result<()> {
+    let partial = PartialFile::new(path);
+    let f = partial
+        .create()
+        .map_err(AnalysisError::io(partial.path()))?;
+    write(f)?;
+    partial.publish().map_err(AnalysisError::io(path))
+}
+
 fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<()> {
-    let f = File::create(path).map_err(AnalysisError::io(path))?;
-    ParquetWriter::new(f)
-        .finish(df)
-        .map_err(AnalysisError::polars(format!("writing {}", path.display())))?;
-    Ok(())
+    write_file(path, |f| {
+        ParquetWriter::new(f)
+            .finish(df)
+            .map_err(AnalysisError::polars(format!("writing {}", path.display())))?;
+        Ok(())
+    })
 }
 
 /// Per-bin means of every numeric column of a time series, `bin` steps per bin.
@@ -300,17 +314,19 @@ impl AnalysisReport {
         write_parquet(&p, &mut summary)?;
         w.files.push(p);
         let p = out_dir.join("summary.csv");
-        let f = File::create(&p).map_err(AnalysisError::io(&p))?;
-        CsvWriter::new(f)
-            .finish(&mut summary)
-            .map_err(AnalysisError::polars("writing summary.csv"))?;
+        write_file(&p, |f| {
+            CsvWriter::new(f)
+                .finish(&mut summary)
+                .map_err(AnalysisError::polars("writing summary.csv"))
+        })?;
         w.files.push(p);
         let p = out_dir.join("summary.json");
-        let f = File::create(&p).map_err(AnalysisError::io(&p))?;
-        JsonWriter::new(f)
-            .with_json_format(JsonFormat::Json)
-            .finish(&mut summary)
-            .map_err(AnalysisError::polars("writing summary.json"))?;
+        write_file(&p, |f| {
+            JsonWriter::new(f)
+                .with_json_format(JsonFormat::Json)
+                .finish(&mut summary)
+                .map_err(AnalysisError::polars("writing summary.json"))
+        })?;
         w.files.push(p);
         let p = out_dir.join("columns.csv");
         let cols = self.columns();
@@ -332,10 +348,11 @@ impl AnalysisReport {
             ],
         )
         .map_err(AnalysisError::polars("building columns.csv"))?;
-        let f = File::create(&p).map_err(AnalysisError::io(&p))?;
-        CsvWriter::new(f)
-            .finish(&mut df)
-            .map_err(AnalysisError::polars("writing columns.csv"))?;
+        write_file(&p, |f| {
+            CsvWriter::new(f)
+                .finish(&mut df)
+                .map_err(AnalysisError::polars("writing columns.csv"))
+        })?;
         w.files.push(p);
         for run in &self.runs {
             let dir = out_dir.join(&run.name);
@@ -414,5 +431,31 @@ impl AnalysisReport {
             let _ = writeln!(s, "N_c reference: {what}, ⟨ℓ⟩_ref = {l:.4} σ");
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write as _;
+
+    #[test]
+    fn a_table_that_fails_half_way_leaves_nothing_under_its_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("summary.csv");
+        let r = write_file(&p, |mut f| {
+            f.write_all(b"column,unit\nhalf").unwrap();
+            Err(AnalysisError::io(&p)(std::io::Error::other("disk full")))
+        });
+        assert!(r.is_err());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        // The same over an existing table: it is left as it was.
+        std::fs::write(&p, b"old").unwrap();
+        let r = write_file(&p, |_| {
+            Err(AnalysisError::io(&p)(std::io::Error::other("x")))
+        });
+        assert!(r.is_err());
+        assert_eq!(std::fs::read(&p).unwrap(), b"old");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }

@@ -1101,6 +1101,38 @@ fn report_writes_tables_and_figures() {
     assert_eq!(v.as_array().unwrap().len(), 2);
     let text = report.summary_text();
     assert!(text.contains("p_s") && text.contains("m/t²"), "{text}");
+    // Every file was put in place complete: no temporary file is left anywhere.
+    assert_eq!(partial_files(&out), Vec::<PathBuf>::new());
+
+    // A file that cannot be put in place (a directory in its way): a named error, the files
+    // already written stay complete, and no temporary file is left that could look valid.
+    let blocked = dir.path().join("blocked");
+    std::fs::create_dir_all(blocked.join("r1/timeseries_binned.parquet/x")).unwrap();
+    let err = report.write(&blocked).unwrap_err().to_string();
+    assert!(err.contains("timeseries_binned.parquet"), "{err}");
+    assert_eq!(partial_files(&blocked), Vec::<PathBuf>::new());
+    let df =
+        ParquetReader::new(std::fs::File::open(blocked.join("r1/timeseries.parquet")).unwrap())
+            .finish()
+            .unwrap();
+    assert_eq!(df.height(), report.runs[0].timeseries.height());
+}
+
+/// Files under `dir` with a temporary name (`grainflow_format::partial_path`).
+fn partial_files(dir: &Path) -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            found.extend(partial_files(&p));
+        } else if p
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().contains(".partial"))
+        {
+            found.push(p);
+        }
+    }
+    found
 }
 
 #[test]
@@ -1110,6 +1142,7 @@ fn export_writes_the_frames_as_parquet() {
     let out = dir.path().join("pq");
     let ex = grainflow_analysis::export::export_parquet(&path, &opts(), &out).unwrap();
     assert_eq!(ex.steps, 20);
+    assert_eq!(partial_files(&out), Vec::<PathBuf>::new());
     let read = |f: &str| {
         ParquetReader::new(std::fs::File::open(out.join(f)).unwrap())
             .finish()

@@ -21,9 +21,14 @@
 //! Messages are grouped into zstd-compressed chunks ([`WriterOptions`]); a chunk is finished
 //! at the latest every `flush_every_steps` steps, so a killed writer loses at most that many
 //! steps, and [`Recording::open`] reads such a truncated file up to its last complete chunk.
+//!
+//! Every file grainflow writes — recordings, tables, figures, replays — goes through
+//! [`partial`]: written under a hidden temporary name next to its destination, renamed onto it
+//! once complete (a recording: once its first chunk is complete).
 
 pub mod error;
 pub mod inspect;
+pub mod partial;
 pub mod reader;
 pub mod view;
 pub mod writer;
@@ -40,9 +45,10 @@ pub mod proto {
 
 pub use error::{FormatError, Result};
 pub use inspect::Inspection;
+pub use partial::{PartialFile, partial_path, write_atomically};
 pub use reader::{Recording, StepRange, Truncation};
 pub use view::{ContactsView, GrainsView, StepView, bitwise_eq};
-pub use writer::{RecordingWriter, WriterOptions};
+pub use writer::{Flushed, Publish, RecordingWriter, WriterOptions};
 
 /// Major version of the schema this crate writes and the only one it reads.
 pub const SCHEMA_MAJOR: u32 = 1;

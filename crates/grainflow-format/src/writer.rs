@@ -5,12 +5,15 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use mcap::records::MessageHeader;
 use prost::Message as _;
 
 use crate::error::{FormatError, Result};
+use crate::partial::PartialFile;
 use crate::view::StepView;
 use crate::{
     FILE_DESCRIPTOR_SET, PROFILE, RUN_SCHEMA, RUN_TOPIC, SCENE_ATTACHMENT, STEP_SCHEMA, STEP_TOPIC,
@@ -49,10 +52,49 @@ impl Default for WriterOptions {
     }
 }
 
+/// When a recording written to a file appears under its final name (until then it is written
+/// under its temporary name, [`crate::partial_path`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Publish {
+    /// At the first flush that holds a step (the first complete chunk), after which the file
+    /// grows under its final name: a fresh run. A run that fails or is killed before its first
+    /// chunk leaves an existing file at the destination untouched.
+    FirstChunk,
+    /// Only at [`RecordingWriter::finish`]: a file that replaces one holding more than its
+    /// first chunk would (a resumed run copies the old steps, then continues).
+    AtFinish,
+}
+
+/// Steps and bytes a file writer has handed to the operating system, updated at every flush
+/// (shared with progress displays, which project the final size from it).
+#[derive(Debug, Default)]
+pub struct Flushed {
+    steps: AtomicU64,
+    bytes: AtomicU64,
+    published: AtomicBool,
+}
+
+impl Flushed {
+    /// (steps, bytes) in the file after the last flush.
+    pub fn get(&self) -> (u64, u64) {
+        (
+            self.steps.load(Ordering::Relaxed),
+            self.bytes.load(Ordering::Relaxed),
+        )
+    }
+
+    /// Whether the file is under its final name yet.
+    pub fn published(&self) -> bool {
+        self.published.load(Ordering::Acquire)
+    }
+}
+
 /// Writes a grainflow recording: the run header first, then one message per step.
 ///
-/// Dropping the writer without [`finish`](Self::finish) still closes the MCAP file (the MCAP
-/// library writes the summary on drop), but errors are then lost: call `finish`.
+/// A file recording ([`create`](Self::create)) is written under a temporary name and
+/// published by [`Publish`]. Dropping the writer without [`finish`](Self::finish) or
+/// [`finish_failed`](Self::finish_failed) still closes the MCAP file (the MCAP library writes
+/// the summary on drop) and removes a still unpublished file, but errors are then lost.
 pub struct RecordingWriter<W: Write + Seek> {
     inner: mcap::Writer<W>,
     path: PathBuf,
@@ -62,16 +104,50 @@ pub struct RecordingWriter<W: Write + Seek> {
     opts: WriterOptions,
     steps_since_flush: u64,
     last_flush: Instant,
+    file: Option<FileState>,
+}
+
+/// The file side of a recording written to a path.
+struct FileState {
+    partial: PartialFile,
+    publish: Publish,
+    /// The destination existed when the recording was created.
+    replaces: bool,
+    flushed: Arc<Flushed>,
 }
 
 impl RecordingWriter<BufWriter<File>> {
-    /// Creates (or truncates) `path` and writes the header.
+    /// Creates a recording at `path` and writes the header: written under its temporary name,
+    /// published after its first complete chunk ([`Publish::FirstChunk`]).
     pub fn create(path: &Path, header: &proto::RunHeader, opts: WriterOptions) -> Result<Self> {
-        let file = File::create(path).map_err(|source| FormatError::Io {
-            path: path.to_owned(),
+        Self::create_with(path, header, opts, Publish::FirstChunk)
+    }
+
+    /// [`create`](Self::create) with the moment of publication chosen.
+    pub fn create_with(
+        path: &Path,
+        header: &proto::RunHeader,
+        opts: WriterOptions,
+        publish: Publish,
+    ) -> Result<Self> {
+        let partial = PartialFile::new(path);
+        let file = partial.create().map_err(|source| FormatError::Io {
+            path: partial.path().to_owned(),
             source,
         })?;
-        Self::with_path(BufWriter::with_capacity(1 << 20, file), path, header, opts)
+        let mut w = Self::with_path(BufWriter::with_capacity(1 << 20, file), path, header, opts)?;
+        w.file = Some(FileState {
+            replaces: path.exists(),
+            partial,
+            publish,
+            flushed: Arc::default(),
+        });
+        Ok(w)
+    }
+
+    /// Steps and bytes handed to the operating system so far (updated at every flush).
+    pub fn flushed(&self) -> Option<Arc<Flushed>> {
+        self.file.as_ref().map(|f| Arc::clone(&f.flushed))
     }
 }
 
@@ -143,6 +219,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             opts,
             steps_since_flush: 0,
             last_flush: Instant::now(),
+            file: None,
         })
     }
 
@@ -201,21 +278,93 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
     /// Finishes the current chunk and hands it to the operating system, so that a reader can
     /// see every step written so far even if this process is killed next.
+    /// A file recording is published at its first flush that holds a step
+    /// ([`Publish::FirstChunk`]).
     pub fn flush(&mut self) -> Result<()> {
         self.inner.flush().map_err(|e| self.mcap_err(e))?;
         self.steps_since_flush = 0;
         self.last_flush = Instant::now();
+        if let Some(f) = self.file.as_mut() {
+            f.after_flush(self.sequence, false)?;
+        }
         Ok(())
     }
 
-    /// Writes the summary (indexes, statistics, CRCs) and returns the sink, flushed.
-    pub fn finish(mut self) -> Result<W> {
-        self.inner.finish().map_err(|e| self.mcap_err(e))?;
-        let mut w = self.inner.into_inner();
-        w.flush().map_err(|source| FormatError::Io {
-            path: self.path.clone(),
+    /// Writes the summary (indexes, statistics, CRCs), flushes the sink and hands back what
+    /// is left of the writer.
+    fn close(self) -> Result<(W, Option<FileState>)> {
+        let RecordingWriter {
+            mut inner,
+            path,
+            file,
+            ..
+        } = self;
+        inner.finish().map_err(|source| FormatError::Mcap {
+            path: path.clone(),
             source,
         })?;
+        let mut w = inner.into_inner();
+        w.flush()
+            .map_err(|source| FormatError::Io { path, source })?;
+        Ok((w, file))
+    }
+
+    /// Writes the summary (indexes, statistics, CRCs) and returns the sink, flushed; a file
+    /// recording is published (renamed onto its destination) if it was not yet.
+    pub fn finish(self) -> Result<W> {
+        let sequence = self.sequence;
+        let (w, file) = self.close()?;
+        if let Some(mut f) = file {
+            f.after_flush(sequence, true)?;
+        }
         Ok(w)
+    }
+
+    /// Closes the recording of a run that failed. The file is published as `finish` would,
+    /// except when it is still unpublished and would replace an existing file: then it is
+    /// removed and the existing file is left as it was, so that a run failing before its first
+    /// chunk never destroys an earlier recording. Returns whether the steps written are at the
+    /// destination (always true for a sink that is not a file).
+    pub fn finish_failed(self) -> Result<bool> {
+        let sequence = self.sequence;
+        let (_, file) = self.close()?;
+        match file {
+            None => Ok(true),
+            Some(f) if f.replaces && !f.partial.is_published() => {
+                f.partial.discard();
+                Ok(false)
+            }
+            Some(mut f) => {
+                f.after_flush(sequence, true)?;
+                Ok(true)
+            }
+        }
+    }
+}
+
+impl FileState {
+    /// After the bytes written so far reached the operating system (`sequence` steps): records
+    /// them and, if due, publishes the file.
+    fn after_flush(&mut self, sequence: u32, finishing: bool) -> Result<()> {
+        let at = if self.partial.is_published() {
+            self.partial.dest()
+        } else {
+            self.partial.path()
+        };
+        if let Ok(m) = std::fs::metadata(at) {
+            self.flushed.bytes.store(m.len(), Ordering::Relaxed);
+        }
+        self.flushed
+            .steps
+            .store(u64::from(sequence), Ordering::Relaxed);
+        let due = finishing || (self.publish == Publish::FirstChunk && sequence > 0);
+        if due && !self.partial.is_published() {
+            let dest = self.partial.dest().to_owned();
+            self.partial
+                .publish_now()
+                .map_err(|source| FormatError::Io { path: dest, source })?;
+            self.flushed.published.store(true, Ordering::Release);
+        }
+        Ok(())
     }
 }

@@ -29,6 +29,14 @@ pub enum ReplayError {
          .venv/bin/rerun) or write a file instead with --save OUT.rrd and open it elsewhere"
     )]
     NoViewer,
+    /// The replay file could not be put in place.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
     /// A stride of zero.
     #[error("--stride must be at least 1 (got 0)")]
     ZeroStride,

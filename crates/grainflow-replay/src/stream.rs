@@ -9,7 +9,7 @@ use grainflow_analysis::frames::{FrameBuilder, StepData};
 use grainflow_analysis::observables::networks::UnionFind;
 use grainflow_analysis::options::{WINDOW_SLACK, window_rate};
 use grainflow_analysis::{AnalysisOptions, RunContext, Selection};
-use grainflow_format::{Recording, StepRange, proto};
+use grainflow_format::{PartialFile, Recording, StepRange, proto};
 use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, TimeSeriesView, Vertical};
 use rerun::{Boxes2D, LineStrips2D, Points2D, RecordingStream, Scalars, TimeColumn};
 
@@ -156,7 +156,7 @@ pub fn replay(
         ..AnalysisOptions::default()
     };
     let ctx = RunContext::new(rec, &analysis)?;
-    let stream = open(target)?;
+    let (stream, partial) = open(target)?;
     let cell = Cell {
         box_x: scene.box_x,
         box_y: scene.box_y,
@@ -214,6 +214,15 @@ pub fn replay(
     stream
         .flush_blocking()
         .map_err(|e| ReplayError::Rerun(e.to_string()))?;
+    // The last handle: dropping it joins the file sink, which writes the footer; only then
+    // does the .rrd appear under its name.
+    drop(stream);
+    if let Some(partial) = partial {
+        let dest = partial.dest().to_owned();
+        partial
+            .publish()
+            .map_err(|source| ReplayError::Io { path: dest, source })?;
+    }
     timings.flush += t.elapsed().as_secs_f64();
     Ok(ReplaySummary {
         frames,
@@ -227,11 +236,16 @@ pub fn replay(
     })
 }
 
-fn open(target: &Target) -> Result<RecordingStream, ReplayError> {
+/// The stream to `target`; a file is written under its temporary name ([`PartialFile`]),
+/// published by the caller once the stream is closed.
+fn open(target: &Target) -> Result<(RecordingStream, Option<PartialFile>), ReplayError> {
     let builder = rerun::RecordingStreamBuilder::new("grainflow");
     Ok(match target {
-        Target::Save(path) => builder.save(path)?,
-        Target::Connect(url) => builder.connect_grpc_opts(url.clone())?,
+        Target::Save(path) => {
+            let partial = PartialFile::new(path);
+            (builder.save(partial.path())?, Some(partial))
+        }
+        Target::Connect(url) => (builder.connect_grpc_opts(url.clone())?, None),
         Target::Spawn => {
             if !on_path("rerun") {
                 return Err(ReplayError::NoViewer);
@@ -241,7 +255,7 @@ fn open(target: &Target) -> Result<RecordingStream, ReplayError> {
                 extra_args: vec!["--bind".into(), "127.0.0.1".into()],
                 ..Default::default()
             };
-            builder.spawn_opts(&opts)?
+            (builder.spawn_opts(&opts)?, None)
         }
     })
 }

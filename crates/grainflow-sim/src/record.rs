@@ -5,17 +5,22 @@
 //! (step index, x, y, v_x, v_y, impulses of the active contacts keyed by (i, j)), all of which
 //! every recorded step holds. [`resume`] checks that the scene resolves to the header's scene,
 //! restarts the world from the last complete step, and writes a new complete recording (the
-//! readable steps copied, then the continuation) to a temporary file next to the target,
-//! renamed over it at the end: a resumed run that is killed again loses nothing already
-//! written.
+//! readable steps copied, then the continuation) under the target's temporary name
+//! ([`grainflow_format::partial_path`]), renamed over it at the end ([`Publish::AtFinish`]): a
+//! resumed run that is killed or fails loses nothing the old file held.
 
-use std::io::{Seek, Write};
+use std::fs::File;
+use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use grainflow_format::{FormatError, Recording, RecordingWriter, StepRange, WriterOptions, proto};
+use grainflow_format::{
+    Flushed, FormatError, Publish, Recording, RecordingWriter, StepRange, WriterOptions, proto,
+};
 
 use crate::run::{Progress, RunError, RunSummary, emit_current, run_scene};
 use crate::scene::{Activation, NORM_NAME, ResolvedScene, Scene, SceneError, Stepping};
@@ -41,6 +46,18 @@ pub enum RecordError {
         path: PathBuf,
         /// Why.
         what: String,
+    },
+    /// The run failed before its first complete chunk; the file it would have replaced was
+    /// left as it was.
+    #[error(
+        "the run failed before its first chunk was complete, so the existing {path} was left \
+         unchanged"
+    )]
+    KeptExisting {
+        /// The recording left unchanged.
+        path: PathBuf,
+        /// The run's error.
+        source: Box<RecordError>,
     },
     /// File system problem outside the format (temporary file, rename).
     #[error("{path}: {source}")]
@@ -144,6 +161,33 @@ pub fn writer_options(scene: &ResolvedScene) -> WriterOptions {
 /// disk can make the sink hold: 64 × one step's message).
 const IN_FLIGHT: usize = 64;
 
+/// A file recording's sink.
+pub type FileSink = McapSink<BufWriter<File>>;
+
+impl FileSink {
+    /// [`McapSink::new`] for a file recording, keeping its flush counters for
+    /// [`flushed`](Self::flushed).
+    pub fn for_file(writer: RecordingWriter<BufWriter<File>>) -> Result<FileSink, FormatError> {
+        let flushed = writer.flushed();
+        let mut sink = McapSink::new(writer)?;
+        sink.flushed = flushed;
+        Ok(sink)
+    }
+
+    /// Steps and bytes the writer has handed to the operating system.
+    pub fn flushed(&self) -> Option<Arc<Flushed>> {
+        self.flushed.clone()
+    }
+}
+
+/// How the writer thread closed the recording.
+enum Closed<W> {
+    /// Finished after a successful run.
+    Done(W),
+    /// Closed after a failed run; whether the steps written are at the destination.
+    Failed { published: bool },
+}
+
 /// A sink writing every step into a grainflow recording.
 ///
 /// Each step is encoded on the caller's thread (a copy into a protobuf buffer) and handed to a
@@ -153,7 +197,9 @@ const IN_FLIGHT: usize = 64;
 pub struct McapSink<W: Write + Seek + Send + 'static> {
     tx: Option<SyncSender<(u64, Vec<u8>)>>,
     spare: Receiver<Vec<u8>>,
-    writer: Option<JoinHandle<Result<W, FormatError>>>,
+    writer: Option<JoinHandle<Result<Closed<W>, FormatError>>>,
+    failed: Arc<AtomicBool>,
+    flushed: Option<Arc<Flushed>>,
     path: PathBuf,
 }
 
@@ -163,6 +209,8 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
         let path = writer.path().to_owned();
         let (tx, rx) = sync_channel::<(u64, Vec<u8>)>(IN_FLIGHT);
         let (back, spare) = sync_channel::<Vec<u8>>(IN_FLIGHT);
+        let failed = Arc::new(AtomicBool::new(false));
+        let failed_thread = Arc::clone(&failed);
         let handle = std::thread::Builder::new()
             .name("grainflow-recorder".into())
             .spawn(move || {
@@ -170,7 +218,13 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
                     writer.write_encoded_step(step, &buf)?;
                     let _ = back.try_send(buf);
                 }
-                writer.finish()
+                if failed_thread.load(Ordering::Acquire) {
+                    writer
+                        .finish_failed()
+                        .map(|published| Closed::Failed { published })
+                } else {
+                    writer.finish().map(Closed::Done)
+                }
             })
             .map_err(|source| FormatError::Io {
                 path: path.clone(),
@@ -180,16 +234,31 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
             tx: Some(tx),
             spare,
             writer: Some(handle),
+            failed,
+            flushed: None,
             path,
         })
     }
 
     /// Waits for the writer thread, writes the summary and returns the underlying sink.
     pub fn finish(mut self) -> Result<W, FormatError> {
-        self.join()
+        match self.join()? {
+            Closed::Done(w) => Ok(w),
+            Closed::Failed { .. } => Err(self.thread_error("the recording was closed as failed")),
+        }
     }
 
-    fn join(&mut self) -> Result<W, FormatError> {
+    /// Closes the recording of a failed run ([`RecordingWriter::finish_failed`]): returns
+    /// whether the steps written are at the destination.
+    pub fn finish_failed(mut self) -> Result<bool, FormatError> {
+        self.failed.store(true, Ordering::Release);
+        match self.join()? {
+            Closed::Done(_) => Ok(true),
+            Closed::Failed { published } => Ok(published),
+        }
+    }
+
+    fn join(&mut self) -> Result<Closed<W>, FormatError> {
         self.tx = None;
         match self.writer.take().map(JoinHandle::join) {
             Some(Ok(r)) => r,
@@ -230,27 +299,49 @@ impl<W: Write + Seek + Send + 'static> StepSink for McapSink<W> {
 
 impl<W: Write + Seek + Send + 'static> Drop for McapSink<W> {
     fn drop(&mut self) {
-        // Unfinished (an error path): still close the file cleanly.
+        // Unfinished (an error path): still close the file cleanly, as a failed run.
         if self.writer.is_some() {
+            self.failed.store(true, Ordering::Release);
             let _ = self.join();
         }
     }
 }
 
-/// Runs `world` to `until` into `sink`, then finishes the recording whether or not the run
-/// failed (so that a failed run leaves a cleanly closed file holding every step up to the
-/// failure).
+/// Runs `world` to the end of `scene` into `sink`, then closes the recording whether or not
+/// the run failed: a failed run leaves a cleanly closed file holding every step up to the
+/// failure, except that a run failing before its first complete chunk leaves an existing file
+/// at the destination untouched ([`RecordingWriter::finish_failed`]).
 fn run_and_finish<W: Write + Seek + Send + 'static>(
     world: &mut World,
     scene: &ResolvedScene,
     mut sink: McapSink<W>,
     progress: Option<&mut Progress>,
 ) -> Result<RunSummary, RecordError> {
-    let r = run_scene(world, scene, &mut sink, progress);
-    let f = sink.finish();
-    let summary = r?;
-    f?;
-    Ok(summary)
+    let path = sink.path.clone();
+    let flushed = sink.flushed.clone();
+    match run_scene(world, scene, &mut sink, progress) {
+        Ok(summary) => {
+            sink.finish()?;
+            Ok(summary)
+        }
+        Err(e) => {
+            let e = RecordError::from(e);
+            let kept = match sink.finish_failed() {
+                Ok(published) => !published,
+                // The writer itself failed (a full disk, say) and removed its unpublished
+                // temporary file: an existing file at the destination is the old one.
+                Err(_) => flushed.is_some_and(|f| !f.published()) && path.exists(),
+            };
+            if kept {
+                Err(RecordError::KeptExisting {
+                    path,
+                    source: Box::new(e),
+                })
+            } else {
+                Err(e)
+            }
+        }
+    }
 }
 
 /// Records a fresh run of `scene` into any seekable sink (files: [`record_to_file`]).
@@ -278,9 +369,21 @@ pub fn record_to_file(
     let mut world = World::new(scene)?;
     let writer =
         RecordingWriter::create(path, &run_header(scene, scene_toml), writer_options(scene))?;
-    let mut sink = McapSink::new(writer)?;
+    let mut sink = FileSink::for_file(writer)?;
     emit_current(&world, &mut sink)?;
+    let progress = progress.map(|p| {
+        p.watch_recording(
+            sink.flushed(),
+            crate::budget::recorded_steps(scene).unwrap_or(0),
+            parent_dir(path),
+        )
+    });
     run_and_finish(&mut world, scene, sink, progress)
+}
+
+/// The directory holding `path` (`""` for a bare file name: the working directory).
+fn parent_dir(path: &Path) -> PathBuf {
+    path.parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
 /// What [`resume`] did.
@@ -379,11 +482,11 @@ pub fn resume(
     let mut world = World::from_state(&scene, last.step, last.time, g.x, g.y, g.vx, g.vy, &warm)
         .map_err(|e| bad(format!("last step {} is not a valid state: {e}", last.step)))?;
 
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".resume-tmp");
-    let tmp = PathBuf::from(tmp);
-    let writer = RecordingWriter::create(&tmp, &header, writer_options(&scene))?;
-    let mut sink = McapSink::new(writer)?;
+    // Written under the temporary name and published only at the end: until then the old
+    // file holds every step it held.
+    let writer =
+        RecordingWriter::create_with(path, &header, writer_options(&scene), Publish::AtFinish)?;
+    let mut sink = FileSink::for_file(writer)?;
     for (expected, s) in (0u64..).zip(rec.steps(StepRange::new(0, last.step + 1))) {
         let s = s?;
         if s.step != expected {
@@ -395,11 +498,14 @@ pub fn resume(
         sink.step(&StepView::of(&s))?;
     }
     drop(rec);
+    let progress = progress.map(|p| {
+        p.watch_recording(
+            sink.flushed(),
+            crate::budget::recorded_steps(&scene).unwrap_or(0),
+            parent_dir(path),
+        )
+    });
     let run = run_and_finish(&mut world, &scene, sink, progress)?;
-    std::fs::rename(&tmp, path).map_err(|source| RecordError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
     Ok(ResumeSummary {
         resumed_from: last.step,
         was_truncated,

@@ -2,7 +2,11 @@
 //! display (stderr; the wall clock is used for display only, never recorded).
 
 use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+use grainflow_format::Flushed;
 
 use crate::scene::ResolvedScene;
 use crate::sink::{StepSink, StepView};
@@ -71,6 +75,20 @@ pub struct Progress {
     last: Instant,
     interval: Duration,
     start_step: u64,
+    recording: Option<Watched>,
+}
+
+/// A recording watched by the progress display: its size so far and the projected final size,
+/// refined at every flush; once, after the first chunk, the projection is checked against the
+/// free space of its file system.
+#[derive(Debug)]
+struct Watched {
+    flushed: Arc<Flushed>,
+    /// Steps the finished file will hold (0: not known in advance, adaptive steps).
+    total_steps: u64,
+    /// Directory whose file system holds the recording.
+    dir: PathBuf,
+    checked: bool,
 }
 
 impl Progress {
@@ -82,7 +100,67 @@ impl Progress {
             last: now,
             interval,
             start_step: 0,
+            recording: None,
         }
+    }
+
+    /// Shows the size of the recording behind `flushed` (in `dir`) on the progress line, with
+    /// its projected final size for `total_steps` recorded steps (0: unknown).
+    pub fn watch_recording(
+        &mut self,
+        flushed: Option<Arc<Flushed>>,
+        total_steps: u64,
+        dir: PathBuf,
+    ) -> &mut Progress {
+        self.recording = flushed.map(|flushed| Watched {
+            flushed,
+            total_steps,
+            dir,
+            checked: false,
+        });
+        self
+    }
+
+    /// The recording part of the progress line (empty before the first chunk), and a warning
+    /// once if the projected final size exceeds the free space left.
+    fn recording_status(&mut self) -> (String, Option<String>) {
+        let Some(r) = self.recording.as_mut() else {
+            return (String::new(), None);
+        };
+        let (steps, bytes) = r.flushed.get();
+        if steps == 0 {
+            return (String::new(), None);
+        }
+        if r.total_steps == 0 {
+            return (
+                format!("  rec {}", crate::budget::human_bytes(bytes as f64)),
+                None,
+            );
+        }
+        let projected = bytes as f64 / steps as f64 * r.total_steps as f64;
+        let line = format!(
+            "  rec {} of ~{}",
+            crate::budget::human_bytes(bytes as f64),
+            crate::budget::human_bytes(projected)
+        );
+        let mut warning = None;
+        if !r.checked {
+            r.checked = true;
+            if let Ok(free) = crate::budget::available_space(&r.dir) {
+                let more = projected - bytes as f64;
+                if more > free as f64 {
+                    warning = Some(format!(
+                        "warning: after its first chunk the recording is projected to reach {}, \
+                         {} more than the {} free in {}",
+                        crate::budget::human_bytes(projected),
+                        crate::budget::human_bytes(more),
+                        crate::budget::human_bytes(free as f64),
+                        r.dir.display()
+                    ));
+                }
+            }
+        }
+        (line, warning)
     }
 
     fn update(&mut self, w: &World, until: u64, force: bool) {
@@ -102,12 +180,16 @@ impl Progress {
         };
         let v = w.view();
         let p = 0.5 * (v.diagnostics.static_xx + v.diagnostics.static_yy);
+        let (rec, warning) = self.recording_status();
         let mut e = std::io::stderr().lock();
+        if let Some(warning) = warning {
+            let _ = writeln!(e, "\n{warning}");
+        }
         // Adaptive steps (until = 0): the step count is unknown, show Δt instead of an ETA.
         if until == 0 {
             let _ = write!(
                 e,
-                "\rstep {} time {:.4} strain {:.3}  {:.0} steps/s  Δt {:.2e}  p^s {:.4e}  sweeps {}  overlap {:.2e}   ",
+                "\rstep {} time {:.4} strain {:.3}  {:.0} steps/s  Δt {:.2e}  p^s {:.4e}  sweeps {}  overlap {:.2e}{rec}   ",
                 w.step_index(),
                 v.time,
                 v.strain,
@@ -124,7 +206,7 @@ impl Progress {
         }
         let _ = write!(
             e,
-            "\rstep {}/{} strain {:.3}  {:.0} steps/s  p^s {:.4e}  sweeps {}  overlap {:.2e}  ETA {:.0} s   ",
+            "\rstep {}/{} strain {:.3}  {:.0} steps/s  p^s {:.4e}  sweeps {}  overlap {:.2e}  ETA {:.0} s{rec}   ",
             w.step_index(),
             until,
             v.strain,

@@ -23,6 +23,9 @@ pub struct RunArgs {
     /// Replace an existing recording `<out>/<scene>.mcap` (refused without it).
     #[arg(long)]
     pub overwrite: bool,
+    /// Start even if the recording's estimated size exceeds the free space.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `grainflow run`.
@@ -41,6 +44,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         quiet: args.quiet,
         resume: None,
         overwrite: args.overwrite,
+        force: args.force,
     })?;
     println!("\n== analyse");
     let analysis = args.out.join("analysis");

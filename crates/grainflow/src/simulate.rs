@@ -4,8 +4,9 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context as _;
+use grainflow_sim::budget::{self, human_bytes};
 use grainflow_sim::record::{record_to_file, resume};
-use grainflow_sim::{DEFAULT_SCENE, Progress, RunSummary, Scene};
+use grainflow_sim::{DEFAULT_SCENE, Progress, ResolvedScene, RunSummary, Scene};
 
 /// Arguments of `grainflow simulate`.
 #[derive(clap::Args, Debug)]
@@ -27,6 +28,9 @@ pub struct SimulateArgs {
     /// refused: a recording is never replaced silently).
     #[arg(long, conflicts_with = "resume")]
     pub overwrite: bool,
+    /// Start even if the recording's estimated size exceeds the free space of its file system.
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn print_summary(s: &RunSummary, out: &Path) {
@@ -59,6 +63,65 @@ fn print_summary(s: &RunSummary, out: &Path) {
             s.unconverged_steps
         );
     }
+}
+
+/// Checks the estimated size of the recording of `scene` at `out` against the free space of
+/// its file system: prints both (unless `quiet`), refuses when the estimate exceeds the free
+/// space (unless `force`) and warns when it exceeds half of it.
+fn check_disk(scene: &ResolvedScene, out: &Path, quiet: bool, force: bool) -> anyhow::Result<()> {
+    let est = budget::estimate(scene);
+    let dir = out.parent().unwrap_or(Path::new(""));
+    let shown = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    let total = est.total_bytes();
+    let size = format!(
+        "{}{} ({} steps × {} per step, assuming {:.2} active contacts per grain)",
+        if est.at_least { "at least " } else { "" },
+        human_bytes(total),
+        est.steps,
+        human_bytes(est.bytes_per_step),
+        est.contacts_per_grain
+    );
+    let free = match budget::available_space(dir) {
+        Ok(free) => free,
+        Err(e) => {
+            eprintln!(
+                "warning: estimated recording size {size}; the free space of {} is unknown ({e})",
+                shown.display()
+            );
+            return Ok(());
+        }
+    };
+    // A replaced recording frees its space once the new one is published.
+    let replaced = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
+    let room = (free + replaced) as f64;
+    if !quiet {
+        eprintln!(
+            "recording: estimated {size}; {} free in {}",
+            human_bytes(free as f64),
+            shown.display()
+        );
+    }
+    if total > room && !force {
+        anyhow::bail!(
+            "{} would not fit: its estimated size is {size}, but only {} is free in {} \
+             (free space, or a shorter run, a smaller N, or another --out; --force starts anyway)",
+            out.display(),
+            human_bytes(room),
+            shown.display()
+        );
+    }
+    if total > 0.5 * room {
+        eprintln!(
+            "warning: the recording is estimated to fill more than half of the {} free in {}",
+            human_bytes(room),
+            shown.display()
+        );
+    }
+    Ok(())
 }
 
 /// Runs `grainflow simulate`.
@@ -115,6 +178,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             out.display()
         );
     }
+    check_disk(&scene, &out, args.quiet, args.force)?;
     if !args.quiet {
         let steps = match scene.stepping {
             grainflow_sim::scene::Stepping::Fixed => {

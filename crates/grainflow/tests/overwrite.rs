@@ -60,3 +60,33 @@ fn an_existing_recording_is_refused_and_kept_byte_identical() {
     assert!(inspect.status.success(), "{inspect:?}");
     assert_ne!(std::fs::read(&rec).unwrap(), before);
 }
+
+#[test]
+fn overwrite_with_a_scene_that_fails_to_start_keeps_the_old_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("keep.mcap");
+    std::fs::write(&rec, b"an earlier recording").unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(
+        &bad,
+        SCENE.replace("packing_fraction = 0.5", "packing_fraction = 0.99"),
+    )
+    .unwrap();
+    let out = grainflow(&[
+        "simulate",
+        bad.to_str().unwrap(),
+        "--out",
+        rec.to_str().unwrap(),
+        "--quiet",
+        "--overwrite",
+    ]);
+    assert!(!out.status.success(), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("packing_fraction"), "{err}");
+    assert_eq!(std::fs::read(&rec).unwrap(), b"an earlier recording");
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+}

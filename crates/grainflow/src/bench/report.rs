@@ -161,7 +161,8 @@ pub fn header(title: &str, command: &str, quick: bool) -> String {
 /// Writes `text` to `dir/name` and says so on stderr.
 pub fn write(dir: &Path, name: &str, text: &str) -> Result<()> {
     let p = dir.join(name);
-    std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))?;
+    grainflow_format::write_atomically(&p, |f| std::io::Write::write_all(f, text.as_bytes()))
+        .with_context(|| format!("cannot write {}", p.display()))?;
     eprintln!("wrote {}", p.display());
     Ok(())
 }
