@@ -104,11 +104,11 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<()> {
     // Warnings also go to stderr, so that they are seen with --json too.
     for run in &report.runs {
         for w in &run.warnings {
-            eprintln!("warning: {}: {w}", run.name);
+            errln!("warning: {}: {w}", run.name);
         }
     }
     for w in &report.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let written = report
         .write(&args.out)
@@ -117,10 +117,10 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<()> {
         let summary = args.out.join("summary.json");
         let text = std::fs::read_to_string(&summary)
             .with_context(|| format!("cannot read back {}", summary.display()))?;
-        println!("{text}");
+        outln!("{text}");
     } else {
-        print!("{}", report.summary_text());
-        println!(
+        out!("{}", report.summary_text());
+        outln!(
             "wrote {} files to {} (summary.parquet/.csv/.json, columns.csv with units, per-run tables and figures)",
             written.files.len(),
             args.out.display()

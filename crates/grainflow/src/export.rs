@@ -30,9 +30,9 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
     let ex = grainflow_analysis::export::export_parquet(&args.recording, &opts, &args.parquet)
         .with_context(|| format!("cannot export {}", args.recording.display()))?;
     for w in &ex.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
-    println!(
+    outln!(
         "exported {} steps ({} grain rows, {} contact rows) to {}",
         ex.steps,
         ex.grain_rows,

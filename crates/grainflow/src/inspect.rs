@@ -22,7 +22,7 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
         .with_context(|| format!("cannot inspect {}", args.recording.display()))?;
     let ins = Inspection::of(&rec);
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&to_json(&args.recording, &ins))?
         );
@@ -82,7 +82,7 @@ fn mb(bytes: u64) -> String {
 
 fn print_table(path: &std::path::Path, i: &Inspection) {
     let s = &i.scene;
-    let row = |k: &str, v: String| println!("{k:<12} {v}");
+    let row = |k: &str, v: String| outln!("{k:<12} {v}");
     row(
         "recording",
         format!("{} ({})", path.display(), mb(i.file_bytes)),

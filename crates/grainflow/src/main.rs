@@ -3,8 +3,24 @@
 //! Each subcommand is a thin layer over one library crate; errors from the libraries are typed
 //! (`thiserror`) and reported here with context (`anyhow`).
 
+/// `println!` that never panics (see [`console`]).
+macro_rules! outln {
+    () => { $crate::console::out(format_args!("\n")) };
+    ($($arg:tt)*) => { $crate::console::out(format_args!("{}\n", format_args!($($arg)*))) };
+}
+/// `print!` that never panics (see [`console`]).
+macro_rules! out {
+    ($($arg:tt)*) => { $crate::console::out(format_args!($($arg)*)) };
+}
+/// `eprintln!` that never panics (see [`console`]).
+macro_rules! errln {
+    () => { $crate::console::err(format_args!("\n")) };
+    ($($arg:tt)*) => { $crate::console::err(format_args!("{}\n", format_args!($($arg)*))) };
+}
+
 mod analyze;
 mod bench;
+mod console;
 mod export;
 mod inspect;
 mod pipeline;
@@ -53,8 +69,10 @@ fn main() -> std::process::ExitCode {
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // The reader of our output went away (`| head`): nothing to report to, nothing lost.
+        Err(err) if console::is_broken_pipe(&err) => std::process::ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            errln!("error: {err:#}");
             std::process::ExitCode::FAILURE
         }
     }

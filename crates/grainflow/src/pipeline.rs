@@ -37,7 +37,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         |s| s.to_string_lossy().into_owned(),
     );
     let recording = args.out.join(format!("{name}.mcap"));
-    println!("== simulate");
+    outln!("== simulate");
     simulate::run(&SimulateArgs {
         scene: args.scene.clone(),
         out: Some(recording.clone()),
@@ -46,7 +46,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         overwrite: args.overwrite,
         force: args.force,
     })?;
-    println!("\n== analyse");
+    outln!("\n== analyse");
     let analysis = args.out.join("analysis");
     let report = grainflow_analysis::analyze(
         std::slice::from_ref(&recording),
@@ -56,13 +56,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let written = report
         .write(&analysis)
         .with_context(|| format!("cannot write the results to {}", analysis.display()))?;
-    print!("{}", report.summary_text());
-    println!("\n== outputs");
-    println!(
+    out!("{}", report.summary_text());
+    outln!("\n== outputs");
+    outln!(
         "recording  {}  (inspect: grainflow inspect {0}; watch: grainflow replay {0})",
         recording.display()
     );
-    println!(
+    outln!(
         "tables     {}  (summary.parquet/.csv/.json, per-run time series and C(ℓ))",
         analysis.display()
     );
@@ -72,7 +72,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         .filter(|f| f.extension().is_some_and(|e| e == "png"))
         .map(|f| f.display().to_string())
         .collect();
-    println!(
+    outln!(
         "figures    {}",
         if figures.is_empty() {
             "none".to_owned()
@@ -80,6 +80,6 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             figures.join(", ")
         }
     );
-    println!("units      docs/units.md and docs/observables.md");
+    outln!("units      docs/units.md and docs/observables.md");
     Ok(())
 }

@@ -59,7 +59,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
     let rec = Recording::open(&args.recording)
         .with_context(|| format!("cannot replay {}", args.recording.display()))?;
     if let Some(t) = rec.truncation() {
-        eprintln!(
+        errln!(
             "warning: {}: {t}; replaying up to the truncation",
             args.recording.display()
         );
@@ -112,12 +112,15 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
     } else {
         format!("stride {}", summary.stride)
     };
-    eprintln!(
+    errln!(
         "replayed steps {}..={}: {} frames, {how}, {} series points",
-        summary.span.0, summary.span.1, summary.frames, summary.steps
+        summary.span.0,
+        summary.span.1,
+        summary.frames,
+        summary.steps
     );
     if let Target::Save(p) = &target {
-        eprintln!(
+        errln!(
             "wrote {} (open it with `rerun {}`)",
             p.display(),
             p.display()

@@ -38,26 +38,26 @@ fn print_summary(s: &RunSummary, out: &Path) {
         .first_unconverged
         .map(|k| format!(" (first at step {k})"))
         .unwrap_or_default();
-    println!("steps              {}", s.steps);
-    println!("unconverged steps  {}{first}", s.unconverged_steps);
-    println!("max overlap        {:.3e} σ", s.max_overlap);
-    println!(
+    outln!("steps              {}", s.steps);
+    outln!("unconverged steps  {}{first}", s.unconverged_steps);
+    outln!("max overlap        {:.3e} σ", s.max_overlap);
+    outln!(
         "mean sweeps        {:.1}",
         s.total_sweeps as f64 / s.steps.max(1) as f64
     );
     if s.measured_steps > 0 {
-        println!(
+        outln!(
             "mean p^s           {:.6e} (after warm-up, {} steps)",
             s.mean_static_pressure(),
             s.measured_steps
         );
     } else {
-        println!("mean p^s           - (no step after warm-up)");
+        outln!("mean p^s           - (no step after warm-up)");
     }
-    println!("wall time          {:.2} s", s.wall.as_secs_f64());
-    println!("output             {}", out.display());
+    outln!("wall time          {:.2} s", s.wall.as_secs_f64());
+    outln!("output             {}", out.display());
     if s.unconverged_steps > 0 {
-        eprintln!(
+        errln!(
             "warning: {} step(s) did not converge within solver.max_sweeps; they are flagged \
              (converged = false) in the recording",
             s.unconverged_steps
@@ -88,7 +88,7 @@ fn check_disk(scene: &ResolvedScene, out: &Path, quiet: bool, force: bool) -> an
     let free = match budget::available_space(dir) {
         Ok(free) => free,
         Err(e) => {
-            eprintln!(
+            errln!(
                 "warning: estimated recording size {size}; the free space of {} is unknown ({e})",
                 shown.display()
             );
@@ -99,7 +99,7 @@ fn check_disk(scene: &ResolvedScene, out: &Path, quiet: bool, force: bool) -> an
     let replaced = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
     let room = (free + replaced) as f64;
     if !quiet {
-        eprintln!(
+        errln!(
             "recording: estimated {size}; {} free in {}",
             human_bytes(free as f64),
             shown.display()
@@ -115,7 +115,7 @@ fn check_disk(scene: &ResolvedScene, out: &Path, quiet: bool, force: bool) -> an
         );
     }
     if total > 0.5 * room {
-        eprintln!(
+        errln!(
             "warning: the recording is estimated to fill more than half of the {} free in {}",
             human_bytes(room),
             shown.display()
@@ -142,7 +142,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     if let Some(rec) = &args.resume {
         let r = resume(rec, scene_text.as_deref(), progress_ref)
             .with_context(|| format!("resuming {}", rec.display()))?;
-        println!(
+        outln!(
             "resumed from step {}{}",
             r.resumed_from,
             if r.was_truncated {
@@ -189,7 +189,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
                 scene.dt, scene.end_time
             ),
         };
-        eprintln!(
+        errln!(
             "simulating {name}: N = {}, ν = {}, e = {}, γ̇ = {}, {steps} → {}",
             scene.grain_count(),
             scene.packing_fraction,

@@ -209,7 +209,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             warnings: m.warnings,
             failure: m.failure,
         };
-        eprintln!(
+        errln!(
             "[{:>5.0} s] e = {e}, Δt·γ̇ = {dt:e}, seed {seed}: {:.0} s simulate + record, {:.0} s analyse, \
              ω = {}, ω_steps = {}{}",
             t0.elapsed().as_secs_f64(),

@@ -175,7 +175,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     let t0 = Instant::now();
     let runs = super::parallel_map(ctx.jobs, &points, |&(s, dt, tol)| {
         let o = run_point(n, &scenes[s], dt, tol)?;
-        eprintln!(
+        errln!(
             "[{:>5.0} s] {} Δt·γ̇ = {dt:e}, tol = {tol:e}: {:.2} s/strain, {:.1} sweeps/step{}",
             t0.elapsed().as_secs_f64(),
             o.scene,

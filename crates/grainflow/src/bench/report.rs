@@ -163,7 +163,7 @@ pub fn write(dir: &Path, name: &str, text: &str) -> Result<()> {
     let p = dir.join(name);
     grainflow_format::write_atomically(&p, |f| std::io::Write::write_all(f, text.as_bytes()))
         .with_context(|| format!("cannot write {}", p.display()))?;
-    eprintln!("wrote {}", p.display());
+    errln!("wrote {}", p.display());
     Ok(())
 }
 

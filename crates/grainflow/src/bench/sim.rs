@@ -96,7 +96,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             let mut w = World::new(&scene)?;
             let pack = t0.elapsed().as_secs_f64();
             let r = timed(&mut w, steps(warm, dt), scene.total_steps)?;
-            eprintln!(
+            errln!(
                 "sim: ν = {nu}, e = {e}: {:.0} steps/s",
                 r.steps as f64 / r.wall
             );
@@ -140,7 +140,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         let scene = Spec::sheared(n, 0.8, 0.5, dt, warm + meas).resolve()?;
         let mut w = World::new(&scene)?;
         let r = timed(&mut w, steps(warm, dt), scene.total_steps)?;
-        eprintln!("sim: N = {n}: {:.0} steps/s", r.steps as f64 / r.wall);
+        errln!("sim: N = {n}: {:.0} steps/s", r.steps as f64 / r.wall);
         let spst = r.sweeps as f64 / r.steps as f64;
         t.row(vec![
             n.to_string(),

@@ -181,7 +181,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     let t0 = Instant::now();
     let outcomes = super::parallel_map(ctx.jobs, &cases, |c| {
         let r = run_case(c);
-        eprintln!(
+        errln!(
             "stability: {} done ({:.0} s)",
             c.name,
             t0.elapsed().as_secs_f64()
