@@ -436,10 +436,14 @@ fn resolve_range(
     }
     let end = requested.end.min(last.saturating_add(1));
     if start >= end {
-        let cut = if opts.include_warmup || warmup == 0 {
-            String::new()
-        } else {
+        // Say why in the user's terms: a range past the end needs other bounds, not the
+        // warm-up; only a range that the warm-up cut emptied is helped by --include-warmup.
+        let cut = if requested.start > last {
+            ", which ends before the requested range starts".to_string()
+        } else if !opts.include_warmup && warmup > 0 && requested.start < warmup {
             format!(", warm-up ends at step {warmup} (use --include-warmup to analyse it)")
+        } else {
+            String::new()
         };
         return Err(empty(format!(
             "no steps left to analyse: requested {requested}, the recording holds steps {first}..={last}{cut}"

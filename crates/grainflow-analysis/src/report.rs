@@ -150,6 +150,11 @@ pub const SCENE_COLUMNS: &[(&str, &str, &str)] = &[
     ("warnings", "", "warnings joined by ' | '"),
 ];
 
+/// What the unit symbols of the summary mean (docs/units.md): printed once at the top of the
+/// summary text.
+pub const UNITS_LEGEND: &str = "units: σ = mean grain diameter, m = mass unit (areal density × σ²), \
+     t = the scene's time unit (1/γ̇ for γ̇ = 1); so m/t² is a 2D stress, not metres per second squared";
+
 /// Files written by [`AnalysisReport::write`].
 #[derive(Debug, Clone, Default)]
 pub struct Written {
@@ -386,6 +391,7 @@ impl AnalysisReport {
     /// The human-readable summary: per run, every estimate with its error and unit.
     pub fn summary_text(&self) -> String {
         let mut s = String::new();
+        let _ = writeln!(s, "{UNITS_LEGEND}");
         for run in &self.runs {
             let sc = &run.scene;
             let _ = writeln!(

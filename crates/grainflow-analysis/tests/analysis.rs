@@ -949,6 +949,16 @@ fn empty_selections_and_missing_references_are_clear_errors() {
     };
     let err = analyze_run(&path, &o).unwrap_err();
     assert!(err.to_string().contains("holds steps 0..=19"), "{err}");
+    // The same past the end without --include-warmup: the warm-up is not the reason.
+    let o = AnalysisOptions {
+        selection: Selection::Steps(100, 200),
+        ..opts()
+    };
+    let err = analyze_run(&path, &o).unwrap_err().to_string();
+    assert!(
+        err.contains("ends before the requested range") && !err.contains("--include-warmup"),
+        "{err}"
+    );
     // Strain selection on an unsheared run, and a bad range string.
     assert!(Selection::parse("steps", "5..2").is_err());
     assert!(Selection::parse("time", "a..b").is_err());
@@ -1101,6 +1111,10 @@ fn report_writes_tables_and_figures() {
     assert_eq!(v.as_array().unwrap().len(), 2);
     let text = report.summary_text();
     assert!(text.contains("p_s") && text.contains("m/t²"), "{text}");
+    assert!(
+        text.starts_with("units: σ = mean grain diameter, m = mass unit"),
+        "{text}"
+    );
     // Every file was put in place complete: no temporary file is left anywhere.
     assert_eq!(partial_files(&out), Vec::<PathBuf>::new());
 

@@ -397,34 +397,148 @@ pub struct ResumeSummary {
     pub run: RunSummary,
 }
 
-/// Names the first field where two resolved scenes differ.
-fn first_difference(a: &proto::ResolvedScene, b: &proto::ResolvedScene) -> Option<&'static str> {
-    let fields: [(&'static str, bool); 17] = [
-        ("grain_count", a.grain_count == b.grain_count),
-        ("diameter", a.diameter == b.diameter),
-        ("mass", a.mass == b.mass),
-        ("box_x", a.box_x == b.box_x),
-        ("box_y", a.box_y == b.box_y),
-        ("packing_fraction", a.packing_fraction == b.packing_fraction),
-        ("restitution", a.restitution == b.restitution),
-        ("shear_rate", a.shear_rate == b.shear_rate),
-        ("dt", a.dt == b.dt),
-        ("seed", a.seed == b.seed),
-        ("total_steps", a.total_steps == b.total_steps),
-        ("warmup_steps", a.warmup_steps == b.warmup_steps),
-        ("areal_density", a.areal_density == b.areal_density),
+/// Where a resumed scene differs from the recording's header: the resolved field, the scene
+/// keys it comes from, and both values where they are short.
+#[derive(Debug, Clone, PartialEq)]
+struct Difference {
+    field: &'static str,
+    keys: &'static str,
+    values: Option<(String, String)>,
+}
+
+impl std::fmt::Display for Difference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} differs (resolved field `{}`", self.keys, self.field)?;
+        if let Some((have, want)) = &self.values {
+            write!(f, ": {have} in the recording, {want} in the scene")?;
+        }
+        write!(f, ")")
+    }
+}
+
+/// The first field where two resolved scenes differ, named by the scene keys it comes from.
+/// `a` is destructured exhaustively: a new header field does not compile until it is compared
+/// here.
+fn first_difference(a: &proto::ResolvedScene, b: &proto::ResolvedScene) -> Option<Difference> {
+    let proto::ResolvedScene {
+        grain_count,
+        diameter,
+        mass,
+        box_x,
+        box_y,
+        packing_fraction,
+        restitution,
+        shear_rate,
+        dt,
+        seed,
+        total_steps,
+        warmup_steps,
+        areal_density,
+        size_distribution,
+        initial_temperature,
+        solver,
+        stepping,
+    } = a;
+    fn show(x: impl std::fmt::Display, y: impl std::fmt::Display) -> Option<(String, String)> {
+        Some((x.to_string(), y.to_string()))
+    }
+    let fields = [
         (
+            *grain_count == b.grain_count,
+            "grain_count",
+            "grains.count",
+            show(grain_count, b.grain_count),
+        ),
+        (
+            *diameter == b.diameter,
+            "diameter",
+            "the [grains] size distribution or seed",
+            None,
+        ),
+        (
+            *mass == b.mass,
+            "mass",
+            "grains.areal_density or the size distribution",
+            None,
+        ),
+        (
+            *box_x == b.box_x,
+            "box_x",
+            "flow.packing_fraction or grains.count",
+            show(box_x, b.box_x),
+        ),
+        (
+            *box_y == b.box_y,
+            "box_y",
+            "flow.packing_fraction or grains.count",
+            show(box_y, b.box_y),
+        ),
+        (
+            *packing_fraction == b.packing_fraction,
+            "packing_fraction",
+            "flow.packing_fraction",
+            show(packing_fraction, b.packing_fraction),
+        ),
+        (
+            *restitution == b.restitution,
+            "restitution",
+            "flow.restitution",
+            show(restitution, b.restitution),
+        ),
+        (
+            *shear_rate == b.shear_rate,
+            "shear_rate",
+            "flow.shear_rate",
+            show(shear_rate, b.shear_rate),
+        ),
+        (*dt == b.dt, "dt", "time.dt", show(dt, b.dt)),
+        (*seed == b.seed, "seed", "seed", show(seed, b.seed)),
+        (
+            *total_steps == b.total_steps,
+            "total_steps",
+            "time.strain or time.duration",
+            show(total_steps, b.total_steps),
+        ),
+        (
+            *warmup_steps == b.warmup_steps,
+            "warmup_steps",
+            "time.warmup_strain or time.warmup_time",
+            show(warmup_steps, b.warmup_steps),
+        ),
+        (
+            *areal_density == b.areal_density,
+            "areal_density",
+            "grains.areal_density",
+            show(areal_density, b.areal_density),
+        ),
+        (
+            *size_distribution == b.size_distribution,
             "size_distribution",
-            a.size_distribution == b.size_distribution,
+            "grains.distribution and its parameters",
+            show(size_distribution, &b.size_distribution),
         ),
         (
+            *initial_temperature == b.initial_temperature,
             "initial_temperature",
-            a.initial_temperature == b.initial_temperature,
+            "flow.initial_temperature",
+            show(initial_temperature, b.initial_temperature),
         ),
-        ("solver", a.solver == b.solver),
-        ("stepping", a.stepping == b.stepping),
+        (*solver == b.solver, "solver", "the [solver] table", None),
+        (
+            *stepping == b.stepping,
+            "stepping",
+            "time.stepping, time.max_approach or the run length",
+            None,
+        ),
     ];
-    fields.iter().find(|f| !f.1).map(|f| f.0)
+    fields
+        .into_iter()
+        .find(|f| !f.0)
+        .map(|(_, field, keys, values)| Difference {
+            field,
+            keys,
+            values,
+        })
 }
 
 /// Continues the run recorded in `path` from its last complete step, to the scene's total
@@ -451,9 +565,9 @@ pub fn resume(
     let scene = Scene::from_toml(text)?.resolve()?;
     let want = resolved_scene_proto(&scene);
     let have = header.scene.clone().unwrap_or_default();
-    if let Some(field) = first_difference(&have, &want) {
+    if let Some(d) = first_difference(&have, &want) {
         return Err(bad(format!(
-            "the scene does not match the recording's header (field `{field}` differs)"
+            "the scene does not match the recording's header: {d}"
         )));
     }
     if header.first_step != 0 {

@@ -98,7 +98,17 @@ fn resume_refuses_a_different_scene() {
     record_to_file(&scene, &short, &path, None).unwrap();
     let other = short.replace("restitution = 0.3", "restitution = 0.4");
     let err = resume(&path, Some(&other), None).unwrap_err().to_string();
-    assert!(err.contains("restitution"), "{err}");
+    assert!(
+        err.contains("flow.restitution") && err.contains("0.3 in the recording, 0.4 in the scene"),
+        "{err}"
+    );
+    // A longer run is named by the scene key, not by the derived step count.
+    let longer = short.replace("strain = 0.05", "strain = 0.06");
+    let err = resume(&path, Some(&longer), None).unwrap_err().to_string();
+    assert!(
+        err.contains("time.strain or time.duration") && err.contains("50 in the recording, 60"),
+        "{err}"
+    );
     // A complete recording resumes to itself (nothing left to do).
     let before = encoded_steps(&path);
     let r = resume(&path, None, None).unwrap();

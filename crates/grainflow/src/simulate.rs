@@ -47,7 +47,7 @@ fn print_summary(s: &RunSummary, out: &Path) {
     );
     if s.measured_steps > 0 {
         outln!(
-            "mean p^s           {:.6e} (after warm-up, {} steps)",
+            "mean p^s           {:.6e} m/t² (after warm-up, {} steps)",
             s.mean_static_pressure(),
             s.measured_steps
         );
