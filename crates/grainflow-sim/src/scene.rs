@@ -717,13 +717,24 @@ impl Scene {
         {
             return Err(invalid("record.chunk_size", c, "must be at least 1 byte"));
         }
+        // The writer knows zstd levels 1 (fastest) to 22 (smallest) and 0 for uncompressed
+        // chunks; zstd's negative "fast" levels are not available through MCAP.
         if let Some(l) = r.compression_level
-            && !(-7..=22).contains(&l)
+            && !(0..=22).contains(&l)
         {
             return Err(invalid(
                 "record.compression_level",
                 l,
-                "allowed range [-7, 22] (zstd)",
+                "allowed range [0, 22] (0 = uncompressed chunks, 1 = fastest zstd, 22 = smallest)",
+            ));
+        }
+        if let Some(f) = r.flush_every_steps
+            && f == 0
+        {
+            return Err(invalid(
+                "record.flush_every_steps",
+                f,
+                "must be at least 1 step",
             ));
         }
         if let Some(fi) = r.flush_interval_seconds {
@@ -925,6 +936,22 @@ mod tests {
                 "strain = 1.0",
                 "strain = 1.0\nstepping = \"adaptive\"\nwarmup_strain = 0.5",
                 "time.warmup_strain",
+            ),
+            // A negative level used to pass and store uncompressed chunks silently.
+            (
+                "strain = 1.0",
+                "strain = 1.0\n[record]\ncompression_level = -1",
+                "record.compression_level",
+            ),
+            (
+                "strain = 1.0",
+                "strain = 1.0\n[record]\ncompression_level = -1",
+                "[0, 22]",
+            ),
+            (
+                "strain = 1.0",
+                "strain = 1.0\n[record]\nflush_every_steps = 0",
+                "record.flush_every_steps",
             ),
         ];
         for (from, to, expect) in cases {
