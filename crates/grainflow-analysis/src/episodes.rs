@@ -16,7 +16,7 @@
 //!   `threshold`, in σ): steps with P = 0 inside it do not end it;
 //! - it **ends** at the first recorded state after one of its impulses in which the gap
 //!   exceeds ε (the pair has separated). Gaps are those of the recorded end-of-step
-//!   positions, with the Lees–Edwards minimum image of [`LeBox::min_image`] at the step's
+//!   positions, with the Lees–Edwards minimum image of [`LeesEdwardsBox::min_image`] at the step's
 //!   offset, so pairs outside the recorded contact set need nothing beyond the recording.
 //!
 //! With ε above the overlaps the solver leaves (≈ 10⁻⁵ σ at Δt γ̇ = 10⁻³) and far below any
@@ -30,7 +30,7 @@
 //! within ε of contact are taken as open episodes, and the step's starts are not counted (its
 //! ω and episode Σ^bc are null).
 
-use crate::geometry::{LeBox, NeighbourGrid};
+use crate::geometry::{LeesEdwardsBox, NeighbourGrid};
 
 /// The separation thresholds ε (σ) at which ω is reported besides the chosen one, so that its
 /// ε-dependence is visible in every summary.
@@ -62,7 +62,7 @@ pub struct State<'a> {
     /// Grain diameters.
     pub diameter: &'a [f64],
     /// The box.
-    pub bx: LeBox,
+    pub bx: LeesEdwardsBox,
 }
 
 impl State<'_> {
@@ -70,10 +70,10 @@ impl State<'_> {
     #[inline]
     pub fn gap(&self, i: u32, j: u32) -> f64 {
         let (i, j) = (i as usize, j as usize);
-        let (dx, dy, _) =
-            self.bx
-                .min_image(self.x[j] - self.x[i], self.y[j] - self.y[i], self.delta);
-        (dx * dx + dy * dy).sqrt() - 0.5 * (self.diameter[i] + self.diameter[j])
+        let p = self
+            .bx
+            .min_image(self.x[j] - self.x[i], self.y[j] - self.y[i], self.delta);
+        (p.dx * p.dx + p.dy * p.dy).sqrt() - 0.5 * (self.diameter[i] + self.diameter[j])
     }
 }
 
@@ -233,7 +233,7 @@ mod tests {
             y: &y,
             delta: 0.0,
             diameter: &[1.0, 1.0],
-            bx: LeBox {
+            bx: LeesEdwardsBox {
                 lx: 10.0,
                 ly: 10.0,
                 shear_rate: 0.0,

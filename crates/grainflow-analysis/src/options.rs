@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use grainflow_format::{Recording, StepRange};
 
 use crate::error::{AnalysisError, Result};
-use crate::geometry::LeBox;
+use crate::geometry::LeesEdwardsBox;
 
 /// Which steps of a recording to analyse. Ranges are half-open, `[from, to)`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -270,7 +270,7 @@ pub struct RunContext {
     /// Mass of each grain.
     pub mass: Vec<f64>,
     /// The box.
-    pub bx: LeBox,
+    pub bx: LeesEdwardsBox,
     /// Cell area A = L_x L_y.
     pub area: f64,
     /// Time step Δt.
@@ -345,7 +345,7 @@ impl RunContext {
             mean_mass: s.mass.iter().sum::<f64>() / nf,
             diameter: s.diameter,
             mass: s.mass,
-            bx: LeBox {
+            bx: LeesEdwardsBox {
                 lx: s.box_x,
                 ly: s.box_y,
                 shear_rate: s.shear_rate,

@@ -202,3 +202,54 @@ fn adaptive_steps_are_analysed_with_their_own_dt_and_time_weighted_means() {
     assert!(before < 0.2 && first >= 0.2, "{before} {first}");
     assert!(last < 0.4 && after >= 0.4, "{last} {after}");
 }
+
+/// The analysis recomputes pair vectors from recorded positions (gaps of collision episodes,
+/// C(ℓ), neighbour pairs) with the geometry the simulator found its contacts with: on the same
+/// wrapped positions and offsets, the simulator's cell list with its pair vectors and the
+/// analysis's neighbour grid yield the same pairs within a range and the same vectors, bit
+/// for bit, across the sheared boundary and at every offset tried.
+#[test]
+fn simulator_and_analysis_pair_vectors_agree_bit_for_bit() {
+    use grainflow_analysis::geometry::{LeesEdwardsBox, NeighbourGrid};
+    use grainflow_sim::lees_edwards::CellList;
+    let bx = LeesEdwardsBox {
+        lx: 13.7,
+        ly: 11.3,
+        shear_rate: 1.0,
+    };
+    let mut s = 2024u64;
+    let mut rnd = || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let n = 400;
+    let x: Vec<f64> = (0..n).map(|_| rnd() * bx.lx).collect();
+    let y: Vec<f64> = (0..n).map(|_| rnd() * bx.ly).collect();
+    let range = 1.6;
+    for t in [0.0, 0.013, 0.31, 0.77, 1.0, 5.55] {
+        let delta = bx.offset(t);
+        let mut sim = Vec::new();
+        let mut cells = CellList::default();
+        cells.build(&bx, &x, &y, delta, range);
+        cells.for_each_candidate(n, delta, |i, j| {
+            let (i, j) = (i.min(j), i.max(j));
+            let p = bx.pair_vector(x[i], y[i], x[j], y[j], delta);
+            if p.dx * p.dx + p.dy * p.dy <= range * range {
+                sim.push((i, j, p.dx.to_bits(), p.dy.to_bits()));
+            }
+        });
+        let mut ana = Vec::new();
+        let mut grid = NeighbourGrid::default();
+        grid.build(&bx, &x, &y, range);
+        grid.for_each_pair(&bx, &x, &y, delta, range, |a, b, dx, dy| {
+            ana.push((a, b, dx.to_bits(), dy.to_bits()));
+        });
+        sim.sort_unstable();
+        sim.dedup();
+        ana.sort_unstable();
+        assert!(sim.len() > n, "too few pairs to test ({})", sim.len());
+        assert_eq!(sim, ana, "t = {t}, δ = {delta}");
+    }
+}

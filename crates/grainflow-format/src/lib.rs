@@ -28,6 +28,7 @@
 
 pub mod error;
 pub mod inspect;
+pub mod lees_edwards;
 pub mod partial;
 pub mod reader;
 pub mod view;

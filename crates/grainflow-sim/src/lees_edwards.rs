@@ -1,108 +1,9 @@
-//! Lees–Edwards periodic box: image offset, minimum image, wrapping, and a cell list whose
-//! rows across the sheared boundary are searched around x ∓ δ.
-//!
-//! Convention (schemas/grainflow/v1): the image of the box above (y + L_y) is shifted by +δ in
-//! x and moves with +γ̇ L_y in x, δ = (γ̇ L_y t) mod L_x with t = n·Δt computed from the step
-//! index (fixed stepping) or the accumulated time (adaptive stepping). A grain at (x, y) therefore has images at (x + k_x L_x + k_y δ, y + k_y L_y).
+//! The simulator's Lees–Edwards cell list, whose rows across the sheared boundary are searched
+//! around x ∓ δ. The box itself (offset, minimum image, wrapping) is the recording's contract
+//! and lives in [`grainflow_format::lees_edwards`], shared with the analysis; the time t of
+//! δ(t) is n·Δt from the step index (fixed stepping) or the accumulated time (adaptive).
 
-/// The simulation box.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LeesEdwardsBox {
-    /// Length along x (flow).
-    pub lx: f64,
-    /// Length along y (gradient).
-    pub ly: f64,
-    /// Shear rate γ̇ (0: plain periodic box).
-    pub shear_rate: f64,
-}
-
-/// Relative position of j's nearest image seen from i, with the image indices.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PairVector {
-    /// x component of r_j' − r_i.
-    pub dx: f64,
-    /// y component of r_j' − r_i.
-    pub dy: f64,
-    /// x image index of j.
-    pub image_x: i32,
-    /// y image index of j (±1 = across the sheared boundary).
-    pub image_y: i32,
-}
-
-impl LeesEdwardsBox {
-    /// Image offset δ = (γ̇ L_y t) mod L_x ∈ [0, L_x) at time `t`.
-    pub fn offset(&self, t: f64) -> f64 {
-        if self.shear_rate == 0.0 {
-            return 0.0;
-        }
-        let d = (self.shear_rate * self.ly * t).rem_euclid(self.lx);
-        // rem_euclid can round up to exactly lx for tiny negative inputs.
-        if d >= self.lx { 0.0 } else { d }
-    }
-
-    /// Velocity of the image above relative to the primary cell, γ̇ L_y (along x).
-    pub fn image_velocity(&self) -> f64 {
-        self.shear_rate * self.ly
-    }
-
-    /// Nearest image of (xj, yj) seen from (xi, yi) at offset `delta`. Valid for any positions
-    /// (not necessarily wrapped) as long as the true distance is below half the box.
-    #[inline]
-    pub fn pair_vector(&self, xi: f64, yi: f64, xj: f64, yj: f64, delta: f64) -> PairVector {
-        let dy0 = yj - yi;
-        let ky = nearest_image(dy0, self.ly);
-        let dy = dy0 + ky * self.ly;
-        let dx0 = xj - xi + ky * delta;
-        let kx = nearest_image(dx0, self.lx);
-        let dx = dx0 + kx * self.lx;
-        PairVector {
-            dx,
-            dy,
-            image_x: kx as i32,
-            image_y: ky as i32,
-        }
-    }
-
-    /// Wraps a position into the primary cell [0, L_x) × [0, L_y) at offset `delta`; returns the
-    /// number of times it crossed the sheared boundary upwards (the velocity must change by
-    /// −k γ̇ L_y in x).
-    #[inline]
-    pub fn wrap(&self, x: &mut f64, y: &mut f64, delta: f64) -> i32 {
-        let ky = (*y / self.ly).floor();
-        let mut k = 0;
-        if ky != 0.0 {
-            *y -= ky * self.ly;
-            if *y >= self.ly {
-                *y -= self.ly;
-            }
-            if *y < 0.0 {
-                *y = 0.0;
-            }
-            *x -= ky * delta;
-            k = ky as i32;
-        }
-        *x = x.rem_euclid(self.lx);
-        if *x >= self.lx {
-            *x = 0.0;
-        }
-        k
-    }
-}
-
-/// The integer k (as f64) that brings `d + k·l` into [−l/2, l/2]. Comparisons for the usual
-/// case |d| < 3l/2 (no division, no libm call: this sits in the pair search's inner loop), a
-/// rounded division otherwise.
-#[inline]
-fn nearest_image(d: f64, l: f64) -> f64 {
-    let a = d.abs();
-    if a <= 0.5 * l {
-        0.0
-    } else if a < 1.5 * l {
-        if d > 0.0 { -1.0 } else { 1.0 }
-    } else {
-        -(d / l).round()
-    }
-}
+pub use grainflow_format::lees_edwards::{LeesEdwardsBox, PairVector};
 
 /// A cell list over the primary cell with Lees–Edwards-aware neighbour search.
 ///
@@ -367,19 +268,5 @@ mod tests {
             close_pairs_cells(&bx, &x, &y, delta, 1.2),
             close_pairs_brute(&bx, &xw, &yw, delta, 1.2)
         );
-    }
-
-    #[test]
-    fn offset_is_periodic_and_in_range() {
-        let bx = LeesEdwardsBox {
-            lx: 10.0,
-            ly: 10.0,
-            shear_rate: 1.0,
-        };
-        assert_eq!(bx.offset(0.25), 2.5);
-        for t in [0.0, 0.999_999_999, 1.0, 12345.678, 1e9 + 0.3] {
-            let d = bx.offset(t);
-            assert!((0.0..10.0).contains(&d), "{t} -> {d}");
-        }
     }
 }

@@ -356,10 +356,9 @@ impl World {
 
     /// Fluctuating kinetic energy ½ Σ m |v − γ̇ (y − L_y/2) x̂|² of the current state.
     pub fn fluctuating_kinetic_energy(&self) -> f64 {
-        let (g, h) = (self.bx.shear_rate, 0.5 * self.bx.ly);
         let mut e = 0.0;
         for k in 0..self.x.len() {
-            let ux = self.vx[k] - g * (self.y[k] - h);
+            let ux = self.vx[k] - self.bx.affine_vx(self.y[k]);
             e += self.mass[k] * (ux * ux + self.vy[k] * self.vy[k]);
         }
         0.5 * e
@@ -367,10 +366,9 @@ impl World {
 
     /// Largest fluctuating speed max_k |v_k − γ̇ (y_k − L_y/2) x̂| of the current state.
     fn max_fluctuating_speed(&self) -> f64 {
-        let (g, h) = (self.bx.shear_rate, 0.5 * self.bx.ly);
         let mut m2 = 0.0f64;
         for k in 0..self.x.len() {
-            let ux = self.vx[k] - g * (self.y[k] - h);
+            let ux = self.vx[k] - self.bx.affine_vx(self.y[k]);
             m2 = m2.max(ux * ux + self.vy[k] * self.vy[k]);
         }
         m2.sqrt()

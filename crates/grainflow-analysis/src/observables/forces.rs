@@ -27,7 +27,7 @@ use rayon::prelude::*;
 
 use crate::error::{AnalysisError, Result};
 use crate::frames::{Batch, StepData};
-use crate::geometry::LeBox;
+use crate::geometry::LeesEdwardsBox;
 use crate::observable::{BatchValues, Finished, Observable, Scalar, SeriesSpec};
 use crate::options::{RunContext, WindowClock};
 
@@ -164,7 +164,7 @@ fn accumulate_sorted(
     s: &Scratch,
     bins: &Bins,
     acc: &mut [[f64; 2]],
-    bx: &LeBox,
+    bx: &LeesEdwardsBox,
     delta: f64,
 ) -> f64 {
     let (lx, ly) = (bx.lx, bx.ly);
@@ -207,13 +207,13 @@ fn accumulate_general(
     s: &Scratch,
     bins: &Bins,
     acc: &mut [[f64; 2]],
-    bx: &LeBox,
+    bx: &LeesEdwardsBox,
     delta: f64,
 ) -> f64 {
     let b = *bx;
     let min_image = move |dx0: f64, dy0: f64| {
-        let (dx, dy, _) = b.min_image(dx0, dy0, delta);
-        (dx, dy)
+        let p = b.min_image(dx0, dy0, delta);
+        (p.dx, p.dy)
     };
     let nf = s.xs.len();
     let mut f2 = 0.0;
