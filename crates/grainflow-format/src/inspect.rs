@@ -67,9 +67,17 @@ impl Inspection {
         }
     }
 
-    /// File bytes per recorded step.
+    /// Bytes of the readable part of the file (all of it if it was closed cleanly).
+    pub fn readable_bytes(&self) -> u64 {
+        self.truncation
+            .as_ref()
+            .map_or(self.file_bytes, |t| t.valid_bytes)
+    }
+
+    /// Readable bytes per readable step: a truncated file's unreadable tail (a chunk the writer
+    /// did not finish) is not counted against the steps before it.
     pub fn bytes_per_step(&self) -> f64 {
-        self.file_bytes as f64 / self.step_count.max(1) as f64
+        self.readable_bytes() as f64 / self.step_count.max(1) as f64
     }
 
     /// Uncompressed chunk bytes over compressed chunk bytes (1 for uncompressed files).

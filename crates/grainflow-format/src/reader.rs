@@ -87,8 +87,9 @@ impl std::fmt::Display for Truncation {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "recording was not closed cleanly: readable up to byte {} of {} ({})",
-            self.valid_bytes, self.file_bytes, self.reason
+            "recording was not closed cleanly: {}; its first {} of {} bytes (every complete \
+             chunk) are readable",
+            self.reason, self.valid_bytes, self.file_bytes
         )
     }
 }
@@ -257,11 +258,20 @@ impl Recording {
             let prefix = read_at(&self.file, &self.path, pos, RECORD_PREFIX)?;
             let opcode = prefix[0];
             let len = u64::from_le_bytes(prefix[1..9].try_into().unwrap_or_default());
+            // The MCAP writer starts a chunk with a placeholder length (all ones) and fills it
+            // in when the chunk is complete: that placeholder is a writer that stopped
+            // half-way through a chunk.
+            if opcode == op::CHUNK && len == u64::MAX {
+                break format!(
+                    "the writer stopped while writing the chunk at byte {pos} (the run was \
+                     killed, ran out of disk, or is still running)"
+                );
+            }
             let Some(end) = pos
                 .checked_add(RECORD_PREFIX)
                 .and_then(|p| p.checked_add(len))
             else {
-                break format!("record at byte {pos} declares an impossible length {len}");
+                break format!("the record at byte {pos} is damaged (its length field is {len})");
             };
             if end > self.file_bytes {
                 let what = if opcode == op::CHUNK {
@@ -270,7 +280,8 @@ impl Recording {
                     "record"
                 };
                 break format!(
-                    "the {what} at byte {pos} declares {len} bytes but only {} remain",
+                    "the file ends inside the {what} at byte {pos}, {} of its {len} bytes \
+                     present (cut short: an interrupted copy, or a full disk)",
                     self.file_bytes - pos - RECORD_PREFIX
                 );
             }

@@ -85,6 +85,44 @@ fn truncated_files_read_up_to_their_last_complete_chunk() {
     assert_eq!(readable_before, 120);
 }
 
+/// A killed writer leaves a chunk whose length is the MCAP writer's placeholder (all ones):
+/// reported as such, in a user's words, with honest bytes per step.
+#[test]
+fn a_chunk_the_writer_did_not_finish_is_named_as_such() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, _) = recording(dir.path(), 120, 10);
+    let bytes = std::fs::read(&path).unwrap();
+    let cut_path = dir.path().join("killed.mcap");
+    // Cut half-way: the scan stops at the start of the chunk the cut runs through.
+    std::fs::write(&cut_path, &bytes[..bytes.len() / 2]).unwrap();
+    let t = Recording::open(&cut_path)
+        .unwrap()
+        .truncation()
+        .cloned()
+        .unwrap();
+    assert!(t.reason.contains("the file ends inside the chunk"), "{t}");
+    let pos = t.valid_bytes as usize;
+    let mut killed = bytes[..bytes.len() / 2].to_vec();
+    assert_eq!(killed[pos], 0x06, "not a chunk record at {pos}");
+    killed[pos + 1..pos + 9].copy_from_slice(&u64::MAX.to_le_bytes());
+    std::fs::write(&cut_path, &killed).unwrap();
+    let rec = Recording::open(&cut_path).unwrap();
+    let t = rec.truncation().cloned().unwrap();
+    let msg = t.to_string();
+    assert!(
+        msg.contains("the writer stopped while writing the chunk at byte")
+            && !msg.contains("18446744073709551615"),
+        "{msg}"
+    );
+    let i = grainflow_format::Inspection::of(&rec);
+    assert_eq!(i.readable_bytes(), pos as u64);
+    assert_eq!(
+        i.bytes_per_step(),
+        pos as f64 / i.step_count as f64,
+        "bytes per step must leave out the unfinished chunk"
+    );
+}
+
 #[test]
 fn a_file_without_summary_reads_all_its_steps() {
     let dir = tempfile::tempdir().unwrap();

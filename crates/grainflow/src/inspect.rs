@@ -91,7 +91,12 @@ fn print_table(path: &std::path::Path, i: &Inspection) {
         "status",
         match &i.truncation {
             None => "closed cleanly (summary, indexes and CRCs present)".to_owned(),
-            Some(t) => format!("TRUNCATED: {t}"),
+            Some(t) => format!(
+                "TRUNCATED: {t}; {} complete steps (`grainflow simulate --resume {}` continues \
+                 a killed run)",
+                i.step_count,
+                path.display()
+            ),
         },
     );
     row("software", format!("{}, schema {}", i.software, i.schema));
@@ -151,6 +156,14 @@ fn print_table(path: &std::path::Path, i: &Inspection) {
     );
     row(
         "bytes/step",
-        format!("{:.0} (file bytes / recorded steps)", i.bytes_per_step()),
+        if i.truncation.is_some() {
+            format!(
+                "{:.0} (readable bytes / readable steps; the unreadable {} at the end not counted)",
+                i.bytes_per_step(),
+                mb(i.file_bytes - i.readable_bytes())
+            )
+        } else {
+            format!("{:.0} (file bytes / recorded steps)", i.bytes_per_step())
+        },
     );
 }
