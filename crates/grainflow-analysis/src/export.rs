@@ -30,7 +30,8 @@ pub struct Exported {
 /// Writes the `steps`, `grains` and `contacts` frames of the selected steps of `path`
 /// (selection and warm-up cut as in the analysis) into `dir`.
 pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result<Exported> {
-    let rec = Recording::open(path)?;
+    let mut rec = Recording::open(path)?;
+    rec.skip_damaged(opts.skip_damaged);
     let ctx = RunContext::new(&rec, opts)?;
     std::fs::create_dir_all(dir).map_err(AnalysisError::io(dir))?;
     let names = ["steps", "grains", "contacts"];
@@ -91,7 +92,7 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
     for (k, partial) in finished {
         partial.publish().map_err(AnalysisError::io(&files[k]))?;
     }
-    let warnings = rec
+    let mut warnings: Vec<String> = rec
         .truncation()
         .map(|t| {
             vec![format!(
@@ -99,6 +100,7 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
             )]
         })
         .unwrap_or_default();
+    warnings.extend(crate::run::damage_warnings(&rec));
     Ok(Exported {
         files,
         steps,

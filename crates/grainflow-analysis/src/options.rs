@@ -131,6 +131,9 @@ pub struct AnalysisOptions {
     pub selection: Selection,
     /// Also analyse the warm-up steps (index < `warmup_steps` of the header).
     pub include_warmup: bool,
+    /// Skip chunks that cannot be read (`grainflow_format::Recording::skip_damaged`) instead
+    /// of failing; every skipped chunk is named in a warning with the steps it held.
+    pub skip_damaged: bool,
     /// Radius of the disk around each grain for the pre-collisional velocity correlation, in σ
     /// (paper: 1.8).
     pub vcorr_radius: f64,
@@ -174,6 +177,7 @@ impl Default for AnalysisOptions {
         Self {
             selection: Selection::All,
             include_warmup: false,
+            skip_damaged: false,
             vcorr_radius: 1.8,
             vcorr_stride: 5,
             corr_bin: 0.1,

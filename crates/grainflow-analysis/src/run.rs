@@ -126,11 +126,25 @@ fn finite(v: Option<f64>) -> Option<f64> {
     v.filter(|x| x.is_finite())
 }
 
+/// One warning per chunk skipped as damaged, naming the steps lost (never a silent loss).
+pub fn damage_warnings(rec: &Recording) -> Vec<String> {
+    rec.skipped()
+        .iter()
+        .map(|d| {
+            format!(
+                "damaged chunk skipped (--skip-damaged): steps {}..={} lost; {d}",
+                d.steps.0, d.steps.1
+            )
+        })
+        .collect()
+}
+
 /// Analyses one recording.
 pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
     let t0 = Instant::now();
     opts.validate()?;
-    let rec = Recording::open(path)?;
+    let mut rec = Recording::open(path)?;
+    rec.skip_damaged(opts.skip_damaged);
     let ctx = RunContext::new(&rec, opts)?;
     let scene = rec.header().scene.clone().unwrap_or_default();
     let mut warnings = Vec::new();
@@ -215,6 +229,8 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
             what: format!("no steps could be read in {}", ctx.range),
         });
     }
+    drop(chunks);
+    warnings.extend(damage_warnings(&rec));
     let t_finish = Instant::now();
     let mut scalars: Vec<Scalar> = Vec::new();
     let mut tables = Vec::new();

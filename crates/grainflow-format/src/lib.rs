@@ -31,6 +31,7 @@ pub mod inspect;
 pub mod lees_edwards;
 pub mod partial;
 pub mod reader;
+pub mod verify;
 pub mod view;
 pub mod writer;
 
@@ -48,6 +49,7 @@ pub use error::{FormatError, Result};
 pub use inspect::Inspection;
 pub use partial::{PartialFile, partial_path, write_atomically};
 pub use reader::{Recording, StepRange, Truncation};
+pub use verify::{DamagedChunk, DataCrc, Verification};
 pub use view::{ContactsView, GrainsView, StepView, bitwise_eq};
 pub use writer::{Flushed, Publish, RecordingWriter, WriterOptions};
 

@@ -14,6 +14,7 @@ use crate::chunk::{
     parse_chunk_head, read_at,
 };
 use crate::error::{FormatError, Result};
+use crate::verify::DamagedChunk;
 use crate::{SCHEMA_MAJOR, proto};
 
 const MAGIC: &[u8] = mcap::MAGIC;
@@ -97,17 +98,23 @@ impl std::fmt::Display for Truncation {
 /// An opened recording: header decoded, chunk table built; steps are decoded on demand.
 #[derive(Debug)]
 pub struct Recording {
-    path: PathBuf,
-    file: File,
-    file_bytes: u64,
+    pub(crate) path: PathBuf,
+    pub(crate) file: File,
+    pub(crate) file_bytes: u64,
     header: proto::RunHeader,
     catalog: Catalog,
     /// Chunks in file order.
-    chunks: Vec<ChunkLoc>,
+    pub(crate) chunks: Vec<ChunkLoc>,
     truncation: Option<Truncation>,
     /// Step message count from the summary statistics (clean files only).
     step_count: Option<u64>,
     attachments: Vec<String>,
+    /// Offset of the DataEnd record (whose CRC covers every byte before it), if found.
+    pub(crate) data_end: Option<u64>,
+    /// Skip chunks that cannot be read instead of failing ([`Recording::skip_damaged`]).
+    skip_damaged: bool,
+    /// Chunks skipped so far.
+    skipped: std::sync::Mutex<Vec<DamagedChunk>>,
 }
 
 impl Recording {
@@ -140,6 +147,9 @@ impl Recording {
             truncation: None,
             step_count: None,
             attachments: Vec::new(),
+            data_end: None,
+            skip_damaged: false,
+            skipped: std::sync::Mutex::new(Vec::new()),
         };
         if !rec.read_summary()? {
             rec.scan()?;
@@ -172,6 +182,12 @@ impl Recording {
         };
         if summary_start == 0 || summary_start >= tail_at || summary_start < MAGIC.len() as u64 {
             return Ok(false);
+        }
+        // The DataEnd record (opcode, length 4, CRC) ends where the summary starts.
+        if let Some(at) = summary_start.checked_sub(RECORD_PREFIX + 4)
+            && read_at(&self.file, &self.path, at, 1)?.first() == Some(&op::DATA_END)
+        {
+            self.data_end = Some(at);
         }
         let summary = read_at(
             &self.file,
@@ -323,6 +339,9 @@ impl Recording {
                     }
                 }
                 op::DATA_END | op::FOOTER => {
+                    if opcode == op::DATA_END {
+                        self.data_end = Some(pos);
+                    }
                     break "the data section ends but the summary or footer is missing or damaged"
                         .to_owned();
                 }
@@ -476,7 +495,7 @@ impl Recording {
             .collect()
     }
 
-    fn decode(&self, loc: &ChunkLoc, range: StepRange) -> Result<DecodedChunk> {
+    pub(crate) fn decode(&self, loc: &ChunkLoc, range: StepRange) -> Result<DecodedChunk> {
         decode_chunk(
             &self.file,
             &self.path,
@@ -538,6 +557,29 @@ impl Recording {
             .unwrap_or_else(|| Err(self.empty_range(range)))
     }
 
+    /// From now on, reading steps skips a chunk that cannot be read (CRC mismatch, failed
+    /// decompression, undecodable messages) instead of failing, and keeps it in
+    /// [`skipped`](Self::skipped) so that the caller can say which steps were lost. Off by
+    /// default: data is never dropped silently.
+    pub fn skip_damaged(&mut self, on: bool) {
+        self.skip_damaged = on;
+    }
+
+    /// The chunks skipped so far (see [`skip_damaged`](Self::skip_damaged)), in the order met.
+    pub fn skipped(&self) -> Vec<DamagedChunk> {
+        self.skipped
+            .lock()
+            .map(|v| v.clone())
+            .unwrap_or_else(|p| p.into_inner().clone())
+    }
+
+    fn note_skipped(&self, d: DamagedChunk) {
+        match self.skipped.lock() {
+            Ok(mut v) => v.push(d),
+            Err(p) => p.into_inner().push(d),
+        }
+    }
+
     /// The last complete step of the file (`None` if it holds no step).
     pub fn last_step(&self) -> Result<Option<proto::Step>> {
         for loc in self.chunks.iter().rev() {
@@ -556,7 +598,7 @@ pub struct StepBatches<'a> {
     range: StepRange,
     chunks: VecDeque<ChunkLoc>,
     window: usize,
-    ready: VecDeque<Result<Vec<proto::Step>>>,
+    ready: VecDeque<(ChunkLoc, Result<Vec<proto::Step>>)>,
 }
 
 impl Iterator for StepBatches<'_> {
@@ -564,11 +606,19 @@ impl Iterator for StepBatches<'_> {
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {
-            if let Some(batch) = self.ready.pop_front() {
-                if batch.is_err() {
-                    self.chunks.clear();
+            if let Some((loc, batch)) = self.ready.pop_front() {
+                match batch {
+                    Err(e) if self.rec.skip_damaged && DamagedChunk::is_damage(&e) => {
+                        self.rec.note_skipped(DamagedChunk::new(&loc, &e));
+                        continue;
+                    }
+                    Err(e) => {
+                        self.chunks.clear();
+                        return Some(Err(e));
+                    }
+                    Ok(steps) if steps.is_empty() => continue,
+                    Ok(steps) => return Some(Ok(steps)),
                 }
-                return Some(batch);
             }
             if self.chunks.is_empty() {
                 return None;
@@ -578,17 +628,13 @@ impl Iterator for StepBatches<'_> {
                 .drain(..self.window.min(self.chunks.len()))
                 .collect();
             let (rec, range) = (self.rec, self.range);
-            let decode = |loc: &ChunkLoc| rec.decode(loc, range).map(|d| d.steps);
+            let decode = |loc: &ChunkLoc| (*loc, rec.decode(loc, range).map(|d| d.steps));
             let batches: Vec<_> = if take.len() == 1 {
                 take.iter().map(decode).collect()
             } else {
                 take.par_iter().map(decode).collect()
             };
-            self.ready.extend(
-                batches
-                    .into_iter()
-                    .filter(|b| b.as_ref().is_ok_and(|v| !v.is_empty()) || b.is_err()),
-            );
+            self.ready.extend(batches);
         }
     }
 }

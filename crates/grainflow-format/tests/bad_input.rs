@@ -230,6 +230,63 @@ fn a_corrupt_chunk_is_a_named_error_not_a_panic() {
     );
 }
 
+/// A flipped byte inside one chunk: opening still works (it reads no chunk), `verify` names
+/// the chunk with its steps and the data-section CRC mismatch, and a reader that skips damaged
+/// chunks reads every other step and says which it lost. A flipped byte in the DataEnd CRC
+/// itself is caught by `verify` too.
+#[test]
+fn verify_names_the_damaged_chunk_and_skipping_loses_only_its_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, steps) = recording(dir.path(), 60, 10);
+    let clean = Recording::open(&path).unwrap().verify().unwrap();
+    assert!(clean.is_ok(), "{clean:?}");
+    assert_eq!(clean.data_crc, grainflow_format::DataCrc::Matches);
+    let mut bytes = std::fs::read(&path).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x01;
+    let bad = dir.path().join("bad.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let mut rec = Recording::open(&bad).unwrap();
+    assert!(rec.truncation().is_none());
+    let v = rec.verify().unwrap();
+    assert!(!v.is_ok());
+    assert_eq!(v.damaged.len(), 1, "{v:?}");
+    let d = &v.damaged[0];
+    assert!(d.offset < mid as u64 && d.steps.1 - d.steps.0 == 9, "{d}");
+    assert!(
+        matches!(v.data_crc, grainflow_format::DataCrc::Mismatch { .. }),
+        "{v:?}"
+    );
+    // Without skipping: an error. With it: every step outside the damaged chunk, in order.
+    assert!(rec.steps(StepRange::all()).any(|s| s.is_err()));
+    rec.skip_damaged(true);
+    let read: Vec<_> = rec.steps(StepRange::all()).map(Result::unwrap).collect();
+    let lost = d.steps.0..=d.steps.1;
+    let expected: Vec<_> = steps.iter().filter(|s| !lost.contains(&s.step)).collect();
+    assert_eq!(read.len(), expected.len());
+    for (a, b) in expected.iter().zip(&read) {
+        assert_bitwise_eq(a, b);
+    }
+    assert_eq!(rec.skipped(), vec![d.clone()]);
+
+    // The stored data-section CRC flipped: no chunk is damaged, the CRC check says so.
+    let mut bytes = std::fs::read(&path).unwrap();
+    let summary_start = {
+        let f = &bytes[bytes.len() - 8 - 20..];
+        u64::from_le_bytes(f[..8].try_into().unwrap()) as usize
+    };
+    let data_end = summary_start - 13;
+    assert_eq!(bytes[data_end], 0x0F, "DataEnd opcode");
+    bytes[data_end + 9] ^= 0x80;
+    std::fs::write(&bad, &bytes).unwrap();
+    let v = Recording::open(&bad).unwrap().verify().unwrap();
+    assert!(v.damaged.is_empty());
+    assert!(
+        matches!(v.data_crc, grainflow_format::DataCrc::Mismatch { .. }),
+        "{v:?}"
+    );
+}
+
 #[test]
 fn huge_length_fields_do_not_allocate() {
     let dir = tempfile::tempdir().unwrap();

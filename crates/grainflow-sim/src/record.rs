@@ -19,7 +19,8 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use grainflow_format::{
-    Flushed, FormatError, Publish, Recording, RecordingWriter, StepRange, WriterOptions, proto,
+    DamagedChunk, Flushed, FormatError, Publish, Recording, RecordingWriter, StepRange,
+    WriterOptions, proto,
 };
 
 use crate::run::{Progress, RunError, RunSummary, emit_current, run_scene};
@@ -393,6 +394,9 @@ pub struct ResumeSummary {
     pub resumed_from: u64,
     /// Whether the recording had been truncated.
     pub was_truncated: bool,
+    /// The first damaged chunk, when a salvage ([`resume_with`] with `skip_damaged`) left it
+    /// and everything after it out.
+    pub damaged: Option<DamagedChunk>,
     /// Statistics of the continuation.
     pub run: RunSummary,
 }
@@ -550,7 +554,19 @@ pub fn resume(
     scene_toml: Option<&str>,
     progress: Option<&mut Progress>,
 ) -> Result<ResumeSummary, RecordError> {
-    let rec = Recording::open(path)?;
+    resume_with(path, scene_toml, progress, false)
+}
+
+/// [`resume`], and with `skip_damaged` a salvage: a recording with a damaged chunk (see
+/// `Recording::verify`) continues from the last step before its first damaged chunk; the steps
+/// from that chunk on are not in the resumed file ([`ResumeSummary::damaged`] names it).
+pub fn resume_with(
+    path: &Path,
+    scene_toml: Option<&str>,
+    progress: Option<&mut Progress>,
+    skip_damaged: bool,
+) -> Result<ResumeSummary, RecordError> {
+    let mut rec = Recording::open(path)?;
     let header = rec.header().clone();
     let bad = |what: String| RecordError::Resume {
         path: path.to_owned(),
@@ -577,16 +593,50 @@ pub fn resume(
         )));
     }
     let was_truncated = rec.truncation().is_some();
-    let last = rec.last_step()?;
-    let Some(last) = last else {
+    if rec.step_count() == 0 {
         // Not even the initial state: start over.
         drop(rec);
         let run = record_to_file(&scene, text, path, progress)?;
         return Ok(ResumeSummary {
             resumed_from: 0,
             was_truncated,
+            damaged: None,
             run,
         });
+    }
+    // Written under the temporary name and published only at the end: until then the old
+    // file holds every step it held. The readable steps are copied in order; the last one
+    // copied is the state the run continues from.
+    let writer =
+        RecordingWriter::create_with(path, &header, writer_options(&scene), Publish::AtFinish)?;
+    let mut sink = FileSink::for_file(writer)?;
+    let mut last: Option<proto::Step> = None;
+    // With skip_damaged the reader skips a damaged chunk (and notes it); the gap it leaves
+    // ends the copy: the run continues from the last step before the first damage.
+    rec.skip_damaged(skip_damaged);
+    let batches = rec.step_batches(StepRange::all(), 1);
+    'copy: for batch in batches {
+        for s in batch? {
+            let expected = last.as_ref().map_or(0, |l| l.step + 1);
+            if s.step != expected {
+                if !rec.skipped().is_empty() {
+                    break 'copy;
+                }
+                return Err(bad(format!(
+                    "step {expected} is missing (found {})",
+                    s.step
+                )));
+            }
+            sink.step(&StepView::of(&s))?;
+            last = Some(s);
+        }
+    }
+    let damaged = rec.skipped().into_iter().next();
+    drop(rec);
+    let Some(last) = last else {
+        return Err(bad(
+            "its first chunk of steps is damaged: nothing to continue from".into(),
+        ));
     };
     let g = last.grains.clone().unwrap_or_default();
     let c = last.contacts.clone().unwrap_or_default();
@@ -595,23 +645,6 @@ pub fn resume(
         .collect();
     let mut world = World::from_state(&scene, last.step, last.time, g.x, g.y, g.vx, g.vy, &warm)
         .map_err(|e| bad(format!("last step {} is not a valid state: {e}", last.step)))?;
-
-    // Written under the temporary name and published only at the end: until then the old
-    // file holds every step it held.
-    let writer =
-        RecordingWriter::create_with(path, &header, writer_options(&scene), Publish::AtFinish)?;
-    let mut sink = FileSink::for_file(writer)?;
-    for (expected, s) in (0u64..).zip(rec.steps(StepRange::new(0, last.step + 1))) {
-        let s = s?;
-        if s.step != expected {
-            return Err(bad(format!(
-                "step {expected} is missing (found {})",
-                s.step
-            )));
-        }
-        sink.step(&StepView::of(&s))?;
-    }
-    drop(rec);
     let progress = progress.map(|p| {
         p.watch_recording(
             sink.flushed(),
@@ -623,6 +656,7 @@ pub fn resume(
     Ok(ResumeSummary {
         resumed_from: last.step,
         was_truncated,
+        damaged,
         run,
     })
 }

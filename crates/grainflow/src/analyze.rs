@@ -78,6 +78,7 @@ impl AnalyzeArgs {
         let opts = AnalysisOptions {
             selection,
             include_warmup: self.select.include_warmup,
+            skip_damaged: self.select.skip_damaged,
             vcorr_radius: self.vcorr_radius,
             vcorr_stride: self.vcorr_stride,
             corr_bin: self.corr_bin,

@@ -25,6 +25,7 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
     let opts = AnalysisOptions {
         selection,
         include_warmup: args.select.include_warmup,
+        skip_damaged: args.select.skip_damaged,
         ..AnalysisOptions::default()
     };
     let ex = grainflow_analysis::export::export_parquet(&args.recording, &opts, &args.parquet)

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use grainflow_format::{Inspection, Recording};
+use grainflow_format::{DataCrc, Inspection, Recording, Verification};
 use serde_json::json;
 
 /// Arguments of `grainflow inspect`.
@@ -14,6 +14,11 @@ pub struct InspectArgs {
     /// Print one JSON object instead of the human-readable table.
     #[arg(long)]
     pub json: bool,
+    /// Also read every chunk (decompression, chunk CRC, every message) and check the CRC of
+    /// the whole data section; list the damaged chunks with their steps and byte offsets, and
+    /// exit with an error if any.
+    #[arg(long)]
+    pub verify: bool,
 }
 
 /// Runs `grainflow inspect`.
@@ -21,15 +26,77 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
     let rec = Recording::open(&args.recording)
         .with_context(|| format!("cannot inspect {}", args.recording.display()))?;
     let ins = Inspection::of(&rec);
+    let verification = if args.verify {
+        Some(
+            rec.verify()
+                .with_context(|| format!("cannot verify {}", args.recording.display()))?,
+        )
+    } else {
+        None
+    };
     if args.json {
-        outln!(
-            "{}",
-            serde_json::to_string_pretty(&to_json(&args.recording, &ins))?
-        );
+        let mut doc = to_json(&args.recording, &ins);
+        if let Some(v) = &verification {
+            doc["verify"] = verify_json(v);
+        }
+        outln!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         print_table(&args.recording, &ins);
+        if let Some(v) = &verification {
+            print_verification(v);
+        }
     }
-    Ok(())
+    match verification {
+        Some(v) if !v.is_ok() => anyhow::bail!(
+            "{} is damaged: {} of {} chunks cannot be read{} (`analyze`, `export` and `replay` \
+             read the rest with --skip-damaged; `simulate --resume --skip-damaged` continues \
+             from the last step before the first damaged chunk)",
+            args.recording.display(),
+            v.damaged.len(),
+            v.chunks,
+            if matches!(v.data_crc, DataCrc::Mismatch { .. }) {
+                ", and the data-section CRC does not match"
+            } else {
+                ""
+            }
+        ),
+        _ => Ok(()),
+    }
+}
+
+fn data_crc_text(c: DataCrc) -> String {
+    match c {
+        DataCrc::Matches => "matches".into(),
+        DataCrc::Mismatch { stored, computed } => {
+            format!("MISMATCH (stored {stored:#010x}, computed {computed:#010x})")
+        }
+        DataCrc::NotStored => "not stored by the writer".into(),
+        DataCrc::Absent => "absent (the file was not closed cleanly)".into(),
+    }
+}
+
+fn verify_json(v: &Verification) -> serde_json::Value {
+    json!({
+        "ok": v.is_ok(),
+        "chunks": v.chunks,
+        "data_crc": data_crc_text(v.data_crc),
+        "damaged": v.damaged.iter().map(|d| json!({
+            "offset": d.offset, "first_step": d.steps.0, "last_step": d.steps.1, "what": d.what,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+fn print_verification(v: &Verification) {
+    outln!(
+        "{:<12} {} chunks read, {} damaged; data-section CRC {}",
+        "verify",
+        v.chunks,
+        v.damaged.len(),
+        data_crc_text(v.data_crc)
+    );
+    for d in &v.damaged {
+        outln!("{:<12} {d}", "  damaged");
+    }
 }
 
 fn to_json(path: &std::path::Path, i: &Inspection) -> serde_json::Value {

@@ -45,6 +45,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         resume: None,
         overwrite: args.overwrite,
         force: args.force,
+        skip_damaged: false,
     })?;
     outln!("\n== analyse");
     let analysis = args.out.join("analysis");

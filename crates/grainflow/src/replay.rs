@@ -41,6 +41,10 @@ pub struct ReplayArgs {
     /// Window of the contact networks in strain (time units without shear); 0 = one step.
     #[arg(long, default_value_t = grainflow_analysis::options::NETWORK_WINDOW_DEFAULT)]
     pub network_window: f64,
+    /// Skip chunks that cannot be read (see `grainflow inspect --verify`), with a warning naming
+    /// the steps lost, instead of failing.
+    #[arg(long)]
+    pub skip_damaged: bool,
 }
 
 /// Grain colouring choices.
@@ -56,8 +60,9 @@ pub enum Colour {
 
 /// Runs `grainflow replay`.
 pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
-    let rec = Recording::open(&args.recording)
+    let mut rec = Recording::open(&args.recording)
         .with_context(|| format!("cannot replay {}", args.recording.display()))?;
+    rec.skip_damaged(args.skip_damaged);
     if let Some(t) = rec.truncation() {
         errln!(
             "warning: {}: {t}; replaying up to the truncation",
@@ -104,6 +109,9 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
         max_frames: args.max_frames,
     };
     let summary = grainflow_replay::replay(&rec, &target, &opts)?;
+    for w in grainflow_analysis::run::damage_warnings(&rec) {
+        errln!("warning: {}: {w}", args.recording.display());
+    }
     let how = if summary.auto_stride {
         format!(
             "stride {} (automatic: at most {} frames; set --stride to change)",

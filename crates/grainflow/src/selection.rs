@@ -17,6 +17,10 @@ pub struct SelectionArgs {
     /// Also use the warm-up steps flagged by the simulator (skipped by default).
     #[arg(long)]
     pub include_warmup: bool,
+    /// Skip chunks that cannot be read (see `grainflow inspect --verify`), with a warning naming
+    /// the steps lost, instead of failing.
+    #[arg(long)]
+    pub skip_damaged: bool,
 }
 
 impl SelectionArgs {

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 use grainflow_sim::budget::{self, human_bytes};
-use grainflow_sim::record::{record_to_file, resume};
+use grainflow_sim::record::{record_to_file, resume_with};
 use grainflow_sim::{DEFAULT_SCENE, Progress, ResolvedScene, RunSummary, Scene};
 
 /// Arguments of `grainflow simulate`.
@@ -31,6 +31,11 @@ pub struct SimulateArgs {
     /// Start even if the recording's estimated size exceeds the free space of its file system.
     #[arg(long)]
     pub force: bool,
+    /// With --resume: if a chunk of the recording is damaged (`grainflow inspect --verify`),
+    /// continue from the last step before the first damaged chunk; that chunk and every step
+    /// after it are left out of the resumed file.
+    #[arg(long, requires = "resume")]
+    pub skip_damaged: bool,
 }
 
 fn print_summary(s: &RunSummary, out: &Path) {
@@ -140,8 +145,17 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     };
 
     if let Some(rec) = &args.resume {
-        let r = resume(rec, scene_text.as_deref(), progress_ref)
+        let r = resume_with(rec, scene_text.as_deref(), progress_ref, args.skip_damaged)
             .with_context(|| format!("resuming {}", rec.display()))?;
+        if let Some(d) = &r.damaged {
+            errln!(
+                "warning: {}: {d}; resumed from step {}, the steps from {} on were left out \
+                 (--skip-damaged)",
+                rec.display(),
+                r.resumed_from,
+                d.steps.0
+            );
+        }
         outln!(
             "resumed from step {}{}",
             r.resumed_from,
