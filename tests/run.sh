@@ -15,3 +15,5 @@ cargo run --quiet -p grainflow-format --example interop_fixture -- "$target/inte
 # The committed sample recording, replayed by the replay's fixture test, read back the same way.
 .venv/bin/python tests/replay/check_rrd.py "$target/tmp/replay/sample.rrd" recordings/sample-nu080-e050.mcap \
     --frames 31 --series-points 301
+# Crash safety: SIGKILL at random moments and --resume each time ends byte-identical.
+tests/soak/kill_resume.sh

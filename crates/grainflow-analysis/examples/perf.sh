@@ -12,8 +12,8 @@ set -eu
 dir=$1
 old=${2:-}
 cd "$(dirname "$0")/../../.."
-CARGO_PROFILE_DEV_OPT_LEVEL=2 cargo build -q -p grainflow-analysis --example bench
-new=$(ls -t target/debug/examples/bench-* | grep -v '\.d$' | while read -r f; do
+CARGO_PROFILE_DEV_OPT_LEVEL=2 cargo build -q -p grainflow-analysis --example analysis_bench
+new=$(ls -t target/debug/examples/analysis_bench-* | grep -v '\.d$' | while read -r f; do
     if grep -q "decode+check" "$f"; then echo "$f"; break; fi; done)
 mkdir -p "$dir"
 [ -f "$dir/bench5k.mcap" ] || "$new" sim "$dir/bench5k.mcap" 5000

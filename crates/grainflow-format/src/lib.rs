@@ -51,7 +51,7 @@ pub use partial::{PartialFile, partial_path, write_atomically};
 pub use reader::{Recording, StepRange, Truncation};
 pub use verify::{DamagedChunk, DataCrc, Verification};
 pub use view::{ContactsView, GrainsView, StepView, bitwise_eq};
-pub use writer::{Flushed, Publish, RecordingWriter, WriterOptions};
+pub use writer::{Flushed, Publish, PublishGate, RecordingWriter, WriterOptions};
 
 /// Major version of the schema this crate writes and the only one it reads.
 pub const SCHEMA_MAJOR: u32 = 1;

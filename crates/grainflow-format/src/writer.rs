@@ -60,9 +60,24 @@ pub enum Publish {
     /// grows under its final name: a fresh run. A run that fails or is killed before its first
     /// chunk leaves an existing file at the destination untouched.
     FirstChunk,
-    /// Only at [`RecordingWriter::finish`]: a file that replaces one holding more than its
-    /// first chunk would (a resumed run copies the old steps, then continues).
+    /// Only at [`RecordingWriter::finish`] — unless moved earlier through
+    /// [`RecordingWriter::publish_gate`]: a file that replaces one holding more than its first
+    /// chunk would (a resumed run copies the old steps, then continues).
     AtFinish,
+}
+
+/// Moves the publication of a file recording written with [`Publish::AtFinish`]: a resumed run
+/// that has copied the old file's `n` steps calls [`after_steps`](Self::after_steps)`(n + 1)`,
+/// so that the file is published at the first flush holding a new step — a superset of the old
+/// file — and a resume killed later keeps its progress.
+#[derive(Clone, Debug)]
+pub struct PublishGate(Arc<AtomicU64>);
+
+impl PublishGate {
+    /// Publish at the first flush once at least `steps` steps are written.
+    pub fn after_steps(&self, steps: u64) {
+        self.0.store(steps.max(1), Ordering::Release);
+    }
 }
 
 /// Steps and bytes a file writer has handed to the operating system, updated at every flush
@@ -110,7 +125,8 @@ pub struct RecordingWriter<W: Write + Seek> {
 /// The file side of a recording written to a path.
 struct FileState {
     partial: PartialFile,
-    publish: Publish,
+    /// Publish at the first flush once this many steps are written (u64::MAX: at finish).
+    publish_at: Arc<AtomicU64>,
     /// The destination existed when the recording was created.
     replaces: bool,
     flushed: Arc<Flushed>,
@@ -139,7 +155,10 @@ impl RecordingWriter<BufWriter<File>> {
         w.file = Some(FileState {
             replaces: path.exists(),
             partial,
-            publish,
+            publish_at: Arc::new(AtomicU64::new(match publish {
+                Publish::FirstChunk => 1,
+                Publish::AtFinish => u64::MAX,
+            })),
             flushed: Arc::default(),
         });
         Ok(w)
@@ -148,6 +167,13 @@ impl RecordingWriter<BufWriter<File>> {
     /// Steps and bytes handed to the operating system so far (updated at every flush).
     pub fn flushed(&self) -> Option<Arc<Flushed>> {
         self.file.as_ref().map(|f| Arc::clone(&f.flushed))
+    }
+
+    /// The handle that moves this file's publication ([`PublishGate`]).
+    pub fn publish_gate(&self) -> Option<PublishGate> {
+        self.file
+            .as_ref()
+            .map(|f| PublishGate(Arc::clone(&f.publish_at)))
     }
 }
 
@@ -357,7 +383,7 @@ impl FileState {
         self.flushed
             .steps
             .store(u64::from(sequence), Ordering::Relaxed);
-        let due = finishing || (self.publish == Publish::FirstChunk && sequence > 0);
+        let due = finishing || u64::from(sequence) >= self.publish_at.load(Ordering::Acquire);
         if due && !self.partial.is_published() {
             let dest = self.partial.dest().to_owned();
             self.partial

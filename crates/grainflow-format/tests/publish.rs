@@ -122,3 +122,35 @@ fn publish_at_finish_keeps_the_old_file_until_the_end() {
         11
     );
 }
+
+#[test]
+fn a_publish_gate_publishes_at_the_first_flush_past_its_step_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let dest = dir.path().join("resumed.mcap");
+    std::fs::write(&dest, b"old").unwrap();
+    let s = steps(12);
+    let mut w =
+        RecordingWriter::create_with(&dest, &header(30), opts(2), Publish::AtFinish).unwrap();
+    let gate = w.publish_gate().unwrap();
+    // Six "copied" steps: three flushes, still unpublished.
+    for s in &s[..6] {
+        w.write_step(&StepView::of(s)).unwrap();
+    }
+    assert_eq!(std::fs::read(&dest).unwrap(), b"old");
+    // Publish once a seventh step is in a complete chunk.
+    gate.after_steps(7);
+    w.write_step(&StepView::of(&s[6])).unwrap();
+    assert_eq!(std::fs::read(&dest).unwrap(), b"old", "no flush yet");
+    w.write_step(&StepView::of(&s[7])).unwrap();
+    assert_eq!(entries(dir.path()), ["resumed.mcap"]);
+    let r = Recording::open(&dest).unwrap();
+    assert_eq!(r.last_step().unwrap().unwrap().step, 7);
+    drop(r);
+    for s in &s[8..] {
+        w.write_step(&StepView::of(s)).unwrap();
+    }
+    w.finish().unwrap();
+    let r = Recording::open(&dest).unwrap();
+    assert!(r.truncation().is_none());
+    assert_eq!(r.last_step().unwrap().unwrap().step, 11);
+}

@@ -6,8 +6,9 @@
 //! every recorded step holds. [`resume`] checks that the scene resolves to the header's scene,
 //! restarts the world from the last complete step, and writes a new complete recording (the
 //! readable steps copied, then the continuation) under the target's temporary name
-//! ([`grainflow_format::partial_path`]), renamed over it at the end ([`Publish::AtFinish`]): a
-//! resumed run that is killed or fails loses nothing the old file held.
+//! ([`grainflow_format::partial_path`]), renamed over it at the first complete chunk that holds
+//! a new step ([`grainflow_format::PublishGate`]): a resume that is killed or fails before that
+//! loses nothing the old file held, and one killed after it keeps its progress.
 
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
@@ -609,6 +610,7 @@ pub fn resume_with(
     // copied is the state the run continues from.
     let writer =
         RecordingWriter::create_with(path, &header, writer_options(&scene), Publish::AtFinish)?;
+    let gate = writer.publish_gate();
     let mut sink = FileSink::for_file(writer)?;
     let mut last: Option<proto::Step> = None;
     // With skip_damaged the reader skips a damaged chunk (and notes it); the gap it leaves
@@ -632,6 +634,12 @@ pub fn resume_with(
         }
     }
     let damaged = rec.skipped().into_iter().next();
+    // Everything readable is copied: from the first chunk holding a new step on, the new file
+    // holds more than the old one, so it replaces it then (a resume killed later keeps its
+    // progress).
+    if let (Some(gate), Some(l)) = (&gate, &last) {
+        gate.after_steps(l.step + 2);
+    }
     drop(rec);
     let Some(last) = last else {
         return Err(bad(

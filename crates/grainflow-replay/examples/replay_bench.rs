@@ -5,7 +5,7 @@
 //! frame, and where the time went.
 //!
 //! ```sh
-//! cargo run --release -p grainflow-replay --example bench -- REC.mcap [--repeat 3]
+//! cargo run --release -p grainflow-replay --example replay_bench -- REC.mcap [--repeat 3]
 //! ```
 
 use std::path::PathBuf;

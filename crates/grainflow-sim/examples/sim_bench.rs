@@ -1,5 +1,5 @@
 //! Throughput of the engine without recording:
-//! `cargo run --release -p grainflow-sim --example bench -- N NU E STRAIN [DT]`.
+//! `cargo run --release -p grainflow-sim --example sim_bench -- N NU E STRAIN [DT]`.
 //! Prints steps/s, grain-steps/s, contact updates/s, sweeps/step, wall s per unit strain and the
 //! largest overlap.
 use grainflow_sim::{NullSink, Scene, World, run_until};

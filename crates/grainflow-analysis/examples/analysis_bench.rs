@@ -1,5 +1,5 @@
 //! Analysis throughput (not a timed test). Run with
-//! `cargo run --release -p grainflow-analysis --example bench -- MODE ...`:
+//! `cargo run --release -p grainflow-analysis --example analysis_bench -- MODE ...`:
 //!
 //! - `synth PATH STEPS` writes a synthetic N = 1000 recording (2000 contacts per step);
 //! - `sim PATH STEPS` simulates and records N = 1000, ν = 0.8, e = 0.5 with grainflow-sim and
