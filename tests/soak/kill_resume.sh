@@ -43,6 +43,7 @@ sed -i "s/STRAIN/${SOAK_STRAIN:-4.0}/" "$work/scene.toml"
 "$gf" simulate "$work/scene.toml" --out "$work/reference.mcap" --quiet > /dev/null
 RANDOM="$seed"
 run="$work/run.mcap"
+recorded=0
 for ((k = 1; k <= kills; k++)); do
     if [[ -e "$run" ]]; then
         "$gf" simulate --resume "$run" --quiet > /dev/null 2>&1 &
@@ -50,13 +51,16 @@ for ((k = 1; k <= kills; k++)); do
         "$gf" simulate "$work/scene.toml" --out "$run" --quiet > /dev/null 2>&1 &
     fi
     pid=$!
-    # 0.05 … 1.5 s
+    # 0 … 1.5 s, plus the time a resume spends copying the steps already recorded (about a
+    # second per 3000 steps in the debug build), so that kills land after the copy as well.
     sleep "$(printf '0.%03d' $((RANDOM % 1000)))"
     sleep "0.$((RANDOM % 5))"
+    sleep "$((recorded / 3000))"
     kill -9 "$pid" 2> /dev/null || true
     wait "$pid" 2> /dev/null || true
     if [[ -e "$run" ]]; then
         state="$("$gf" inspect "$run" | sed -n 's/^steps *//p')"
+        recorded="${state%% *}"
     else
         state="no file yet"
     fi

@@ -81,6 +81,13 @@ pub const PROFILE: &str = "grainflow";
 pub const FILE_DESCRIPTOR_SET: &[u8] =
     include_bytes!(concat!(env!("OUT_DIR"), "/grainflow_v1.fds"));
 
+/// Decodes one `grainflow.v1.Step` message with the bulk column decoder the reader uses (the
+/// result equals prost's decoding of the same bytes); the error says why the bytes are not a
+/// step. For tools and the fuzz targets (`fuzz/`).
+pub fn decode_step_message(message: &[u8]) -> std::result::Result<proto::Step, String> {
+    decode::decode_step(message).map_err(|e| e.to_string())
+}
+
 /// The software string written into new headers, e.g. `grainflow 0.1.0`.
 pub fn software_version() -> String {
     format!("grainflow {}", env!("CARGO_PKG_VERSION"))

@@ -21,5 +21,7 @@ pub mod world;
 
 pub use run::{Progress, RunError, RunSummary, emit_current, run_scene, run_until};
 pub use scene::{DEFAULT_SCENE, ResolvedScene, Scene, SceneError};
-pub use sink::{FnSink, MemorySink, NullSink, OwnedStep, StepSink, StepView};
+pub use sink::{
+    ControlFlow, FnSink, MemorySink, NullSink, OwnedStep, RunEnd, StepSink, StepView, StopWhen,
+};
 pub use world::{SimError, World};

@@ -26,7 +26,7 @@ use grainflow_format::{
 
 use crate::run::{Progress, RunError, RunSummary, emit_current, run_scene};
 use crate::scene::{Activation, NORM_NAME, ResolvedScene, Scene, SceneError, Stepping};
-use crate::sink::{StepSink, StepView};
+use crate::sink::{ControlFlow, RunEnd, StepSink, StepView};
 use crate::world::{SimError, World};
 
 /// Errors of a recorded run.
@@ -203,6 +203,8 @@ pub struct McapSink<W: Write + Seek + Send + 'static> {
     failed: Arc<AtomicBool>,
     flushed: Option<Arc<Flushed>>,
     path: PathBuf,
+    /// How [`StepSink::finish`] closed the recording.
+    closed: Option<Closed<W>>,
 }
 
 impl<W: Write + Seek + Send + 'static> McapSink<W> {
@@ -239,25 +241,28 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
             failed,
             flushed: None,
             path,
+            closed: None,
         })
     }
 
-    /// Waits for the writer thread, writes the summary and returns the underlying sink.
-    pub fn finish(mut self) -> Result<W, FormatError> {
-        match self.join()? {
+    /// The underlying sink of a recording closed after a completed or stopped run (by
+    /// [`StepSink::finish`], or here if the sink was driven by hand): waits for the writer
+    /// thread, which writes the summary.
+    pub fn close(mut self) -> Result<W, FormatError> {
+        let closed = match self.closed.take() {
+            Some(c) => c,
+            None => self.join()?,
+        };
+        match closed {
             Closed::Done(w) => Ok(w),
             Closed::Failed { .. } => Err(self.thread_error("the recording was closed as failed")),
         }
     }
 
-    /// Closes the recording of a failed run ([`RecordingWriter::finish_failed`]): returns
-    /// whether the steps written are at the destination.
-    pub fn finish_failed(mut self) -> Result<bool, FormatError> {
-        self.failed.store(true, Ordering::Release);
-        match self.join()? {
-            Closed::Done(_) => Ok(true),
-            Closed::Failed { published } => Ok(published),
-        }
+    /// Whether the run failed before the recording's first complete chunk, so that an existing
+    /// file at the destination was left as it was ([`RecordingWriter::finish_failed`]).
+    pub fn kept_existing(&self) -> bool {
+        matches!(self.closed, Some(Closed::Failed { published: false }))
     }
 
     fn join(&mut self) -> Result<Closed<W>, FormatError> {
@@ -279,7 +284,7 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
 
 impl<W: Write + Seek + Send + 'static> StepSink for McapSink<W> {
     type Error = FormatError;
-    fn step(&mut self, s: &StepView<'_>) -> Result<(), FormatError> {
+    fn step(&mut self, s: &StepView<'_>) -> Result<ControlFlow<()>, FormatError> {
         let mut buf = self.spare.try_recv().unwrap_or_default();
         buf.clear();
         s.encode(&mut buf)?;
@@ -288,7 +293,7 @@ impl<W: Write + Seek + Send + 'static> StepSink for McapSink<W> {
             .as_ref()
             .is_some_and(|tx| tx.send((s.step, buf)).is_ok());
         if sent {
-            Ok(())
+            Ok(ControlFlow::Continue(()))
         } else {
             // The writer thread stopped: report its error.
             match self.join() {
@@ -296,6 +301,32 @@ impl<W: Write + Seek + Send + 'static> StepSink for McapSink<W> {
                 Ok(_) => Err(self.thread_error("the recording thread stopped early")),
             }
         }
+    }
+
+    /// Closes the recording: after a completed or stopped run, the summary is written and the
+    /// file published; after a failed one, the file is closed cleanly with every step up to the
+    /// failure, except that a run failing before its first complete chunk leaves an existing
+    /// file at the destination untouched ([`kept_existing`](Self::kept_existing)).
+    fn finish(&mut self, end: RunEnd) -> Result<(), FormatError> {
+        if self.closed.is_some() || self.writer.is_none() && end != RunEnd::Failed {
+            return Ok(());
+        }
+        if end != RunEnd::Failed {
+            self.closed = Some(self.join()?);
+            return Ok(());
+        }
+        self.failed.store(true, Ordering::Release);
+        let published = match self.join() {
+            Ok(Closed::Failed { published }) => published,
+            Ok(Closed::Done(_)) => true,
+            // The writer itself failed (a full disk, say) and removed its unpublished
+            // temporary file: an existing file at the destination is the old one.
+            Err(_) => {
+                !(self.flushed.as_ref().is_some_and(|f| !f.published()) && self.path.exists())
+            }
+        };
+        self.closed = Some(Closed::Failed { published });
+        Ok(())
     }
 }
 
@@ -309,40 +340,22 @@ impl<W: Write + Seek + Send + 'static> Drop for McapSink<W> {
     }
 }
 
-/// Runs `world` to the end of `scene` into `sink`, then closes the recording whether or not
-/// the run failed: a failed run leaves a cleanly closed file holding every step up to the
-/// failure, except that a run failing before its first complete chunk leaves an existing file
-/// at the destination untouched ([`RecordingWriter::finish_failed`]).
-fn run_and_finish<W: Write + Seek + Send + 'static>(
+/// Runs `world` to the end of `scene` into the recorder (an ordinary sink: the run closes it
+/// through [`StepSink::finish`], completed or failed) and turns a failure that left an existing
+/// file untouched into [`RecordError::KeptExisting`].
+fn run_recorded<W: Write + Seek + Send + 'static>(
     world: &mut World,
     scene: &ResolvedScene,
     mut sink: McapSink<W>,
     progress: Option<&mut Progress>,
-) -> Result<RunSummary, RecordError> {
-    let path = sink.path.clone();
-    let flushed = sink.flushed.clone();
+) -> Result<(RunSummary, W), RecordError> {
     match run_scene(world, scene, &mut sink, progress) {
-        Ok(summary) => {
-            sink.finish()?;
-            Ok(summary)
-        }
-        Err(e) => {
-            let e = RecordError::from(e);
-            let kept = match sink.finish_failed() {
-                Ok(published) => !published,
-                // The writer itself failed (a full disk, say) and removed its unpublished
-                // temporary file: an existing file at the destination is the old one.
-                Err(_) => flushed.is_some_and(|f| !f.published()) && path.exists(),
-            };
-            if kept {
-                Err(RecordError::KeptExisting {
-                    path,
-                    source: Box::new(e),
-                })
-            } else {
-                Err(e)
-            }
-        }
+        Ok(summary) => Ok((summary, sink.close()?)),
+        Err(e) if sink.kept_existing() => Err(RecordError::KeptExisting {
+            path: sink.path.clone(),
+            source: Box::new(e.into()),
+        }),
+        Err(e) => Err(e.into()),
     }
 }
 
@@ -357,7 +370,7 @@ pub fn record<W: Write + Seek + Send + 'static>(
     let writer = RecordingWriter::new(out, &run_header(scene, scene_toml), writer_options(scene))?;
     let mut sink = McapSink::new(writer)?;
     emit_current(&world, &mut sink)?;
-    let summary = run_and_finish(&mut world, scene, sink, progress)?;
+    let (summary, _) = run_recorded(&mut world, scene, sink, progress)?;
     Ok((summary, world))
 }
 
@@ -380,7 +393,7 @@ pub fn record_to_file(
             parent_dir(path),
         )
     });
-    run_and_finish(&mut world, scene, sink, progress)
+    run_recorded(&mut world, scene, sink, progress).map(|(summary, _)| summary)
 }
 
 /// The directory holding `path` (`""` for a bare file name: the working directory).
@@ -629,7 +642,8 @@ pub fn resume_with(
                     s.step
                 )));
             }
-            sink.step(&StepView::of(&s))?;
+            // The recorder never stops a run: its flow is always Continue.
+            let _ = sink.step(&StepView::of(&s))?;
             last = Some(s);
         }
     }
@@ -660,7 +674,7 @@ pub fn resume_with(
             parent_dir(path),
         )
     });
-    let run = run_and_finish(&mut world, &scene, sink, progress)?;
+    let (run, _) = run_recorded(&mut world, &scene, sink, progress)?;
     Ok(ResumeSummary {
         resumed_from: last.step,
         was_truncated,

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use grainflow_format::Flushed;
 
 use crate::scene::ResolvedScene;
-use crate::sink::{StepSink, StepView};
+use crate::sink::{RunEnd, StepSink, StepView};
 use crate::world::{SimError, World};
 
 /// Error of a run: from the engine or from the sink.
@@ -44,6 +44,8 @@ pub struct RunSummary {
     pub measured_steps: u64,
     /// Wall time of the run.
     pub wall: Duration,
+    /// The step after which the sink stopped the run, if it did.
+    pub stopped_at: Option<u64>,
 }
 
 impl RunSummary {
@@ -287,17 +289,25 @@ where
         p.start_step = world.step_index();
         p.start = start;
     }
-    while more(world) {
-        let r = world.step();
-        let v = world.view();
-        summary.record(&v, warmup_steps);
-        // The failed step is still handed to the sink, so a blow-up is recorded.
-        sink.step(&v).map_err(RunError::Sink)?;
-        r?;
-        if let Some(p) = progress.as_deref_mut() {
-            p.update(world, until, false);
-        }
-    }
+    sink.begin().map_err(RunError::Sink)?;
+    let r = steps_into(
+        world,
+        &more,
+        until,
+        warmup_steps,
+        sink,
+        &mut progress,
+        &mut summary,
+    );
+    let end = match (&r, summary.stopped_at) {
+        (Err(_), _) => RunEnd::Failed,
+        (Ok(()), Some(_)) => RunEnd::Stopped,
+        (Ok(()), None) => RunEnd::Completed,
+    };
+    // Told on failure too (the recorder closes its file); the run's error comes first.
+    let f = sink.finish(end).map_err(RunError::Sink);
+    r?;
+    f?;
     if let Some(p) = progress {
         p.update(world, until, true);
     }
@@ -305,7 +315,40 @@ where
     Ok(summary)
 }
 
+/// The step loop of [`run_while`].
+fn steps_into<S>(
+    world: &mut World,
+    more: &impl Fn(&World) -> bool,
+    until: u64,
+    warmup_steps: u64,
+    sink: &mut S,
+    progress: &mut Option<&mut Progress>,
+    summary: &mut RunSummary,
+) -> Result<(), RunError<S::Error>>
+where
+    S: StepSink,
+    S::Error: std::error::Error + 'static,
+{
+    while more(world) {
+        let r = world.step();
+        let v = world.view();
+        summary.record(&v, warmup_steps);
+        // The failed step is still handed to the sink, so a blow-up is recorded.
+        let flow = sink.step(&v).map_err(RunError::Sink)?;
+        r?;
+        if flow.is_break() {
+            summary.stopped_at = Some(v.step);
+            break;
+        }
+        if let Some(p) = progress.as_deref_mut() {
+            p.update(world, until, false);
+        }
+    }
+    Ok(())
+}
+
 /// Hands the current state of `world` to `sink` (the initial state of a fresh run).
 pub fn emit_current<S: StepSink>(world: &World, sink: &mut S) -> Result<(), S::Error> {
-    sink.step(&world.view())
+    // The initial state cannot stop a run that has not started.
+    sink.step(&world.view()).map(|_| ())
 }

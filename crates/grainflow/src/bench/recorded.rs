@@ -12,7 +12,9 @@ use anyhow::Result;
 use grainflow_analysis::{AnalysisOptions, analyze_run};
 use grainflow_format::RecordingWriter;
 use grainflow_sim::record::{McapSink, run_header, writer_options};
-use grainflow_sim::{FnSink, StepSink, StepView, World, run_until};
+use grainflow_sim::{
+    ControlFlow, FnSink, RunEnd, StepSink, StepView, World, emit_current, run_until,
+};
 use serde::{Deserialize, Serialize};
 
 use super::probe::Probe;
@@ -73,9 +75,15 @@ struct Tee<'a, S> {
 
 impl<S: StepSink> StepSink for Tee<'_, S> {
     type Error = S::Error;
-    fn step(&mut self, s: &StepView<'_>) -> Result<(), S::Error> {
+    fn begin(&mut self) -> Result<(), S::Error> {
+        self.rec.begin()
+    }
+    fn step(&mut self, s: &StepView<'_>) -> Result<ControlFlow<()>, S::Error> {
         self.probe.observe(s);
         self.rec.step(s)
+    }
+    fn finish(&mut self, end: RunEnd) -> Result<(), S::Error> {
+        self.rec.finish(end)
     }
 }
 
@@ -102,7 +110,7 @@ pub fn simulate_and_analyse(spec: &Spec, warmup: f64, names: &[&str]) -> Result<
             RecordingWriter::create(&path.0, &run_header(&scene, &text), writer_options(&scene))?;
         let t0 = Instant::now();
         let mut rec = McapSink::new(writer)?;
-        rec.step(&world.view())?;
+        emit_current(&world, &mut rec)?;
         let r = {
             let mut tee = Tee {
                 probe: &mut probe,
@@ -110,7 +118,10 @@ pub fn simulate_and_analyse(spec: &Spec, warmup: f64, names: &[&str]) -> Result<
             };
             run_until(&mut world, scene.total_steps, 0, &mut tee, None)
         };
-        rec.finish()?;
+        // The run closed the recording through the tee (failed runs included).
+        if r.is_ok() {
+            rec.close()?;
+        }
         seconds = t0.elapsed().as_secs_f64();
         if let Err(e) = r {
             failure = Some(format!("{e}"));

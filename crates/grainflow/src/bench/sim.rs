@@ -11,7 +11,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use grainflow_format::RecordingWriter;
 use grainflow_sim::record::{McapSink, run_header, writer_options};
-use grainflow_sim::{FnSink, NullSink, ResolvedScene, StepSink, StepView, World, run_until};
+use grainflow_sim::{FnSink, NullSink, ResolvedScene, StepView, World, emit_current, run_until};
 
 use super::Ctx;
 use super::plot::{self, Series};
@@ -228,9 +228,9 @@ fn record_run(
             o.compression_level = l;
             let writer = RecordingWriter::create(&path.0, &run_header(scene, text), o)?;
             let mut sink = McapSink::new(writer)?;
-            sink.step(&w.view())?;
+            emit_current(&w, &mut sink)?;
             run_until(&mut w, until, 0, &mut sink, None)?;
-            sink.finish()?;
+            sink.close()?;
         }
     }
     let wall = start.elapsed().as_secs_f64();
