@@ -457,97 +457,39 @@ fn first_difference(a: &proto::ResolvedScene, b: &proto::ResolvedScene) -> Optio
         solver,
         stepping,
     } = a;
-    fn show(x: impl std::fmt::Display, y: impl std::fmt::Display) -> Option<(String, String)> {
-        Some((x.to_string(), y.to_string()))
+    // (equal, field, scene keys, both values): the field's name is its identifier, so the
+    // two cannot disagree; `-` for fields whose values are too long to print.
+    macro_rules! field {
+        ($f:ident, $keys:expr) => {
+            (
+                *$f == b.$f,
+                stringify!($f),
+                $keys,
+                Some(($f.to_string(), b.$f.to_string())),
+            )
+        };
+        ($f:ident, $keys:expr, -) => {
+            (*$f == b.$f, stringify!($f), $keys, None)
+        };
     }
     let fields = [
-        (
-            *grain_count == b.grain_count,
-            "grain_count",
-            "grains.count",
-            show(grain_count, b.grain_count),
-        ),
-        (
-            *diameter == b.diameter,
-            "diameter",
-            "the [grains] size distribution or seed",
-            None,
-        ),
-        (
-            *mass == b.mass,
-            "mass",
-            "grains.areal_density or the size distribution",
-            None,
-        ),
-        (
-            *box_x == b.box_x,
-            "box_x",
-            "flow.packing_fraction or grains.count",
-            show(box_x, b.box_x),
-        ),
-        (
-            *box_y == b.box_y,
-            "box_y",
-            "flow.packing_fraction or grains.count",
-            show(box_y, b.box_y),
-        ),
-        (
-            *packing_fraction == b.packing_fraction,
-            "packing_fraction",
-            "flow.packing_fraction",
-            show(packing_fraction, b.packing_fraction),
-        ),
-        (
-            *restitution == b.restitution,
-            "restitution",
-            "flow.restitution",
-            show(restitution, b.restitution),
-        ),
-        (
-            *shear_rate == b.shear_rate,
-            "shear_rate",
-            "flow.shear_rate",
-            show(shear_rate, b.shear_rate),
-        ),
-        (*dt == b.dt, "dt", "time.dt", show(dt, b.dt)),
-        (*seed == b.seed, "seed", "seed", show(seed, b.seed)),
-        (
-            *total_steps == b.total_steps,
-            "total_steps",
-            "time.strain or time.duration",
-            show(total_steps, b.total_steps),
-        ),
-        (
-            *warmup_steps == b.warmup_steps,
-            "warmup_steps",
-            "time.warmup_strain or time.warmup_time",
-            show(warmup_steps, b.warmup_steps),
-        ),
-        (
-            *areal_density == b.areal_density,
-            "areal_density",
-            "grains.areal_density",
-            show(areal_density, b.areal_density),
-        ),
-        (
-            *size_distribution == b.size_distribution,
-            "size_distribution",
-            "grains.distribution and its parameters",
-            show(size_distribution, &b.size_distribution),
-        ),
-        (
-            *initial_temperature == b.initial_temperature,
-            "initial_temperature",
-            "flow.initial_temperature",
-            show(initial_temperature, b.initial_temperature),
-        ),
-        (*solver == b.solver, "solver", "the [solver] table", None),
-        (
-            *stepping == b.stepping,
-            "stepping",
-            "time.stepping, time.max_approach or the run length",
-            None,
-        ),
+        field!(grain_count, "grains.count"),
+        field!(diameter, "the [grains] size distribution or seed", -),
+        field!(mass, "grains.areal_density or the size distribution", -),
+        field!(box_x, "flow.packing_fraction or grains.count"),
+        field!(box_y, "flow.packing_fraction or grains.count"),
+        field!(packing_fraction, "flow.packing_fraction"),
+        field!(restitution, "flow.restitution"),
+        field!(shear_rate, "flow.shear_rate"),
+        field!(dt, "time.dt"),
+        field!(seed, "seed"),
+        field!(total_steps, "time.strain or time.duration"),
+        field!(warmup_steps, "time.warmup_strain or time.warmup_time"),
+        field!(areal_density, "grains.areal_density"),
+        field!(size_distribution, "grains.distribution and its parameters"),
+        field!(initial_temperature, "flow.initial_temperature"),
+        field!(solver, "the [solver] table", -),
+        field!(stepping, "time.stepping, time.max_approach or the run length", -),
     ];
     fields
         .into_iter()

@@ -3,19 +3,16 @@
 //! truncated and broken inputs. Every failure must be a clear message and exit code 1, never a
 //! panic; a truncated recording is analysed up to its cut with a warning.
 
+mod common;
+
+use common::grainflow;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use grainflow_analysis::polars::prelude::*;
 use grainflow_analysis::synthetic;
 use grainflow_format::{WriterOptions, proto};
-
-fn grainflow(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_grainflow"))
-        .args(args)
-        .output()
-        .expect("run grainflow")
-}
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

@@ -2,6 +2,10 @@
 //! the command finishes, writes its files and exits 0. The pipes are closed before the child
 //! starts, so every write it makes fails with EPIPE, deterministically.
 
+mod common;
+
+use common::small_scene;
+
 use std::process::{Command, Output};
 
 /// Runs grainflow with stdout (and stderr if `both`) connected to a pipe whose reader is
@@ -24,14 +28,11 @@ fn with_closed_pipes(args: &[&str], both: bool) -> Output {
     out
 }
 
-const SCENE: &str = "seed = 3\n[grains]\ncount = 40\n[flow]\npacking_fraction = 0.5\n\
-                     restitution = 0.5\n[time]\ndt = 1e-3\nstrain = 0.05\n";
-
 #[test]
 fn the_main_job_finishes_its_files_when_nobody_reads_its_output() {
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("s.toml");
-    std::fs::write(&scene, SCENE).unwrap();
+    std::fs::write(&scene, small_scene(0.05, "")).unwrap();
     let out = dir.path().join("out");
     for both in [false, true] {
         let _ = std::fs::remove_dir_all(&out);
@@ -64,7 +65,7 @@ fn inspect_and_simulate_exit_0_on_a_closed_stdout() {
     assert_eq!(r.status.code(), Some(0), "{r:?}");
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("s.toml");
-    std::fs::write(&scene, SCENE).unwrap();
+    std::fs::write(&scene, small_scene(0.05, "")).unwrap();
     let rec = dir.path().join("r.mcap");
     let r = with_closed_pipes(
         &[

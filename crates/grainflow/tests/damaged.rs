@@ -4,24 +4,19 @@
 //! --skip-damaged` continues from the last step before the damage, which regenerates the
 //! undamaged recording byte for byte (resume is bitwise identical to an uninterrupted run).
 
-use std::process::{Command, Output};
+mod common;
 
-fn grainflow(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_grainflow"))
-        .args(args)
-        .output()
-        .expect("running grainflow")
-}
-
-const SCENE: &str = "seed = 3\n[grains]\ncount = 40\n[flow]\npacking_fraction = 0.5\n\
-                     restitution = 0.5\n[time]\ndt = 1e-3\nstrain = 0.1\n\
-                     [record]\nflush_every_steps = 10\n";
+use common::{grainflow, small_scene};
 
 #[test]
 fn a_damaged_chunk_is_found_named_skipped_on_request_and_salvaged_by_resume() {
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("s.toml");
-    std::fs::write(&scene, SCENE).unwrap();
+    std::fs::write(
+        &scene,
+        small_scene(0.1, "[record]\nflush_every_steps = 10\n"),
+    )
+    .unwrap();
     let good = dir.path().join("good.mcap");
     let s = grainflow(&[
         "simulate",

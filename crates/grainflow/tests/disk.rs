@@ -3,15 +3,12 @@
 //! to replace or leaving a file that looks valid. Needs a tiny file system: a 1 MiB tmpfs,
 //! mounted when the test runs as root (skipped with a message otherwise).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn grainflow(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_grainflow"))
-        .args(args)
-        .output()
-        .expect("running grainflow")
-}
+use common::{entries, grainflow};
+
+use std::path::PathBuf;
+use std::process::Command;
 
 /// A mounted tmpfs, unmounted on drop.
 struct Tmpfs {
@@ -54,15 +51,6 @@ impl Drop for Tmpfs {
     fn drop(&mut self) {
         let _ = Command::new("umount").arg(&self.dir).status();
     }
-}
-
-fn entries(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
 }
 
 #[test]

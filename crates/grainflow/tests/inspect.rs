@@ -1,16 +1,12 @@
 //! `grainflow inspect` end to end: the binary on real files, clean, truncated and foreign.
 
+mod common;
+
+use common::grainflow;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use grainflow_format::{RecordingWriter, StepView, WriterOptions, proto};
-
-fn grainflow(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_grainflow"))
-        .args(args)
-        .output()
-        .expect("run grainflow")
-}
 
 fn write_recording(dir: &Path, steps: u64) -> PathBuf {
     let n = 10usize;

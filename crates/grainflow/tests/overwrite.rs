@@ -2,23 +2,15 @@
 //! (clear error naming it, suggesting --resume and --overwrite) and leave it byte-identical;
 //! `--overwrite` replaces it.
 
-use std::process::{Command, Output};
+mod common;
 
-fn grainflow(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_grainflow"))
-        .args(args)
-        .output()
-        .expect("running grainflow")
-}
-
-const SCENE: &str = "seed = 3\n[grains]\ncount = 40\n[flow]\npacking_fraction = 0.5\n\
-                     restitution = 0.5\n[time]\ndt = 1e-3\nstrain = 0.02\n";
+use common::{grainflow, small_scene};
 
 #[test]
 fn an_existing_recording_is_refused_and_kept_byte_identical() {
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("s.toml");
-    std::fs::write(&scene, SCENE).unwrap();
+    std::fs::write(&scene, small_scene(0.02, "")).unwrap();
     let rec = dir.path().join("keep.mcap");
     let (scene_s, rec_s) = (scene.to_str().unwrap(), rec.to_str().unwrap());
     let first = grainflow(&["simulate", scene_s, "--out", rec_s, "--quiet"]);
@@ -69,7 +61,7 @@ fn overwrite_with_a_scene_that_fails_to_start_keeps_the_old_file() {
     let bad = dir.path().join("bad.toml");
     std::fs::write(
         &bad,
-        SCENE.replace("packing_fraction = 0.5", "packing_fraction = 0.99"),
+        small_scene(0.02, "").replace("packing_fraction = 0.5", "packing_fraction = 0.99"),
     )
     .unwrap();
     let out = grainflow(&[
