@@ -334,7 +334,7 @@ fn parse_records(
             }
             op::SCHEMA | op::CHANNEL => {
                 let cat = out.catalog.get_or_insert_with(|| catalog.clone());
-                match mcap::parse_record(opcode, rec) {
+                match parse_record_checked(opcode, rec) {
                     Ok(mcap::records::Record::Schema { header, .. }) => {
                         cat.add_schema(header.id, &header.name, &header.encoding);
                     }
@@ -357,4 +357,79 @@ pub(crate) fn classify(topic: &str, encoding: &str, schema: &str) -> ChannelKind
         (crate::STEP_TOPIC, "protobuf", crate::STEP_SCHEMA) => ChannelKind::Step,
         _ => ChannelKind::Other,
     }
+}
+
+/// One field of an MCAP record's layout, for [`lengths_fit`].
+#[derive(Clone, Copy)]
+enum Field {
+    /// A fixed number of bytes.
+    Fixed(usize),
+    /// A u32 length, then that many bytes (strings, byte arrays).
+    Prefixed,
+    /// A u32 byte length, then string → string entries.
+    StrMap,
+    /// A u32 byte length, then entries of this many bytes each.
+    FixedMap(usize),
+    /// The rest of the record.
+    Rest,
+}
+
+/// Whether every length field of a record body fits inside the body: checked before the body
+/// goes to `mcap::parse_record`, which reserves a declared string length before reading it (a
+/// damaged length of 2 GB was an allocation of 2 GB; found by `fuzz/` target mcap_reader).
+/// Unknown opcodes are left to the parser (it does not allocate for them).
+fn lengths_fit(opcode: u8, body: &[u8]) -> bool {
+    use Field::{Fixed, FixedMap, Prefixed, Rest, StrMap};
+    let layout: &[Field] = match opcode {
+        op::HEADER => &[Prefixed, Prefixed],
+        op::SCHEMA => &[Fixed(2), Prefixed, Prefixed, Prefixed],
+        op::CHANNEL => &[Fixed(4), Prefixed, Prefixed, StrMap],
+        op::MESSAGE_INDEX => &[Fixed(2), FixedMap(16)],
+        op::CHUNK_INDEX => &[Fixed(32), FixedMap(10), Fixed(8), Prefixed, Fixed(16)],
+        op::ATTACHMENT => &[Fixed(16), Prefixed, Prefixed, Rest],
+        op::ATTACHMENT_INDEX => &[Fixed(40), Prefixed, Prefixed],
+        op::STATISTICS => &[Fixed(42), FixedMap(10)],
+        op::METADATA => &[Prefixed, StrMap],
+        op::METADATA_INDEX => &[Fixed(16), Prefixed],
+        _ => return true,
+    };
+    let mut c = Cursor::new(body);
+    for f in layout {
+        let ok = match *f {
+            Fixed(n) => c.take(n).is_some(),
+            Prefixed => c.u32().and_then(|n| c.take(n as usize)).is_some(),
+            StrMap => c.u32().and_then(|n| c.take(n as usize)).is_some_and(|m| {
+                let mut e = Cursor::new(m);
+                while e.pos < m.len() {
+                    for _ in 0..2 {
+                        if e.u32().and_then(|n| e.take(n as usize)).is_none() {
+                            return false;
+                        }
+                    }
+                }
+                true
+            }),
+            FixedMap(k) => c
+                .u32()
+                .and_then(|n| c.take(n as usize))
+                .is_some_and(|m| m.len() % k == 0),
+            Rest => return true,
+        };
+        if !ok {
+            return false;
+        }
+    }
+    true
+}
+
+/// `mcap::parse_record` behind [`lengths_fit`]: a damaged length is an error, not an
+/// allocation of what it declares.
+pub(crate) fn parse_record_checked(
+    opcode: u8,
+    body: &[u8],
+) -> std::result::Result<mcap::records::Record<'_>, String> {
+    if !lengths_fit(opcode, body) {
+        return Err("a length field runs past the end of the record".into());
+    }
+    mcap::parse_record(opcode, body).map_err(|e| e.to_string())
 }

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use crate::chunk::{
     Catalog, ChannelKind, ChunkLoc, Cursor, DecodedChunk, MAX_RECORD, RECORD_PREFIX, decode_chunk,
-    parse_chunk_head, read_at,
+    parse_chunk_head, parse_record_checked, read_at,
 };
 use crate::error::{FormatError, Result};
 use crate::verify::DamagedChunk;
@@ -216,7 +216,7 @@ impl Recording {
                     format!("summary record of {len} bytes overruns the summary"),
                 ));
             };
-            let record = mcap::parse_record(opcode, body)
+            let record = parse_record_checked(opcode, body)
                 .map_err(|e| self.corrupt(at, format!("summary record: {e}")))?;
             match record {
                 Record::Schema { header, .. } => {
@@ -318,7 +318,7 @@ impl Recording {
                 }
                 op::SCHEMA | op::CHANNEL | op::ATTACHMENT if len <= MAX_RECORD => {
                     let body = read_at(&self.file, &self.path, pos + RECORD_PREFIX, len)?;
-                    match mcap::parse_record(opcode, &body) {
+                    match parse_record_checked(opcode, &body) {
                         Ok(Record::Schema { header, .. }) => {
                             self.catalog
                                 .add_schema(header.id, &header.name, &header.encoding);
@@ -332,9 +332,15 @@ impl Recording {
                             );
                         }
                         Ok(Record::Attachment { header, .. }) => self.attachments.push(header.name),
-                        _ => {
+                        Ok(_) => {
                             return Err(self
                                 .corrupt(pos, "unreadable schema, channel or attachment record"));
+                        }
+                        Err(e) => {
+                            return Err(self.corrupt(
+                                pos,
+                                format!("unreadable schema, channel or attachment record: {e}"),
+                            ));
                         }
                     }
                 }

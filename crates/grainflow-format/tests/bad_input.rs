@@ -287,6 +287,41 @@ fn verify_names_the_damaged_chunk_and_skipping_loses_only_its_steps() {
     );
 }
 
+/// Found by the fuzz target mcap_reader: an attachment whose name declares ~1.95 GB inside a
+/// record of a few bytes made the `mcap` crate reserve the declared length (an out-of-memory
+/// abort under a 1.2 GB allocation limit). Now every length field is checked against its record
+/// first: a named error, no allocation.
+#[test]
+fn a_string_length_past_its_record_is_an_error_not_an_allocation() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fuzz/regressions/mcap_reader/oom-attachment-name-length.mcap");
+    let err = Recording::open(&path).unwrap_err().to_string();
+    assert!(
+        err.contains("a length field runs past the end of the record"),
+        "{err}"
+    );
+    // The same crafted by hand: an attachment record whose name length is u32::MAX − 1.
+    let dir = tempfile::tempdir().unwrap();
+    let (good, _) = recording(dir.path(), 10, 5);
+    let bytes = std::fs::read(&good).unwrap();
+    let mut body = Vec::new();
+    body.extend_from_slice(&0u64.to_le_bytes()); // log_time
+    body.extend_from_slice(&0u64.to_le_bytes()); // create_time
+    body.extend_from_slice(&(u32::MAX - 1).to_le_bytes()); // name length
+    body.extend_from_slice(b"x");
+    let mut crafted = bytes[..8].to_vec(); // magic
+    crafted.push(0x09); // attachment
+    crafted.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    crafted.extend_from_slice(&body);
+    let p = dir.path().join("crafted.mcap");
+    std::fs::write(&p, &crafted).unwrap();
+    let err = Recording::open(&p).unwrap_err().to_string();
+    assert!(
+        err.contains("a length field runs past the end of the record"),
+        "{err}"
+    );
+}
+
 #[test]
 fn huge_length_fields_do_not_allocate() {
     let dir = tempfile::tempdir().unwrap();
