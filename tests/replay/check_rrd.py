@@ -75,7 +75,15 @@ def main() -> None:
         if path == "/grains" and chunk.is_static:
             radii = np.array(column(chunk, "Points2D:radii").to_pylist()[0])
         elif path == "/grains":
+            names = chunk.to_record_batch().schema.names
+            if "strain" in names:
+                fail("strain is logged as a duration timeline (the viewer would show seconds)")
             steps = column(chunk, "step").to_pylist()
+            micro = column(chunk, "microstrain").to_pylist()
+            per_step = header.scene.shear_rate * header.scene.dt
+            for s, m in zip(steps, micro):
+                if m != round(s * per_step * 1e6):
+                    fail(f"step {s}: microstrain {m}, expected {round(s * per_step * 1e6)}")
             colours = column(chunk, "Points2D:colors").to_pylist()
             for s, c in zip(steps, colours):
                 frame_steps.add(s)

@@ -368,7 +368,7 @@ fn log_frame(
         .with_radii(widths)
         .with_colors([rerun::Color::from_rgb(30, 30, 30)]);
     stream.set_time_sequence("step", i64::try_from(sd.step).unwrap_or(i64::MAX));
-    stream.set_duration_secs("strain", sd.strain);
+    stream.set_time_sequence(MICROSTRAIN, microstrain(sd.strain));
     stream.log("grains", &grains)?;
     stream.log("grains/images", &images)?;
     stream.log("contacts", &chains)?;
@@ -405,6 +405,16 @@ fn network_colours(n: usize, recent: &VecDeque<(f64, Vec<u64>)>) -> Vec<rerun::C
         .collect()
 }
 
+/// The strain timeline: rerun's timelines are integer sequences or times, and strain is
+/// neither a time nor — as the viewer would label a duration — seconds; so it is logged as an
+/// integer, the strain in units of 10⁻⁶ (0.3 strain reads `#300000`).
+const MICROSTRAIN: &str = "microstrain";
+
+/// γ̇t × 10⁶, rounded (exact for any strain step ≥ 10⁻⁶).
+fn microstrain(strain: f64) -> i64 {
+    (strain * 1e6).round() as i64
+}
+
 fn rms(v: &[f64]) -> f64 {
     (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt()
 }
@@ -412,7 +422,8 @@ fn rms(v: &[f64]) -> f64 {
 fn log_series(stream: &RecordingStream, s: &Series) -> Result<(), ReplayError> {
     for (name, values) in series::NAMES.iter().zip(&s.values) {
         let steps = TimeColumn::new_sequence("step", s.step.iter().copied());
-        let strain = TimeColumn::new_duration_secs("strain", s.strain.iter().copied());
+        let strain =
+            TimeColumn::new_sequence(MICROSTRAIN, s.strain.iter().map(|&g| microstrain(g)));
         stream.send_columns(
             format!("series/{name}"),
             [steps, strain],
