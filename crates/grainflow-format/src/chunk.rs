@@ -366,12 +366,12 @@ enum Field {
     Fixed(usize),
     /// A u32 length, then that many bytes (strings, byte arrays).
     Prefixed,
+    /// A u64 length, then that many bytes (attachment data).
+    Prefixed64,
     /// A u32 byte length, then string → string entries.
     StrMap,
     /// A u32 byte length, then entries of this many bytes each.
     FixedMap(usize),
-    /// The rest of the record.
-    Rest,
 }
 
 /// Whether every length field of a record body fits inside the body: checked before the body
@@ -379,14 +379,16 @@ enum Field {
 /// damaged length of 2 GB was an allocation of 2 GB; found by `fuzz/` target mcap_reader).
 /// Unknown opcodes are left to the parser (it does not allocate for them).
 fn lengths_fit(opcode: u8, body: &[u8]) -> bool {
-    use Field::{Fixed, FixedMap, Prefixed, Rest, StrMap};
+    use Field::{Fixed, FixedMap, Prefixed, Prefixed64, StrMap};
     let layout: &[Field] = match opcode {
         op::HEADER => &[Prefixed, Prefixed],
         op::SCHEMA => &[Fixed(2), Prefixed, Prefixed, Prefixed],
         op::CHANNEL => &[Fixed(4), Prefixed, Prefixed, StrMap],
         op::MESSAGE_INDEX => &[Fixed(2), FixedMap(16)],
         op::CHUNK_INDEX => &[Fixed(32), FixedMap(10), Fixed(8), Prefixed, Fixed(16)],
-        op::ATTACHMENT => &[Fixed(16), Prefixed, Prefixed, Rest],
+        // The data, then its CRC: a record too short for them made `mcap::parse_record` slice
+        // out of bounds (a panic; found by the fuzz target mcap_reader).
+        op::ATTACHMENT => &[Fixed(16), Prefixed, Prefixed, Prefixed64, Fixed(4)],
         op::ATTACHMENT_INDEX => &[Fixed(40), Prefixed, Prefixed],
         op::STATISTICS => &[Fixed(42), FixedMap(10)],
         op::METADATA => &[Prefixed, StrMap],
@@ -398,6 +400,11 @@ fn lengths_fit(opcode: u8, body: &[u8]) -> bool {
         let ok = match *f {
             Fixed(n) => c.take(n).is_some(),
             Prefixed => c.u32().and_then(|n| c.take(n as usize)).is_some(),
+            Prefixed64 => c
+                .u64()
+                .and_then(|n| usize::try_from(n).ok())
+                .and_then(|n| c.take(n))
+                .is_some(),
             StrMap => c.u32().and_then(|n| c.take(n as usize)).is_some_and(|m| {
                 let mut e = Cursor::new(m);
                 while e.pos < m.len() {
@@ -413,7 +420,6 @@ fn lengths_fit(opcode: u8, body: &[u8]) -> bool {
                 .u32()
                 .and_then(|n| c.take(n as usize))
                 .is_some_and(|m| m.len() % k == 0),
-            Rest => return true,
         };
         if !ok {
             return false;
