@@ -320,6 +320,15 @@ fn a_string_length_past_its_record_is_an_error_not_an_allocation() {
         err.contains("a length field runs past the end of the record"),
         "{err}"
     );
+    // The second finding: an attachment record too short for its data and CRC made the mcap
+    // crate slice out of bounds (a panic on opening).
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fuzz/regressions/mcap_reader/panic-attachment-too-short.mcap");
+    let err = Recording::open(&path).unwrap_err().to_string();
+    assert!(
+        err.contains("a length field runs past the end of the record"),
+        "{err}"
+    );
 }
 
 #[test]
