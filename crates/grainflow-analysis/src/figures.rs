@@ -38,11 +38,32 @@ fn fig_err(path: &Path) -> impl Fn(String) -> AnalysisError + '_ {
 /// A named series of points.
 pub type Line = (String, Vec<(f64, f64)>);
 
+/// The plotted coordinates of a point: (x, y), or (x, log₁₀ y) on a log axis; `None` for a
+/// point that cannot be drawn (not finite, or y ≤ 0 on a log axis).
+fn plotted((x, y): (f64, f64), log_y: bool) -> Option<(f64, f64)> {
+    let y = if log_y {
+        if y > 0.0 { y.log10() } else { return None }
+    } else {
+        y
+    };
+    (x.is_finite() && y.is_finite()).then_some((x, y))
+}
+
+/// The axis range of values `lo..=hi`, padded so that points on the extremes are drawn whole
+/// (5 % of the span each side) and at least `min_span` wide, so that a near-constant series
+/// still gets distinct tick labels.
+fn padded(lo: f64, hi: f64, min_span: f64) -> (f64, f64) {
+    let span = (hi - lo).max(min_span);
+    let mid = 0.5 * (lo + hi);
+    let half = 0.5 * span * 1.1;
+    (mid - half, mid + half)
+}
+
+/// Plot ranges in plotted coordinates ([`plotted`]).
 fn bounds(lines: &[Line], log_y: bool) -> Option<((f64, f64), (f64, f64))> {
     let pts: Vec<(f64, f64)> = lines
         .iter()
-        .flat_map(|l| l.1.iter().copied())
-        .filter(|(x, y)| x.is_finite() && y.is_finite() && (!log_y || *y > 0.0))
+        .flat_map(|l| l.1.iter().filter_map(|&p| plotted(p, log_y)))
         .collect();
     if pts.is_empty() {
         return None;
@@ -54,25 +75,158 @@ fn bounds(lines: &[Line], log_y: bool) -> Option<((f64, f64), (f64, f64))> {
         y0 = y0.min(y);
         y1 = y1.max(y);
     }
-    if x1 <= x0 {
-        x0 -= 0.5;
-        x1 += 0.5;
-    }
-    if log_y {
-        y0 *= 0.8;
-        y1 *= 1.25;
-        if y1 <= y0 {
-            y1 = y0 * 10.0;
-        }
+    let x_min_span = if x1 > x0 {
+        0.0
     } else {
-        let pad = ((y1 - y0) * 0.05).max(1e-12 * y1.abs().max(1.0));
-        y0 -= pad;
-        y1 += pad;
-    }
-    Some(((x0, x1), (y0, y1)))
+        1e-3 * x0.abs().max(1.0)
+    };
+    // Linear y: at least 0.2 % of the value, so ±10⁻¹² noise on a constant does not become
+    // ten identical tick labels; log y: at least half a decade.
+    let y_min_span = if log_y {
+        0.5
+    } else {
+        2e-3 * y0.abs().max(y1.abs()).max(1e-300)
+    };
+    Some((padded(x0, x1, x_min_span), padded(y0, y1, y_min_span)))
 }
 
-/// Draws lines (with markers when `points`) into a PNG; nothing is drawn for empty data.
+/// A tick label for `v` on an axis spanning `span`: as many decimals as the span needs
+/// (a tenth of it resolved), scientific notation for very large or small magnitudes.
+fn tick_label(v: f64, span: f64) -> String {
+    let step = (span / 10.0).abs().max(f64::MIN_POSITIVE);
+    let a = v.abs();
+    if v == 0.0 || a < 0.5 * step {
+        return "0".to_owned();
+    }
+    if !(1e-3..1e5).contains(&a) {
+        // Significant digits: enough to tell neighbours one step apart.
+        let digits = ((a / step).log10().ceil().max(0.0) as usize).min(6);
+        return format!("{v:.digits$e}");
+    }
+    let decimals = (-step.log10()).ceil().max(0.0) as usize;
+    format!("{v:.decimals$}")
+}
+
+/// A tick label of a log axis at plotted value `v` (= log₁₀ of the value).
+fn log_tick_label(v: f64) -> String {
+    let value = 10f64.powf(v);
+    let a = value.abs();
+    if !(1e-3..1e5).contains(&a) {
+        return format!("{value:.1e}");
+    }
+    // Three significant digits, trailing zeros dropped.
+    let decimals = (2 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{value:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    } else {
+        s
+    }
+}
+
+/// What [`draw_lines`] drew: the plot rectangle in pixels and the tick labels of each axis
+/// (for the figure checks).
+#[derive(Debug, Default)]
+pub struct Drawn {
+    /// Pixel ranges (x, y) of the plotting area.
+    pub plot: (std::ops::Range<i32>, std::ops::Range<i32>),
+    /// The x tick labels drawn.
+    pub x_labels: Vec<String>,
+    /// The y tick labels drawn.
+    pub y_labels: Vec<String>,
+}
+
+/// Draws lines (with markers when `points`) on `root`. On a log y axis the values are plotted as
+/// log₁₀ y with labels in y. Lines are 1 px wide: wider lines escape the plot area in plotters
+/// 0.3 (its issue #549). `None` when there is nothing to draw.
+pub fn draw_lines<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    lines: &[Line],
+    log_y: bool,
+    points: bool,
+) -> std::result::Result<Option<Drawn>, String> {
+    register_font();
+    let Some(((x0, x1), (y0, y1))) = bounds(lines, log_y) else {
+        return Ok(None);
+    };
+    let err = |x: &dyn std::fmt::Display| x.to_string();
+    root.fill(&WHITE).map_err(|x| err(&x))?;
+    let x_labels = std::cell::RefCell::new(Vec::new());
+    let y_labels = std::cell::RefCell::new(Vec::new());
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|x| err(&x))?;
+    let (xspan, yspan) = (x1 - x0, y1 - y0);
+    let fx = |v: &f64| {
+        let l = tick_label(*v, xspan);
+        x_labels.borrow_mut().push(l.clone());
+        l
+    };
+    let fy = |v: &f64| {
+        let l = if log_y {
+            log_tick_label(*v)
+        } else {
+            tick_label(*v, yspan)
+        };
+        y_labels.borrow_mut().push(l.clone());
+        l
+    };
+    chart
+        .configure_mesh()
+        .x_desc(xlabel)
+        .y_desc(if log_y && !ylabel.is_empty() {
+            format!("{ylabel} (log scale)")
+        } else {
+            ylabel.to_owned()
+        })
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
+        .x_labels(8)
+        .y_labels(8)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|x| err(&x))?;
+    for (k, (name, pts)) in lines.iter().enumerate() {
+        let color = Palette99::pick(k).to_rgba();
+        let pts: Vec<(f64, f64)> = pts.iter().filter_map(|&p| plotted(p, log_y)).collect();
+        chart
+            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(1)))
+            .map_err(|x| err(&x))?
+            .label(name.as_str())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+        if points {
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                .map_err(|x| err(&x))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(|x| err(&x))?;
+    let plot = chart.plotting_area().get_pixel_range();
+    drop(chart);
+    Ok(Some(Drawn {
+        plot,
+        x_labels: x_labels.into_inner(),
+        y_labels: y_labels.into_inner(),
+    }))
+}
+
+/// Draws lines (with markers when `points`) into a PNG ([`draw_lines`]); nothing is written for
+/// empty data. The file appears atomically ([`PartialFile`]).
 pub fn line_chart(
     path: &Path,
     title: &str,
@@ -82,70 +236,14 @@ pub fn line_chart(
     log_y: bool,
     points: bool,
 ) -> Result<bool> {
-    register_font();
-    let Some(((x0, x1), (y0, y1))) = bounds(lines, log_y) else {
-        return Ok(false);
-    };
     let e = fig_err(path);
     let partial = PartialFile::new(path);
-    // Owned, so that the drawing areas borrow it and not `partial`, which publish consumes.
+    // Owned, so that the drawing area borrows it and not `partial`, which publish consumes.
     let tmp = partial.path().to_owned();
     let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-    let mut b = ChartBuilder::on(&root);
-    b.caption(title, ("sans-serif", 22))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(80);
-    macro_rules! draw {
-        ($chart:expr) => {{
-            let mut chart = $chart;
-            chart
-                .configure_mesh()
-                .x_desc(xlabel)
-                .y_desc(ylabel)
-                .label_style(("sans-serif", 14))
-                .draw()
-                .map_err(|x| e(x.to_string()))?;
-            for (k, (name, pts)) in lines.iter().enumerate() {
-                let color = Palette99::pick(k).to_rgba();
-                let pts: Vec<(f64, f64)> = pts
-                    .iter()
-                    .copied()
-                    .filter(|(x, y)| x.is_finite() && y.is_finite() && (!log_y || *y > 0.0))
-                    .collect();
-                chart
-                    .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                    .map_err(|x| e(x.to_string()))?
-                    .label(name.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
-                if points {
-                    chart
-                        .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
-                        .map_err(|x| e(x.to_string()))?;
-                }
-            }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .draw()
-                .map_err(|x| e(x.to_string()))?;
-        }};
-    }
-    if log_y {
-        draw!(
-            b.build_cartesian_2d(x0..x1, (y0..y1).log_scale())
-                .map_err(|x| e(x.to_string()))?
-        );
-    } else {
-        draw!(
-            b.build_cartesian_2d(x0..x1, y0..y1)
-                .map_err(|x| e(x.to_string()))?
-        );
+    let drawn = draw_lines(&root, title, xlabel, ylabel, lines, log_y, points).map_err(&e)?;
+    if drawn.is_none() {
+        return Ok(false);
     }
     root.present().map_err(|x| e(x.to_string()))?;
     drop(root);
@@ -724,5 +822,125 @@ mod tests {
         assert!(in_hull(&h, 0.5, 0.5, 1.0, 1.0));
         assert!(in_hull(&h, 1.0, 0.5, 1.0, 1.0));
         assert!(!in_hull(&h, 1.1, 0.5, 1.0, 1.0));
+    }
+}
+
+#[cfg(test)]
+mod figure_checks {
+    //! Every line-figure kind drawn on synthetic data into a buffer: no pixel of a series colour
+    //! outside the plot rectangle (plotters' wide lines escaped it: issue #549), and at least
+    //! three distinct tick labels on each axis, at any range — wild oscillations, a constant with
+    //! 10⁻¹² noise, many decades on a log axis, a single point.
+    use super::*;
+
+    fn check(name: &str, lines: &[Line], log_y: bool, points: bool) {
+        let (w, h) = SIZE;
+        let mut buf = vec![0u8; (w * h * 3) as usize];
+        let drawn = {
+            let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
+            let d = draw_lines(&root, name, "x", "y", lines, log_y, points)
+                .unwrap()
+                .unwrap();
+            root.present().unwrap();
+            d
+        };
+        let colours: Vec<(u8, u8, u8)> = (0..lines.len())
+            .map(|k| Palette99::pick(k).to_rgba().rgb())
+            .collect();
+        let (xr, yr) = &drawn.plot;
+        let mut outside = 0;
+        for py in 0..h as i32 {
+            for px in 0..w as i32 {
+                if xr.contains(&px) && yr.contains(&py) {
+                    continue;
+                }
+                let i = ((py as u32 * w + px as u32) * 3) as usize;
+                let c = (buf[i], buf[i + 1], buf[i + 2]);
+                if colours.contains(&c) {
+                    outside += 1;
+                }
+            }
+        }
+        assert_eq!(
+            outside, 0,
+            "{name}: {outside} series pixels outside the plot"
+        );
+        for (axis, labels) in [("x", &drawn.x_labels), ("y", &drawn.y_labels)] {
+            let mut distinct = labels.clone();
+            distinct.sort();
+            distinct.dedup();
+            assert!(
+                distinct.len() >= 3,
+                "{name}: {axis} ticks {labels:?} (fewer than three distinct labels)"
+            );
+            for l in labels {
+                assert!(l.len() <= 9, "{name}: {axis} tick label {l:?} too long");
+            }
+        }
+    }
+
+    fn series(n: usize, f: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
+        (0..n)
+            .map(|k| {
+                let x = 0.5 + 1.5 * k as f64 / (n - 1) as f64;
+                (x, f(x))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn line_figures_stay_in_their_plot_and_have_legible_ticks() {
+        // The time series: wild oscillations and spikes, three lines.
+        // Random values, so that neighbouring segments meet at acute angles (where the joins
+        // of wide lines overshoot).
+        let mut s = 7u64;
+        let mut noise = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let random: Vec<f64> = (0..1500).map(|_| 200.0 * noise().powi(4)).collect();
+        let spikes: Vec<Line> = vec![
+            (
+                "a".into(),
+                series(1500, |x| {
+                    random[((x - 0.5) / 1.5 * 1499.0).round() as usize]
+                }),
+            ),
+            ("b".into(), series(1500, |x| 2.0 + (50.0 * x).cos())),
+            ("c".into(), series(1500, |_| 0.0)),
+        ];
+        check("spikes", &spikes, false, false);
+        // A constant with 10⁻¹² noise (fig. 4's velocity correlation of one run).
+        let flat: Vec<Line> = vec![("v".into(), series(5, |x| 0.19128 + 1e-12 * (7.0 * x).sin()))];
+        check("near-constant", &flat, false, true);
+        // Many decades on a log axis (temperature and C(ℓ)), with non-positive values dropped.
+        let decades: Vec<Line> = vec![
+            ("up".into(), series(300, |x| 10f64.powf(4.0 * x - 3.0))),
+            (
+                "down".into(),
+                series(300, |x| 1e-5 * (1.0 + (9.0 * x).sin())),
+            ),
+        ];
+        check("decades", &decades, true, true);
+        // A single point per series (one run in a cross-run figure), on both kinds of axis.
+        let single: Vec<Line> = vec![
+            ("one".into(), vec![(0.8, 42.0)]),
+            ("two".into(), vec![(0.8, 3.0)]),
+        ];
+        check("single point", &single, false, true);
+        check("single point, log", &single, true, true);
+    }
+
+    #[test]
+    fn tick_labels_resolve_their_axis() {
+        assert_eq!(tick_label(0.19128, 1e-3), "0.1913");
+        assert_eq!(tick_label(200.0, 200.0), "200");
+        assert_eq!(tick_label(0.0, 5.0), "0");
+        assert_eq!(log_tick_label(-5.0), "1.0e-5");
+        assert_eq!(log_tick_label(1.0), "10");
+        assert_eq!(log_tick_label(0.5), "3.16");
+        assert_eq!(log_tick_label(-1.0), "0.1");
     }
 }
