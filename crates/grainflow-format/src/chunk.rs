@@ -383,6 +383,9 @@ fn lengths_fit(opcode: u8, body: &[u8]) -> bool {
     let layout: &[Field] = match opcode {
         op::HEADER => &[Prefixed, Prefixed],
         op::SCHEMA => &[Fixed(2), Prefixed, Prefixed, Prefixed],
+        // Times, uncompressed size and CRC, the compression's name, the records (a chunk in a
+        // summary section reached the parser's string allocation; third fuzz finding).
+        op::CHUNK => &[Fixed(28), Prefixed, Prefixed64],
         op::CHANNEL => &[Fixed(4), Prefixed, Prefixed, StrMap],
         op::MESSAGE_INDEX => &[Fixed(2), FixedMap(16)],
         op::CHUNK_INDEX => &[Fixed(32), FixedMap(10), Fixed(8), Prefixed, Fixed(16)],

@@ -329,6 +329,15 @@ fn a_string_length_past_its_record_is_an_error_not_an_allocation() {
         err.contains("a length field runs past the end of the record"),
         "{err}"
     );
+    // The third: a chunk record in the summary section whose compression name declares
+    // ~1.7 GB.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fuzz/regressions/mcap_reader/oom-summary-chunk-compression-length.mcap");
+    let err = Recording::open(&path).unwrap_err().to_string();
+    assert!(
+        err.contains("a length field runs past the end of the record"),
+        "{err}"
+    );
 }
 
 #[test]
