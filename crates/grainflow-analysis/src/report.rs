@@ -155,6 +155,22 @@ pub const SCENE_COLUMNS: &[(&str, &str, &str)] = &[
 pub const UNITS_LEGEND: &str = "units: σ = mean grain diameter, m = mass unit (areal density × σ²), \
      t = the scene's time unit (1/γ̇ for γ̇ = 1); so m/t² is a 2D stress, not metres per second squared";
 
+/// The unit symbols of the summary's columns: (symbol, quantity, meaning), the last rows of
+/// `columns.csv`.
+pub const UNIT_SYMBOLS: [(&str, &str, &str); 3] = [
+    ("σ", "length", "the number-weighted mean grain diameter"),
+    (
+        "m",
+        "mass",
+        "areal density × σ² (a grain's mass is ρ π D²/4)",
+    ),
+    (
+        "t",
+        "time",
+        "the scene's time unit, in which γ̇ is given (1/γ̇ for γ̇ = 1)",
+    ),
+];
+
 /// Files written by [`AnalysisReport::write`].
 #[derive(Debug, Clone, Default)]
 pub struct Written {
@@ -334,7 +350,14 @@ impl AnalysisReport {
         })?;
         w.files.push(p);
         let p = out_dir.join("columns.csv");
-        let cols = self.columns();
+        // The columns, then what their unit symbols mean (docs/units.md), as rows named
+        // `unit:SYMBOL` that match no column.
+        let mut cols = self.columns();
+        cols.extend(
+            UNIT_SYMBOLS
+                .iter()
+                .map(|(a, b, c)| (format!("unit:{a}"), (*b).to_owned(), (*c).to_owned())),
+        );
         let mut df = DataFrame::new(
             cols.len(),
             vec![

@@ -1106,6 +1106,10 @@ fn report_writes_tables_and_figures() {
         df.column("first_step").unwrap().u64().unwrap().get(0),
         Some(5)
     );
+    let cols = std::fs::read_to_string(out.join("columns.csv")).unwrap();
+    for symbol in ["unit:σ", "unit:m", "unit:t"] {
+        assert!(cols.contains(symbol), "columns.csv lacks {symbol}");
+    }
     let json = std::fs::read_to_string(out.join("summary.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     assert_eq!(v.as_array().unwrap().len(), 2);
