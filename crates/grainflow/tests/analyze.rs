@@ -170,7 +170,11 @@ fn analyze_writes_the_documented_tables_and_figures() {
     assert!((nc - want).abs() < 0.04 * want, "N_c {nc} vs {want}");
     let units = std::fs::read_to_string(out.join("columns.csv")).unwrap();
     assert!(units.lines().any(|l| l.starts_with("p_s,m/t²")), "{units}");
-    assert_eq!(units.lines().count(), cols.len() + 1);
+    // The header, one row per column, then the unit symbols.
+    assert_eq!(
+        units.lines().count(),
+        cols.len() + 1 + grainflow_analysis::report::UNIT_SYMBOLS.len()
+    );
 
     for run in ["ref", "wide"] {
         let ts = parquet(&out.join(run).join("timeseries.parquet"));
