@@ -27,6 +27,23 @@ pub struct Exported {
     pub warnings: Vec<String>,
 }
 
+/// The Parquet key–value metadata of a frame: `grainflow.unit.NAME` and
+/// `grainflow.description.NAME` of every column ([`crate::frames::COLUMN_DOCS`]), so that
+/// polars and pyarrow users see them with the data.
+fn column_metadata(df: &DataFrame) -> KeyValueMetadata {
+    let mut kv = Vec::new();
+    for name in df.get_column_names() {
+        if let Some((unit, description)) = crate::frames::column_doc(name.as_str()) {
+            kv.push((format!("grainflow.unit.{name}"), unit.to_owned()));
+            kv.push((
+                format!("grainflow.description.{name}"),
+                description.to_owned(),
+            ));
+        }
+    }
+    KeyValueMetadata::from_static(kv)
+}
+
 /// Writes the `steps`, `grains` and `contacts` frames of the selected steps of `path`
 /// (selection and warm-up cut as in the analysis) into `dir`.
 pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result<Exported> {
@@ -57,6 +74,7 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
                     .create()
                     .map_err(AnalysisError::io(partial.path()))?;
                 let w = ParquetWriter::new(f)
+                    .with_key_value_metadata(Some(column_metadata(df)))
                     .batched(df.schema().as_ref())
                     .map_err(AnalysisError::polars(format!(
                         "opening {}",

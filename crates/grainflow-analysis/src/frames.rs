@@ -27,6 +27,130 @@ use crate::episodes::{Episodes, SENSITIVITY_THRESHOLDS, State, StepPairs, merge_
 use crate::error::{AnalysisError, Result};
 use crate::options::RunContext;
 
+/// Unit and meaning of every column of the exported frames (units of `docs/units.md`: σ the mean
+/// diameter, m the mass unit, t the time unit; the meanings are the schema's,
+/// `schemas/grainflow/v1/step.proto`). One entry per name: a name means the same in every frame.
+/// `grainflow export` writes them into each Parquet file's key–value metadata
+/// (`grainflow.unit.NAME`, `grainflow.description.NAME`); docs/analysis.md tables them.
+pub const COLUMN_DOCS: &[(&str, &str, &str)] = &[
+    ("step", "1", "step index n (0 = the initial state)"),
+    ("time", "t", "time t_n at the end of the step"),
+    ("strain", "1", "strain γ̇ t_n"),
+    (
+        "lees_edwards_offset",
+        "σ",
+        "Lees–Edwards image offset δ(t_n) ∈ [0, box_x)",
+    ),
+    ("contacts", "1", "active contacts recorded at the step"),
+    ("solver_sweeps", "1", "Gauss–Seidel sweeps performed"),
+    ("solver_residual", "1", "final relative convergence norm"),
+    (
+        "solver_converged",
+        "",
+        "whether the norm fell below the tolerance within max_sweeps",
+    ),
+    (
+        "solver_candidates",
+        "1",
+        "contacts in the solver's system, active or not",
+    ),
+    (
+        "max_overlap",
+        "σ",
+        "largest overlap of active contacts at the end of the step",
+    ),
+    (
+        "mean_overlap",
+        "σ",
+        "mean overlap of active contacts at the end of the step",
+    ),
+    (
+        "online_static_xx",
+        "m/t²",
+        "simulator's static stress Σ^s_xx (Eq. 3), positive in compression",
+    ),
+    (
+        "online_static_xy",
+        "m/t²",
+        "simulator's static stress Σ^s_xy (Eq. 3)",
+    ),
+    (
+        "online_static_yy",
+        "m/t²",
+        "simulator's static stress Σ^s_yy (Eq. 3)",
+    ),
+    (
+        "online_collisional_xx",
+        "m/t²",
+        "simulator's collisional stress Σ^bc_xx (Eq. 4)",
+    ),
+    (
+        "online_collisional_xy",
+        "m/t²",
+        "simulator's collisional stress Σ^bc_xy (Eq. 4)",
+    ),
+    (
+        "online_collisional_yy",
+        "m/t²",
+        "simulator's collisional stress Σ^bc_yy (Eq. 4)",
+    ),
+    (
+        "online_kinetic_energy",
+        "m σ²/t²",
+        "fluctuating kinetic energy ½ Σ m |v − γ̇ (y − box_y/2) x̂|²",
+    ),
+    ("grain", "1", "grain index"),
+    ("diameter", "σ", "grain diameter D"),
+    ("mass", "m", "grain mass ρ π D²/4"),
+    ("x", "σ", "position x, wrapped into [0, box_x)"),
+    ("y", "σ", "position y, wrapped into [0, box_y)"),
+    ("vx", "σ/t", "velocity x (laboratory frame)"),
+    ("vy", "σ/t", "velocity y"),
+    ("i", "1", "first grain of the contact (i < j)"),
+    ("j", "1", "second grain of the contact"),
+    ("nx", "1", "unit normal n̂ from i to j's image, x"),
+    ("ny", "1", "unit normal n̂ from i to j's image, y"),
+    (
+        "gap",
+        "σ",
+        "surface gap at the mid-step configuration (negative = overlap)",
+    ),
+    (
+        "impulse",
+        "m σ/t",
+        "normal impulse P ≥ 0 over the step; the force is P/Δt",
+    ),
+    (
+        "normal_velocity_pre",
+        "σ/t",
+        "pre-collision normal relative velocity u⁻ (negative = approaching)",
+    ),
+    ("image_x", "1", "x image of j relative to i"),
+    (
+        "image_y",
+        "1",
+        "y image of j (±1 = across the sheared boundary)",
+    ),
+    (
+        "was_active_prev",
+        "",
+        "the pair carried an impulse at the previous step (null on the first step read)",
+    ),
+    (
+        "episode_start",
+        "",
+        "the impulse starts a collision episode (null where the history is unknown)",
+    ),
+];
+
+/// The (unit, description) of a frame column, from [`COLUMN_DOCS`].
+pub fn column_doc(name: &str) -> Option<(&'static str, &'static str)> {
+    COLUMN_DOCS
+        .iter()
+        .find(|(n, _, _)| *n == name)
+        .map(|&(_, u, d)| (u, d))
+}
+
 /// Columns of the `grains` frame.
 pub const GRAIN_COLUMNS: &[&str] = &[
     "step", "time", "strain", "grain", "diameter", "mass", "x", "y", "vx", "vy",

@@ -1161,6 +1161,53 @@ fn export_writes_the_frames_as_parquet() {
     let ex = grainflow_analysis::export::export_parquet(&path, &opts(), &out).unwrap();
     assert_eq!(ex.steps, 20);
     assert_eq!(partial_files(&out), Vec::<PathBuf>::new());
+    // Every column of every frame has a unit and a meaning, in the file's key–value metadata;
+    // every documented name is a column of some frame.
+    let mut seen = std::collections::BTreeSet::new();
+    for f in ["steps.parquet", "grains.parquet", "contacts.parquet"] {
+        let mut reader = ParquetReader::new(std::fs::File::open(out.join(f)).unwrap());
+        let kv: Vec<(String, String)> = reader
+            .get_metadata()
+            .unwrap()
+            .key_value_metadata
+            .clone()
+            .unwrap_or_default()
+            .into_iter()
+            .map(|k| (k.key, k.value.unwrap_or_default()))
+            .collect();
+        let df = reader.finish().unwrap();
+        for name in df.get_column_names() {
+            let (unit, description) = grainflow_analysis::frames::column_doc(name.as_str())
+                .unwrap_or_else(|| panic!("{f}: column {name} is not documented"));
+            assert!(
+                kv.contains(&(format!("grainflow.unit.{name}"), unit.to_owned())),
+                "{f}: {name}"
+            );
+            assert!(
+                kv.contains(&(
+                    format!("grainflow.description.{name}"),
+                    description.to_owned()
+                )),
+                "{f}: {name}"
+            );
+            seen.insert(name.to_string());
+        }
+    }
+    let docs = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/analysis.md"),
+    )
+    .unwrap();
+    for (name, unit, _) in grainflow_analysis::frames::COLUMN_DOCS {
+        assert!(
+            seen.contains(*name),
+            "documented column {name} is in no frame"
+        );
+        let unit = if unit.is_empty() { "—" } else { unit };
+        assert!(
+            docs.contains(&format!("| `{name}` | {unit} |")),
+            "docs/analysis.md has no row for {name} ({unit})"
+        );
+    }
     let read = |f: &str| {
         ParquetReader::new(std::fs::File::open(out.join(f)).unwrap())
             .finish()
