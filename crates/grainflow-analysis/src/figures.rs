@@ -38,6 +38,9 @@ fn fig_err(path: &Path) -> impl Fn(String) -> AnalysisError + '_ {
 /// A named series of points.
 pub type Line = (String, Vec<(f64, f64)>);
 
+/// The standard errors of a [`Line`]'s points (`None`: no error known), drawn as error bars.
+pub type Errors = Vec<Option<f64>>;
+
 /// The plotted coordinates of a point: (x, y), or (x, log₁₀ y) on a log axis; `None` for a
 /// point that cannot be drawn (not finite, or y ≤ 0 on a log axis).
 fn plotted((x, y): (f64, f64), log_y: bool) -> Option<(f64, f64)> {
@@ -59,12 +62,41 @@ fn padded(lo: f64, hi: f64, min_span: f64) -> (f64, f64) {
     (mid - half, mid + half)
 }
 
-/// Plot ranges in plotted coordinates ([`plotted`]).
-fn bounds(lines: &[Line], log_y: bool) -> Option<((f64, f64), (f64, f64))> {
-    let pts: Vec<(f64, f64)> = lines
+/// The ends of the error bar of point `p` with standard error `err`, in plotted coordinates; on
+/// a log axis a lower end at or below zero is left out.
+fn bar_ends((x, y): (f64, f64), err: f64, log_y: bool) -> Vec<(f64, f64)> {
+    if !(err.is_finite() && err > 0.0) {
+        return Vec::new();
+    }
+    [(x, y - err), (x, y + err)]
+        .into_iter()
+        .filter_map(|p| plotted(p, log_y))
+        .collect()
+}
+
+/// The standard error of point `k` of line `l`, if given.
+fn error_of(errors: &[Errors], l: usize, k: usize) -> Option<f64> {
+    errors.get(l).and_then(|e| e.get(k).copied().flatten())
+}
+
+/// Plot ranges in plotted coordinates ([`plotted`]), error bars included.
+fn bounds(lines: &[Line], errors: &[Errors], log_y: bool) -> Option<((f64, f64), (f64, f64))> {
+    let mut pts: Vec<(f64, f64)> = lines
         .iter()
         .flat_map(|l| l.1.iter().filter_map(|&p| plotted(p, log_y)))
         .collect();
+    if pts.is_empty() {
+        return None;
+    }
+    for (l, line) in lines.iter().enumerate() {
+        for (k, &p) in line.1.iter().enumerate() {
+            if plotted(p, log_y).is_some()
+                && let Some(err) = error_of(errors, l, k)
+            {
+                pts.extend(bar_ends(p, err, log_y));
+            }
+        }
+    }
     if pts.is_empty() {
         return None;
     }
@@ -139,17 +171,19 @@ pub struct Drawn {
 /// Draws lines (with markers when `points`) on `root`. On a log y axis the values are plotted as
 /// log₁₀ y with labels in y. Lines are 1 px wide: wider lines escape the plot area in plotters
 /// 0.3 (its issue #549). `None` when there is nothing to draw.
+#[allow(clippy::too_many_arguments)]
 pub fn draw_lines<DB: DrawingBackend>(
     root: &DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
     xlabel: &str,
     ylabel: &str,
     lines: &[Line],
+    errors: &[Errors],
     log_y: bool,
     points: bool,
 ) -> std::result::Result<Option<Drawn>, String> {
     register_font();
-    let Some(((x0, x1), (y0, y1))) = bounds(lines, log_y) else {
+    let Some(((x0, x1), (y0, y1))) = bounds(lines, errors, log_y) else {
         return Ok(None);
     };
     let err = |x: &dyn std::fmt::Display| x.to_string();
@@ -208,6 +242,29 @@ pub fn draw_lines<DB: DrawingBackend>(
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
                 .map_err(|x| err(&x))?;
         }
+        // Error bars (± one standard error) of the points that have one.
+        let bars: Vec<Vec<(f64, f64)>> = lines[k]
+            .1
+            .iter()
+            .enumerate()
+            .filter(|&(_, &p)| plotted(p, log_y).is_some())
+            .filter_map(|(j, &p)| {
+                let ends = bar_ends(p, error_of(errors, k, j)?, log_y);
+                let (x, y) = plotted(p, log_y)?;
+                // A lower end below zero on a log axis: the bar starts at the point.
+                match ends.as_slice() {
+                    [a, b] => Some(vec![*a, *b]),
+                    [b] => Some(vec![(x, y), *b]),
+                    _ => None,
+                }
+            })
+            .collect();
+        chart
+            .draw_series(
+                bars.into_iter()
+                    .map(|b| PathElement::new(b, color.stroke_width(1))),
+            )
+            .map_err(|x| err(&x))?;
     }
     chart
         .configure_series_labels()
@@ -236,12 +293,28 @@ pub fn line_chart(
     log_y: bool,
     points: bool,
 ) -> Result<bool> {
+    chart_with_errors(path, title, xlabel, ylabel, lines, &[], log_y, points)
+}
+
+/// [`line_chart`] with error bars: `errors[l][k]` is the standard error of point k of line l.
+#[allow(clippy::too_many_arguments)]
+pub fn chart_with_errors(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    lines: &[Line],
+    errors: &[Errors],
+    log_y: bool,
+    points: bool,
+) -> Result<bool> {
     let e = fig_err(path);
     let partial = PartialFile::new(path);
     // Owned, so that the drawing area borrows it and not `partial`, which publish consumes.
     let tmp = partial.path().to_owned();
     let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
-    let drawn = draw_lines(&root, title, xlabel, ylabel, lines, log_y, points).map_err(&e)?;
+    let drawn =
+        draw_lines(&root, title, xlabel, ylabel, lines, errors, log_y, points).map_err(&e)?;
     if drawn.is_none() {
         return Ok(false);
     }
@@ -408,20 +481,26 @@ fn network_png(path: &Path, run: &RunResult, snap: &DataFrame) -> Result<()> {
 }
 
 /// Groups runs by restitution: (e, [(ν, value, run index)]).
-fn by_e(report: &AnalysisReport, name: &str) -> Vec<(f64, Vec<(f64, f64)>)> {
+/// Per restitution e, the points (ν, value of `name`) of the runs, sorted by ν, with their
+/// standard errors.
+fn by_e(report: &AnalysisReport, name: &str) -> Vec<(f64, Vec<(f64, f64)>, Errors)> {
     let mut es: Vec<f64> = report.runs.iter().map(|r| r.scene.restitution).collect();
     es.sort_by(f64::total_cmp);
     es.dedup();
     es.into_iter()
         .map(|e| {
-            let mut pts: Vec<(f64, f64)> = report
+            let mut pts: Vec<(f64, f64, Option<f64>)> = report
                 .runs
                 .iter()
                 .filter(|r| r.scene.restitution == e)
-                .filter_map(|r| Some((r.scene.packing_fraction, r.value(name)?)))
+                .filter_map(|r| {
+                    let est = r.estimate(name)?;
+                    Some((r.scene.packing_fraction, est.value?, est.error))
+                })
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-            (e, pts)
+            let errors = pts.iter().map(|p| p.2).collect();
+            (e, pts.into_iter().map(|p| (p.0, p.1)).collect(), errors)
         })
         .collect()
 }
@@ -430,74 +509,81 @@ fn by_e(report: &AnalysisReport, name: &str) -> Vec<(f64, Vec<(f64, f64)>)> {
 /// `fig5_nc.png`, `fig1_nc_map.png`.
 pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
-    let mut lines: Vec<Line> = Vec::new();
-    for (e, pts) in by_e(report, "p_s_over_p_bc") {
+    let (mut lines, mut errors): (Vec<Line>, Vec<Errors>) = (Vec::new(), Vec::new());
+    for (e, pts, err) in by_e(report, "p_s_over_p_bc") {
         lines.push((format!("p^s/p^bc, e = {e}"), pts));
+        errors.push(err);
     }
-    for (e, pts) in by_e(report, "s_s_over_s_bc") {
+    for (e, pts, err) in by_e(report, "s_s_over_s_bc") {
         lines.push((format!("s^s/s^bc, e = {e}"), pts));
+        errors.push(err);
     }
     let p = dir.join("fig3_ratios.png");
-    if line_chart(
+    if chart_with_errors(
         &p,
         "Fig. 3: static over collisional stress",
         "packing fraction ν",
         "ratio",
         &lines,
+        &errors,
         false,
         true,
     )? {
         out.push(p);
     }
-    let mut lines: Vec<Line> = Vec::new();
+    let (mut lines, mut errors): (Vec<Line>, Vec<Errors>) = (Vec::new(), Vec::new());
     for (name, label) in [
         ("p_s_over_p_star", "p^s/p*"),
         ("p_bc_over_p_star", "p^bc/p*"),
         ("p_kt_over_p_star", "p^kt/p*"),
     ] {
-        for (e, pts) in by_e(report, name) {
+        for (e, pts, err) in by_e(report, name) {
             lines.push((format!("{label}, e = {e}"), pts));
+            errors.push(err);
         }
     }
     let p = dir.join("fig4_pressures.png");
-    if line_chart(
+    if chart_with_errors(
         &p,
         "Fig. 4: pressures over p*",
         "packing fraction ν",
         "p / p*",
         &lines,
+        &errors,
         true,
         true,
     )? {
         out.push(p);
     }
-    let lines: Vec<Line> = by_e(report, "vcorr")
+    let (lines, errors): (Vec<Line>, Vec<Errors>) = by_e(report, "vcorr")
         .into_iter()
-        .map(|(e, pts)| (format!("e = {e}"), pts))
-        .collect();
+        .map(|(e, pts, err)| ((format!("e = {e}"), pts), err))
+        .unzip();
     let p = dir.join("fig4_vcorr.png");
-    if line_chart(
+    if chart_with_errors(
         &p,
         "Fig. 4 insets: ⟨δv₁δv₂⟩/δv²",
         "packing fraction ν",
         "velocity correlation",
         &lines,
+        &errors,
         false,
         true,
     )? {
         out.push(p);
     }
-    let lines: Vec<Line> = by_e(report, "n_c")
+    let (lines, errors): (Vec<Line>, Vec<Errors>) = by_e(report, "n_c")
         .into_iter()
-        .map(|(e, pts)| (format!("e = {e}"), pts))
-        .collect();
+        .map(|(e, pts, err)| ((format!("e = {e}"), pts), err))
+        .unzip();
     let p = dir.join("fig5_nc.png");
-    if line_chart(
+    if chart_with_errors(
         &p,
         "Fig. 5: cluster size N_c",
         "packing fraction ν",
         "N_c",
         &lines,
+        &errors,
         false,
         true,
     )? {
@@ -833,12 +919,12 @@ mod figure_checks {
     //! 10⁻¹² noise, many decades on a log axis, a single point.
     use super::*;
 
-    fn check(name: &str, lines: &[Line], log_y: bool, points: bool) {
+    fn check(name: &str, lines: &[Line], errors: &[Errors], log_y: bool, points: bool) {
         let (w, h) = SIZE;
         let mut buf = vec![0u8; (w * h * 3) as usize];
         let drawn = {
             let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
-            let d = draw_lines(&root, name, "x", "y", lines, log_y, points)
+            let d = draw_lines(&root, name, "x", "y", lines, errors, log_y, points)
                 .unwrap()
                 .unwrap();
             root.present().unwrap();
@@ -911,10 +997,10 @@ mod figure_checks {
             ("b".into(), series(1500, |x| 2.0 + (50.0 * x).cos())),
             ("c".into(), series(1500, |_| 0.0)),
         ];
-        check("spikes", &spikes, false, false);
+        check("spikes", &spikes, &[], false, false);
         // A constant with 10⁻¹² noise (fig. 4's velocity correlation of one run).
         let flat: Vec<Line> = vec![("v".into(), series(5, |x| 0.19128 + 1e-12 * (7.0 * x).sin()))];
-        check("near-constant", &flat, false, true);
+        check("near-constant", &flat, &[], false, true);
         // Many decades on a log axis (temperature and C(ℓ)), with non-positive values dropped.
         let decades: Vec<Line> = vec![
             ("up".into(), series(300, |x| 10f64.powf(4.0 * x - 3.0))),
@@ -923,14 +1009,26 @@ mod figure_checks {
                 series(300, |x| 1e-5 * (1.0 + (9.0 * x).sin())),
             ),
         ];
-        check("decades", &decades, true, true);
+        check("decades", &decades, &[], true, true);
         // A single point per series (one run in a cross-run figure), on both kinds of axis.
         let single: Vec<Line> = vec![
             ("one".into(), vec![(0.8, 42.0)]),
             ("two".into(), vec![(0.8, 3.0)]),
         ];
-        check("single point", &single, false, true);
-        check("single point, log", &single, true, true);
+        check("single point", &single, &[], false, true);
+        check("single point, log", &single, &[], true, true);
+        // Error bars, some larger than the values (on a log axis the lower end falls below
+        // zero), on a cross-run figure's few points.
+        let runs: Vec<Line> = vec![
+            ("e = 0".into(), vec![(0.6, 2.0), (0.7, 5.0), (0.8, 40.0)]),
+            ("e = 0.9".into(), vec![(0.6, 1.0), (0.7, 1.5), (0.8, 3.0)]),
+        ];
+        let errors: Vec<Errors> = vec![
+            vec![Some(0.5), None, Some(30.0)],
+            vec![Some(2.0), Some(0.1), Some(0.2)],
+        ];
+        check("error bars", &runs, &errors, false, true);
+        check("error bars, log", &runs, &errors, true, true);
     }
 
     #[test]
