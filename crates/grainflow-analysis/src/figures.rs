@@ -481,9 +481,12 @@ fn network_png(path: &Path, run: &RunResult, snap: &DataFrame) -> Result<()> {
 }
 
 /// Groups runs by restitution: (e, [(ν, value, run index)]).
+/// The runs of one restitution e: (e, points (ν, value), their standard errors).
+type ByE = (f64, Vec<(f64, f64)>, Errors);
+
 /// Per restitution e, the points (ν, value of `name`) of the runs, sorted by ν, with their
 /// standard errors.
-fn by_e(report: &AnalysisReport, name: &str) -> Vec<(f64, Vec<(f64, f64)>, Errors)> {
+fn by_e(report: &AnalysisReport, name: &str) -> Vec<ByE> {
     let mut es: Vec<f64> = report.runs.iter().map(|r| r.scene.restitution).collect();
     es.sort_by(f64::total_cmp);
     es.dedup();
