@@ -308,7 +308,7 @@ impl<W: Write + Seek + Send + 'static> StepSink for McapSink<W> {
     /// failure, except that a run failing before its first complete chunk leaves an existing
     /// file at the destination untouched ([`kept_existing`](Self::kept_existing)).
     fn finish(&mut self, end: RunEnd) -> Result<(), FormatError> {
-        if self.closed.is_some() || self.writer.is_none() && end != RunEnd::Failed {
+        if self.closed.is_some() || (self.writer.is_none() && end != RunEnd::Failed) {
             return Ok(());
         }
         if end != RunEnd::Failed {
