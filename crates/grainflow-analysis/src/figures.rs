@@ -156,6 +156,21 @@ fn log_tick_label(v: f64) -> String {
     }
 }
 
+/// What a line chart shows besides its data.
+#[derive(Clone, Copy, Debug)]
+pub struct Axes<'a> {
+    /// Caption.
+    pub title: &'a str,
+    /// x axis title (with its unit).
+    pub xlabel: &'a str,
+    /// y axis title (with its unit).
+    pub ylabel: &'a str,
+    /// Logarithmic y axis.
+    pub log_y: bool,
+    /// Markers at the points.
+    pub points: bool,
+}
+
 /// What [`draw_lines`] drew: the plot rectangle in pixels and the tick labels of each axis
 /// (for the figure checks).
 #[derive(Debug, Default)]
@@ -171,17 +186,19 @@ pub struct Drawn {
 /// Draws lines (with markers when `points`) on `root`. On a log y axis the values are plotted as
 /// log₁₀ y with labels in y. Lines are 1 px wide: wider lines escape the plot area in plotters
 /// 0.3 (its issue #549). `None` when there is nothing to draw.
-#[allow(clippy::too_many_arguments)]
 pub fn draw_lines<DB: DrawingBackend>(
     root: &DrawingArea<DB, plotters::coord::Shift>,
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
+    axes: &Axes<'_>,
     lines: &[Line],
     errors: &[Errors],
-    log_y: bool,
-    points: bool,
 ) -> std::result::Result<Option<Drawn>, String> {
+    let Axes {
+        title,
+        xlabel,
+        ylabel,
+        log_y,
+        points,
+    } = *axes;
     register_font();
     let Some(((x0, x1), (y0, y1))) = bounds(lines, errors, log_y) else {
         return Ok(None);
@@ -293,28 +310,29 @@ pub fn line_chart(
     log_y: bool,
     points: bool,
 ) -> Result<bool> {
-    chart_with_errors(path, title, xlabel, ylabel, lines, &[], log_y, points)
+    let axes = Axes {
+        title,
+        xlabel,
+        ylabel,
+        log_y,
+        points,
+    };
+    chart_with_errors(path, &axes, lines, &[])
 }
 
 /// [`line_chart`] with error bars: `errors[l][k]` is the standard error of point k of line l.
-#[allow(clippy::too_many_arguments)]
 pub fn chart_with_errors(
     path: &Path,
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
+    axes: &Axes<'_>,
     lines: &[Line],
     errors: &[Errors],
-    log_y: bool,
-    points: bool,
 ) -> Result<bool> {
     let e = fig_err(path);
     let partial = PartialFile::new(path);
     // Owned, so that the drawing area borrows it and not `partial`, which publish consumes.
     let tmp = partial.path().to_owned();
     let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
-    let drawn =
-        draw_lines(&root, title, xlabel, ylabel, lines, errors, log_y, points).map_err(&e)?;
+    let drawn = draw_lines(&root, axes, lines, errors).map_err(&e)?;
     if drawn.is_none() {
         return Ok(false);
     }
@@ -524,13 +542,15 @@ pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<Path
     let p = dir.join("fig3_ratios.png");
     if chart_with_errors(
         &p,
-        "Fig. 3: static over collisional stress",
-        "packing fraction ν",
-        "ratio",
+        &Axes {
+            title: "Fig. 3: static over collisional stress",
+            xlabel: "packing fraction ν",
+            ylabel: "ratio",
+            log_y: false,
+            points: true,
+        },
         &lines,
         &errors,
-        false,
-        true,
     )? {
         out.push(p);
     }
@@ -548,13 +568,15 @@ pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<Path
     let p = dir.join("fig4_pressures.png");
     if chart_with_errors(
         &p,
-        "Fig. 4: pressures over p*",
-        "packing fraction ν",
-        "p / p*",
+        &Axes {
+            title: "Fig. 4: pressures over p*",
+            xlabel: "packing fraction ν",
+            ylabel: "p / p*",
+            log_y: true,
+            points: true,
+        },
         &lines,
         &errors,
-        true,
-        true,
     )? {
         out.push(p);
     }
@@ -565,13 +587,15 @@ pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<Path
     let p = dir.join("fig4_vcorr.png");
     if chart_with_errors(
         &p,
-        "Fig. 4 insets: ⟨δv₁δv₂⟩/δv²",
-        "packing fraction ν",
-        "velocity correlation",
+        &Axes {
+            title: "Fig. 4 insets: ⟨δv₁δv₂⟩/δv²",
+            xlabel: "packing fraction ν",
+            ylabel: "velocity correlation",
+            log_y: false,
+            points: true,
+        },
         &lines,
         &errors,
-        false,
-        true,
     )? {
         out.push(p);
     }
@@ -582,13 +606,15 @@ pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<Path
     let p = dir.join("fig5_nc.png");
     if chart_with_errors(
         &p,
-        "Fig. 5: cluster size N_c",
-        "packing fraction ν",
-        "N_c",
+        &Axes {
+            title: "Fig. 5: cluster size N_c",
+            xlabel: "packing fraction ν",
+            ylabel: "N_c",
+            log_y: false,
+            points: true,
+        },
         &lines,
         &errors,
-        false,
-        true,
     )? {
         out.push(p);
     }
@@ -927,9 +953,14 @@ mod figure_checks {
         let mut buf = vec![0u8; (w * h * 3) as usize];
         let drawn = {
             let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
-            let d = draw_lines(&root, name, "x", "y", lines, errors, log_y, points)
-                .unwrap()
-                .unwrap();
+            let axes = Axes {
+                title: name,
+                xlabel: "x",
+                ylabel: "y",
+                log_y,
+                points,
+            };
+            let d = draw_lines(&root, &axes, lines, errors).unwrap().unwrap();
             root.present().unwrap();
             d
         };
