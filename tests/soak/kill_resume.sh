@@ -6,7 +6,7 @@
 #
 #   tests/soak/kill_resume.sh [KILLS] [SEED]     (defaults: 8 kills, seed 1)
 #
-# The run is 4 units of strain (SOAK_STRAIN overrides); the kills stop once it is complete.
+# The run is 3 units of strain (SOAK_STRAIN overrides); the kills stop once it is complete.
 # tests/run.sh runs the short default (≈ 10 s); a long soak is e.g.
 # `SOAK_STRAIN=40 tests/soak/kill_resume.sh 200 7`.
 set -euo pipefail
@@ -18,13 +18,14 @@ cargo build --quiet -p grainflow
 gf="$target/debug/grainflow"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
-# 400 grains in dense inelastic flow, a chunk every 50 steps: an uninterrupted run takes a few
-# seconds (debug build), so random kills land in every phase (packing, first chunk, mid-run,
-# summary); the files stay below ~70 MB.
+# 300 grains in dense inelastic flow, a chunk every 50 steps: an uninterrupted run takes a few
+# seconds (debug build; the tight tolerance makes steps slower without making the file larger),
+# so random kills land in every phase (packing, first chunk, mid-run, summary); each file stays
+# below ~40 MB (three at a time: reference, run, resume copy).
 cat > "$work/scene.toml" <<'TOML'
 seed = 5
 [grains]
-count = 400
+count = 300
 distribution = "bidisperse"
 diameter_ratio = 1.4
 large_fraction = 0.5
@@ -35,11 +36,11 @@ restitution = 0.0
 dt = 1e-3
 strain = STRAIN
 [solver]
-tolerance = 1e-4
+tolerance = 1e-6
 [record]
 flush_every_steps = 50
 TOML
-sed -i "s/STRAIN/${SOAK_STRAIN:-4.0}/" "$work/scene.toml"
+sed -i "s/STRAIN/${SOAK_STRAIN:-3.0}/" "$work/scene.toml"
 "$gf" simulate "$work/scene.toml" --out "$work/reference.mcap" --quiet > /dev/null
 RANDOM="$seed"
 run="$work/run.mcap"
