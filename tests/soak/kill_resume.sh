@@ -21,7 +21,7 @@ trap 'rm -rf "$work"' EXIT
 # 300 grains in dense inelastic flow, a chunk every 50 steps: an uninterrupted run takes a few
 # seconds (debug build; the tight tolerance makes steps slower without making the file larger),
 # so random kills land in every phase (packing, first chunk, mid-run, summary); each file stays
-# below ~40 MB (three at a time: reference, run, resume copy).
+# about 47 MB (three at a time: reference, run, resume copy).
 cat > "$work/scene.toml" <<'TOML'
 seed = 5
 [grains]
