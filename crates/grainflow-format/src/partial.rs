@@ -114,20 +114,19 @@ impl Drop for PartialFile {
 }
 
 /// Writes `dest` atomically with `write`, which receives the open temporary file; on any
-/// error the temporary file is removed and `dest` is left as it was.
+/// error the temporary file is removed and `dest` is left as it was. `io_error` turns a file
+/// system error into the caller's error, with the file it concerns (the temporary file while
+/// creating it, `dest` while publishing).
 pub fn write_atomically<E>(
     dest: &Path,
     write: impl FnOnce(&mut File) -> Result<(), E>,
-) -> Result<(), E>
-where
-    E: From<io::Error>,
-{
+    io_error: impl Fn(&Path, io::Error) -> E,
+) -> Result<(), E> {
     let p = PartialFile::new(dest);
-    let mut f = p.create()?;
+    let mut f = p.create().map_err(|e| io_error(p.path(), e))?;
     write(&mut f)?;
     drop(f);
-    p.publish()?;
-    Ok(())
+    p.publish().map_err(|e| io_error(dest, e))
 }
 
 #[cfg(test)]
@@ -153,10 +152,14 @@ mod tests {
         let dest = dir.path().join("a.csv");
         std::fs::write(&dest, b"old").unwrap();
         // A failing writer: the old file stays, no temporary file is left.
-        let r: Result<(), io::Error> = write_atomically(&dest, |f| {
-            f.write_all(b"half")?;
-            Err(io::Error::other("boom"))
-        });
+        let r: Result<(), io::Error> = write_atomically(
+            &dest,
+            |f| {
+                f.write_all(b"half")?;
+                Err(io::Error::other("boom"))
+            },
+            |_, e| e,
+        );
         assert!(r.is_err());
         assert_eq!(std::fs::read(&dest).unwrap(), b"old");
         assert!(!partial_path(&dest).exists());

@@ -161,8 +161,12 @@ pub fn header(title: &str, command: &str, quick: bool) -> String {
 /// Writes `text` to `dir/name` and says so on stderr.
 pub fn write(dir: &Path, name: &str, text: &str) -> Result<()> {
     let p = dir.join(name);
-    grainflow_format::write_atomically(&p, |f| std::io::Write::write_all(f, text.as_bytes()))
-        .with_context(|| format!("cannot write {}", p.display()))?;
+    grainflow_format::write_atomically(
+        &p,
+        |f| std::io::Write::write_all(f, text.as_bytes()),
+        |_, e| e,
+    )
+    .with_context(|| format!("cannot write {}", p.display()))?;
     errln!("wrote {}", p.display());
     Ok(())
 }
