@@ -327,16 +327,28 @@ pub fn chart_with_errors(
     lines: &[Line],
     errors: &[Errors],
 ) -> Result<bool> {
-    let e = fig_err(path);
+    png(path, SIZE, |root| {
+        let drawn = draw_lines(root, axes, lines, errors).map_err(fig_err(path))?;
+        Ok(drawn.is_some())
+    })
+}
+
+/// Draws a PNG of `size` pixels at `path` with `draw`, which paints the drawing area and says
+/// whether it drew anything. A drawn figure is saved under the temporary name and published
+/// ([`PartialFile`]); on an error, or when nothing was drawn, nothing appears at `path`.
+fn png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<bool>,
+) -> Result<bool> {
     let partial = PartialFile::new(path);
     // Owned, so that the drawing area borrows it and not `partial`, which publish consumes.
     let tmp = partial.path().to_owned();
-    let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
-    let drawn = draw_lines(&root, axes, lines, errors).map_err(&e)?;
-    if drawn.is_none() {
+    let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+    if !draw(&root)? {
         return Ok(false);
     }
-    root.present().map_err(|x| e(x.to_string()))?;
+    root.present().map_err(|x| fig_err(path)(x.to_string()))?;
     drop(root);
     partial.publish().map_err(AnalysisError::io(path))?;
     Ok(true)
@@ -442,60 +454,56 @@ fn network_png(path: &Path, run: &RunResult, snap: &DataFrame) -> Result<()> {
     let (lx, ly) = (run.scene.box_x, run.scene.box_y);
     let w = 900u32;
     let h = ((f64::from(w) * ly / lx) as u32).clamp(200, 1800) + 40;
-    let partial = PartialFile::new(path);
-    // Owned, so that the drawing areas borrow it and not `partial`, which publish consumes.
-    let tmp = partial.path().to_owned();
-    let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-    let window = column(snap, "window_steps")
-        .first()
-        .copied()
-        .flatten()
-        .unwrap_or(0.0);
-    let step = column(snap, "step")
-        .first()
-        .copied()
-        .flatten()
-        .unwrap_or(0.0);
-    // The cell padded by the largest radius on every side, so that no disk reaches the
-    // caption or leaves the image.
-    let pad = 0.5 * run.scene.diameter.iter().copied().fold(0.0, f64::max);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "{}: collision-episode networks over {window} step(s) ending at step {step} \
+    png(path, (w, h), |root| {
+        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+        let window = column(snap, "window_steps")
+            .first()
+            .copied()
+            .flatten()
+            .unwrap_or(0.0);
+        let step = column(snap, "step")
+            .first()
+            .copied()
+            .flatten()
+            .unwrap_or(0.0);
+        // The cell padded by the largest radius on every side, so that no disk reaches the
+        // caption or leaves the image.
+        let pad = 0.5 * run.scene.diameter.iter().copied().fold(0.0, f64::max);
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!(
+                    "{}: collision-episode networks over {window} step(s) ending at step {step} \
                  (grey: in no episode)",
-                run.name
-            ),
-            ("sans-serif", 18),
-        )
-        .margin(5)
-        .build_cartesian_2d(-pad..lx + pad, -pad..ly + pad)
-        .map_err(|x| e(x.to_string()))?;
-    let scale = f64::from(w - 10) / (lx + 2.0 * pad);
-    let (x, y, d, c) = (
-        column(snap, "x"),
-        column(snap, "y"),
-        column(snap, "diameter"),
-        column(snap, "component"),
-    );
-    let items: Vec<_> = (0..x.len())
-        .filter_map(|k| {
-            let (x, y, d, c) = (x[k]?, y[k]?, d[k]?, c[k]?);
-            let r = ((0.5 * d * scale) as i32).max(1);
-            let style = if c < 0.0 {
-                RGBColor(200, 200, 200).filled()
-            } else {
-                Palette99::pick(c as usize).filled()
-            };
-            Some(Circle::new((x, y), r, style))
-        })
-        .collect();
-    chart.draw_series(items).map_err(|x| e(x.to_string()))?;
-    root.present().map_err(|x| e(x.to_string()))?;
-    drop(root);
-    partial.publish().map_err(AnalysisError::io(path))?;
-    Ok(())
+                    run.name
+                ),
+                ("sans-serif", 18),
+            )
+            .margin(5)
+            .build_cartesian_2d(-pad..lx + pad, -pad..ly + pad)
+            .map_err(|x| e(x.to_string()))?;
+        let scale = f64::from(w - 10) / (lx + 2.0 * pad);
+        let (x, y, d, c) = (
+            column(snap, "x"),
+            column(snap, "y"),
+            column(snap, "diameter"),
+            column(snap, "component"),
+        );
+        let items: Vec<_> = (0..x.len())
+            .filter_map(|k| {
+                let (x, y, d, c) = (x[k]?, y[k]?, d[k]?, c[k]?);
+                let r = ((0.5 * d * scale) as i32).max(1);
+                let style = if c < 0.0 {
+                    RGBColor(200, 200, 200).filled()
+                } else {
+                    Palette99::pick(c as usize).filled()
+                };
+                Some(Circle::new((x, y), r, style))
+            })
+            .collect();
+        chart.draw_series(items).map_err(|x| e(x.to_string()))?;
+        Ok(true)
+    })
+    .map(|_| ())
 }
 
 /// Groups runs by restitution: (e, [(ν, value, run index)]).
@@ -780,115 +788,111 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
     let hull = convex_hull(pts.iter().map(|p| (p.0, p.1)).collect());
     let log_pts: Vec<(f64, f64, f64)> = pts.iter().map(|&(x, y, c)| (x, y, c.ln())).collect();
 
-    let partial = PartialFile::new(path);
-    // Owned, so that the drawing areas borrow it and not `partial`, which publish consumes.
-    let tmp = partial.path().to_owned();
-    let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-    let (left, right) = root.split_horizontally(SIZE.0 - 120);
-    let mut chart = ChartBuilder::on(&left)
-        .caption(
-            "Fig. 1: contours of N_c over (ν, 1 − e) (IDW of log N_c; points: runs)",
-            ("sans-serif", 18),
-        )
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d((x0 - px)..(x1 + px), (y0 - py)..(y1 + py))
-        .map_err(|x| e(x.to_string()))?;
-    chart
-        .configure_mesh()
-        .x_desc("packing fraction ν")
-        .y_desc("1 − e")
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    if pts.len() >= 2 && !levels.is_empty() {
-        let (gx, gy) = (160usize, 110usize);
-        let (hx, hy) = ((x1 - x0) / gx as f64, (y1 - y0) / gy as f64);
-        let (hx, hy) = (hx.max(1e-6), hy.max(1e-6));
-        let cell = |i: usize, j: usize| -> Option<usize> {
-            let (x, y) = (x0 + (i as f64 + 0.5) * hx, y0 + (j as f64 + 0.5) * hy);
-            in_hull(&hull, x, y, sx, sy).then(|| band(idw(&log_pts, x, y, sx, sy).exp()))
-        };
-        let grid: Vec<Vec<Option<usize>>> = (0..gx)
-            .map(|i| (0..gy).map(|j| cell(i, j)).collect())
-            .collect();
-        let mut rects = Vec::new();
-        let mut edges = Vec::new();
-        for i in 0..gx {
-            for j in 0..gy {
-                let Some(b) = grid[i][j] else { continue };
-                let (xa, ya) = (x0 + i as f64 * hx, y0 + j as f64 * hy);
-                rects.push(Rectangle::new(
-                    [(xa, ya), (xa + hx, ya + hy)],
-                    band_colour(b, nb).filled(),
-                ));
-                if i + 1 < gx && grid[i + 1][j].is_some_and(|o| o != b) {
-                    edges.push(vec![(xa + hx, ya), (xa + hx, ya + hy)]);
-                }
-                if j + 1 < gy && grid[i][j + 1].is_some_and(|o| o != b) {
-                    edges.push(vec![(xa, ya + hy), (xa + hx, ya + hy)]);
+    png(path, SIZE, |root| {
+        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+        let (left, right) = root.split_horizontally(SIZE.0 - 120);
+        let mut chart = ChartBuilder::on(&left)
+            .caption(
+                "Fig. 1: contours of N_c over (ν, 1 − e) (IDW of log N_c; points: runs)",
+                ("sans-serif", 18),
+            )
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d((x0 - px)..(x1 + px), (y0 - py)..(y1 + py))
+            .map_err(|x| e(x.to_string()))?;
+        chart
+            .configure_mesh()
+            .x_desc("packing fraction ν")
+            .y_desc("1 − e")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        if pts.len() >= 2 && !levels.is_empty() {
+            let (gx, gy) = (160usize, 110usize);
+            let (hx, hy) = ((x1 - x0) / gx as f64, (y1 - y0) / gy as f64);
+            let (hx, hy) = (hx.max(1e-6), hy.max(1e-6));
+            let cell = |i: usize, j: usize| -> Option<usize> {
+                let (x, y) = (x0 + (i as f64 + 0.5) * hx, y0 + (j as f64 + 0.5) * hy);
+                in_hull(&hull, x, y, sx, sy).then(|| band(idw(&log_pts, x, y, sx, sy).exp()))
+            };
+            let grid: Vec<Vec<Option<usize>>> = (0..gx)
+                .map(|i| (0..gy).map(|j| cell(i, j)).collect())
+                .collect();
+            let mut rects = Vec::new();
+            let mut edges = Vec::new();
+            for i in 0..gx {
+                for j in 0..gy {
+                    let Some(b) = grid[i][j] else { continue };
+                    let (xa, ya) = (x0 + i as f64 * hx, y0 + j as f64 * hy);
+                    rects.push(Rectangle::new(
+                        [(xa, ya), (xa + hx, ya + hy)],
+                        band_colour(b, nb).filled(),
+                    ));
+                    if i + 1 < gx && grid[i + 1][j].is_some_and(|o| o != b) {
+                        edges.push(vec![(xa + hx, ya), (xa + hx, ya + hy)]);
+                    }
+                    if j + 1 < gy && grid[i][j + 1].is_some_and(|o| o != b) {
+                        edges.push(vec![(xa, ya + hy), (xa + hx, ya + hy)]);
+                    }
                 }
             }
+            chart.draw_series(rects).map_err(|x| e(x.to_string()))?;
+            chart
+                .draw_series(
+                    edges
+                        .into_iter()
+                        .map(|seg| PathElement::new(seg, BLACK.stroke_width(1))),
+                )
+                .map_err(|x| e(x.to_string()))?;
         }
-        chart.draw_series(rects).map_err(|x| e(x.to_string()))?;
         chart
             .draw_series(
-                edges
-                    .into_iter()
-                    .map(|seg| PathElement::new(seg, BLACK.stroke_width(1))),
+                pts.iter()
+                    .map(|&(x, y, c)| Circle::new((x, y), 6, band_colour(band(c), nb).filled())),
             )
             .map_err(|x| e(x.to_string()))?;
-    }
-    chart
-        .draw_series(
-            pts.iter()
-                .map(|&(x, y, c)| Circle::new((x, y), 6, band_colour(band(c), nb).filled())),
-        )
-        .map_err(|x| e(x.to_string()))?;
-    chart
-        .draw_series(
-            pts.iter()
-                .map(|&(x, y, _)| Circle::new((x, y), 6, BLACK.stroke_width(2))),
-        )
-        .map_err(|x| e(x.to_string()))?;
-    chart
-        .draw_series(pts.iter().map(|&(x, y, c)| {
-            EmptyElement::at((x, y)) + Text::new(sig3(c), (8, -18), ("sans-serif", 14).into_font())
-        }))
-        .map_err(|x| e(x.to_string()))?;
-    // Colour bar: one box per band with its range.
-    let bar = right.margin(60, 60, 10, 10);
-    let (_, bh) = bar.dim_in_pixel();
-    let step = (bh as i32 / nb as i32).max(12);
-    for k in 0..nb {
-        let top = (bh as i32) - (k as i32 + 1) * step;
-        bar.draw(&Rectangle::new(
-            [(0, top), (24, top + step)],
-            band_colour(k, nb).filled(),
-        ))
-        .map_err(|x| e(x.to_string()))?;
-        let label = match (k.checked_sub(1).map(|i| levels[i]), levels.get(k)) {
-            (None, Some(h)) => format!("< {}", sig3(*h)),
-            (Some(l), Some(h)) => format!("{}–{}", sig3(l), sig3(*h)),
-            (Some(l), None) => format!("≥ {}", sig3(l)),
-            (None, None) => "all".to_owned(),
-        };
-        bar.draw(&Text::new(
-            label,
-            (30, top + step / 2 - 7),
-            ("sans-serif", 13).into_font(),
-        ))
-        .map_err(|x| e(x.to_string()))?;
-    }
-    right
-        .draw(&Text::new("N_c", (10, 30), ("sans-serif", 16).into_font()))
-        .map_err(|x| e(x.to_string()))?;
-    root.present().map_err(|x| e(x.to_string()))?;
-    drop(root);
-    partial.publish().map_err(AnalysisError::io(path))?;
-    Ok(true)
+        chart
+            .draw_series(
+                pts.iter()
+                    .map(|&(x, y, _)| Circle::new((x, y), 6, BLACK.stroke_width(2))),
+            )
+            .map_err(|x| e(x.to_string()))?;
+        chart
+            .draw_series(pts.iter().map(|&(x, y, c)| {
+                EmptyElement::at((x, y))
+                    + Text::new(sig3(c), (8, -18), ("sans-serif", 14).into_font())
+            }))
+            .map_err(|x| e(x.to_string()))?;
+        // Colour bar: one box per band with its range.
+        let bar = right.margin(60, 60, 10, 10);
+        let (_, bh) = bar.dim_in_pixel();
+        let step = (bh as i32 / nb as i32).max(12);
+        for k in 0..nb {
+            let top = (bh as i32) - (k as i32 + 1) * step;
+            bar.draw(&Rectangle::new(
+                [(0, top), (24, top + step)],
+                band_colour(k, nb).filled(),
+            ))
+            .map_err(|x| e(x.to_string()))?;
+            let label = match (k.checked_sub(1).map(|i| levels[i]), levels.get(k)) {
+                (None, Some(h)) => format!("< {}", sig3(*h)),
+                (Some(l), Some(h)) => format!("{}–{}", sig3(l), sig3(*h)),
+                (Some(l), None) => format!("≥ {}", sig3(l)),
+                (None, None) => "all".to_owned(),
+            };
+            bar.draw(&Text::new(
+                label,
+                (30, top + step / 2 - 7),
+                ("sans-serif", 13).into_font(),
+            ))
+            .map_err(|x| e(x.to_string()))?;
+        }
+        right
+            .draw(&Text::new("N_c", (10, 30), ("sans-serif", 16).into_font()))
+            .map_err(|x| e(x.to_string()))?;
+        Ok(true)
+    })
 }
 
 #[cfg(test)]
@@ -1013,14 +1017,8 @@ mod figure_checks {
         // The time series: wild oscillations and spikes, three lines.
         // Random values, so that neighbouring segments meet at acute angles (where the joins
         // of wide lines overshoot).
-        let mut s = 7u64;
-        let mut noise = move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let random: Vec<f64> = (0..1500).map(|_| 200.0 * noise().powi(4)).collect();
+        let mut rng = crate::synthetic::Rng::new(7);
+        let random: Vec<f64> = (0..1500).map(|_| 200.0 * rng.uniform().powi(4)).collect();
         let spikes: Vec<Line> = vec![
             (
                 "a".into(),

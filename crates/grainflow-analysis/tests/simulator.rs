@@ -217,16 +217,10 @@ fn simulator_and_analysis_pair_vectors_agree_bit_for_bit() {
         ly: 11.3,
         shear_rate: 1.0,
     };
-    let mut s = 2024u64;
-    let mut rnd = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = grainflow_analysis::synthetic::Rng::new(2024);
     let n = 400;
-    let x: Vec<f64> = (0..n).map(|_| rnd() * bx.lx).collect();
-    let y: Vec<f64> = (0..n).map(|_| rnd() * bx.ly).collect();
+    let x: Vec<f64> = (0..n).map(|_| rng.uniform() * bx.lx).collect();
+    let y: Vec<f64> = (0..n).map(|_| rng.uniform() * bx.ly).collect();
     let range = 1.6;
     for t in [0.0, 0.013, 0.31, 0.77, 1.0, 5.55] {
         let delta = bx.offset(t);
