@@ -80,8 +80,13 @@ pub fn analyze(paths: &[PathBuf], opts: &AnalysisOptions) -> Result<AnalysisRepo
             };
             let e = run.estimate("mean_l");
             let l = e.and_then(|e| e.value).ok_or_else(|| {
+                let why = run
+                    .warnings
+                    .iter()
+                    .find(|w| w.starts_with("force correlation:"))
+                    .map_or(String::new(), |w| format!(" ({w})"));
                 AnalysisError::Reference(format!(
-                    "the reference run {} has no force-correlation length ⟨ℓ⟩ (too few force-bearing grains?)",
+                    "the reference run {} has no force-correlation length ⟨ℓ⟩{why}",
                     r.display()
                 ))
             })?;

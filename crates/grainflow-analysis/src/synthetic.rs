@@ -259,30 +259,35 @@ pub fn random_gas_steps(
 }
 
 /// Isolated binary collisions, for tests of the force correlation with a known answer: grains
-/// 2k and 2k + 1 are `separation` apart along a random direction n̂ (grain 2k uniformly placed
-/// at least `separation` from the box edges, so no pair crosses a boundary), in contact with a
-/// random impulse along n̂; an odd last grain has no contact. Action–reaction makes
-/// F_{2k+1} = −F_{2k}, so C(ℓ) = −1 in the bin of `separation` and zero on average elsewhere;
-/// ⟨ℓ⟩ is that bin's centre. Velocities: the affine flow plus Maxwellian fluctuations.
+/// 2k and 2k + 1 are a distance d apart, uniform in [`separation`, `separation` + `spread`),
+/// along a random direction n̂ (grain 2k uniformly placed at least `separation` + `spread` from
+/// the box edges, so no pair crosses a boundary), in contact with a random impulse along n̂; an
+/// odd last grain has no contact. Action–reaction makes F_{2k+1} = −F_{2k}, so C(ℓ) = −1 in the
+/// bins of those distances and zero on average elsewhere: ⟨ℓ⟩ is the mean of their centres
+/// (with `spread` = 0, the one bin of `separation`). Velocities: the affine flow plus
+/// Maxwellian fluctuations.
 pub fn binary_pair_steps(
     h: &proto::RunHeader,
     steps: u64,
     separation: f64,
+    spread: f64,
     seed: u64,
 ) -> impl Iterator<Item = proto::Step> + '_ {
     let s = h.scene.clone().expect("scene");
     let n = s.grain_count as usize;
     let mut rng = Rng::new(seed);
+    let far = separation + spread;
     (0..steps).map(move |k| {
         let (mut x, mut y) = (vec![0.0; n], vec![0.0; n]);
         let mut cs = Vec::with_capacity(n / 2);
         for p in 0..n / 2 {
             let (a, b) = (2 * p, 2 * p + 1);
-            x[a] = separation + rng.uniform() * (s.box_x - 2.0 * separation);
-            y[a] = separation + rng.uniform() * (s.box_y - 2.0 * separation);
+            x[a] = far + rng.uniform() * (s.box_x - 2.0 * far);
+            y[a] = far + rng.uniform() * (s.box_y - 2.0 * far);
             let th = rng.uniform() * std::f64::consts::TAU;
-            x[b] = x[a] + separation * th.cos();
-            y[b] = y[a] + separation * th.sin();
+            let d = separation + spread * rng.uniform();
+            x[b] = x[a] + d * th.cos();
+            y[b] = y[a] + d * th.sin();
             cs.push(Contact {
                 i: a as u32,
                 j: b as u32,

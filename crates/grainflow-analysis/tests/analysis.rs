@@ -831,12 +831,12 @@ fn gas(dir: &Path, name: &str, steps: u64, warmup: u64, e: f64, n: usize) -> Pat
     path
 }
 
-/// Isolated binary collisions at distance `d` (`synthetic::binary_pair_steps`): ⟨ℓ⟩ is the
-/// centre of the bin of `d`.
-fn pairs(dir: &Path, name: &str, steps: u64, warmup: u64, e: f64, d: f64) -> PathBuf {
+/// Isolated binary collisions at distances uniform in [`d`, `d` + `spread`)
+/// (`synthetic::binary_pair_steps`): ⟨ℓ⟩ is the mean of the centres of their bins.
+fn pairs(dir: &Path, name: &str, steps: u64, warmup: u64, e: f64, d: f64, spread: f64) -> PathBuf {
     let path = dir.join(name);
     let h = synthetic::header(vec![1.0; 150], 20.0, 20.0, e, 1.0, 1e-3, steps, warmup);
-    let s: Vec<proto::Step> = synthetic::binary_pair_steps(&h, steps, d, 9).collect();
+    let s: Vec<proto::Step> = synthetic::binary_pair_steps(&h, steps, d, spread, 9).collect();
     synthetic::write(&path, &h, s, small_chunks()).unwrap();
     path
 }
@@ -986,8 +986,9 @@ fn empty_selections_and_missing_references_are_clear_errors() {
 #[test]
 fn n_c_is_two_on_the_reference_and_null_without_one() {
     let dir = tempfile::tempdir().unwrap();
-    let a = pairs(dir.path(), "a.mcap", 40, 0, 0.92, 1.02);
-    let b = pairs(dir.path(), "b.mcap", 40, 0, 0.5, 1.52);
+    // Separations over three bins of 0.1 σ: [1.02, 1.28) and [1.52, 1.78).
+    let a = pairs(dir.path(), "a.mcap", 40, 0, 0.92, 1.02, 0.26);
+    let b = pairs(dir.path(), "b.mcap", 40, 0, 0.5, 1.52, 0.26);
     let o = AnalysisOptions {
         force_corr_stride: 2,
         ..opts()
@@ -1006,10 +1007,38 @@ fn n_c_is_two_on_the_reference_and_null_without_one() {
     let l1 = report.runs[1].value("mean_l").unwrap();
     let nc1 = report.runs[1].value("n_c").unwrap();
     assert!((nc1 - 2.0 * (l1 / l0).powi(2)).abs() < 1e-12);
-    // Binary collisions: ⟨ℓ⟩ is the centre of the contact bin (bins of 0.1 σ; C = −1 there
-    // and noise elsewhere, of which a few bins next to contact may be integrated: 2 %).
-    assert!((l0 - 1.05).abs() < 0.02 * 1.05, "⟨ℓ⟩ of the reference {l0}");
-    assert!((l1 - 1.55).abs() < 0.02 * 1.55, "⟨ℓ⟩ {l1}");
+    // Binary collisions: ⟨ℓ⟩ is the mean centre of the three contact bins (bins of 0.1 σ;
+    // C = −1 there and noise elsewhere, of which a bin next to contact may be integrated: 2 %).
+    assert!((l0 - 1.15).abs() < 0.02 * 1.15, "⟨ℓ⟩ of the reference {l0}");
+    assert!((l1 - 1.65).abs() < 0.02 * 1.65, "⟨ℓ⟩ {l1}");
+}
+
+/// All pairs at one separation put C(ℓ) in one bin: ⟨ℓ⟩ would be that bin's centre, set by
+/// --corr-bin, so ⟨ℓ⟩ and N_c are null and the warning says why (was 2 (1.55/1.05)² ± 10⁻¹³).
+#[test]
+fn n_c_is_null_with_the_reason_when_c_stands_in_one_bin() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = pairs(dir.path(), "a.mcap", 40, 0, 0.92, 1.02, 0.26);
+    let b = pairs(dir.path(), "b.mcap", 40, 0, 0.5, 1.52, 0.0);
+    let o = AnalysisOptions {
+        force_corr_stride: 2,
+        nc_reference: Some(NcReference::Recording(a.clone())),
+        ..opts()
+    };
+    let report = analyze(&[a, b], &o).unwrap();
+    assert_eq!(report.runs[0].value("n_c"), Some(2.0));
+    let one = &report.runs[1];
+    assert_eq!(one.value("mean_l"), None);
+    assert_eq!(one.value("mean_l_abs"), None);
+    assert_eq!(one.value("n_c"), None);
+    assert!(
+        one.warnings
+            .iter()
+            .any(|w| w.contains("no ⟨ℓ⟩ (nor N_c)") && w.contains("1 bin(s)")),
+        "{:?}",
+        one.warnings
+    );
+    assert_no_nan(&report.summary().unwrap());
 }
 
 /// A temperature that grows through the run has no steady state: blocking finds no plateau,
@@ -1058,8 +1087,8 @@ fn unconverged_error_bars_are_flagged_with_what_to_do() {
 #[test]
 fn report_writes_tables_and_figures() {
     let dir = tempfile::tempdir().unwrap();
-    let a = pairs(dir.path(), "r1.mcap", 40, 5, 0.92, 1.0);
-    let b = pairs(dir.path(), "r2.mcap", 40, 5, 0.6, 1.3);
+    let a = pairs(dir.path(), "r1.mcap", 40, 5, 0.92, 1.02, 0.26);
+    let b = pairs(dir.path(), "r2.mcap", 40, 5, 0.6, 1.32, 0.26);
     let o = AnalysisOptions {
         figures: true,
         nc_reference: Some(NcReference::Recording(a.clone())),

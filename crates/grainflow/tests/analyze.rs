@@ -38,12 +38,13 @@ fn assert_clean_failure(o: &Output, needles: &[&str]) {
     assert!(!err.contains("panicked"), "{err}");
 }
 
-/// 60 steps (10 of warm-up) of 150 grains in isolated pairs `separation` apart, in chunks of
-/// 7 steps.
+/// 60 steps (10 of warm-up) of 150 grains in isolated pairs `separation` to `separation` +
+/// 0.26 apart (three bins of C(ℓ)), in chunks of 7 steps.
 fn recording(dir: &Path, name: &str, e: f64, separation: f64) -> PathBuf {
     let path = dir.join(name);
     let h = synthetic::header(vec![1.0; 150], 20.0, 20.0, e, 1.0, 1e-3, 60, 10);
-    let steps: Vec<proto::Step> = synthetic::binary_pair_steps(&h, 60, separation, 5).collect();
+    let steps: Vec<proto::Step> =
+        synthetic::binary_pair_steps(&h, 60, separation, 0.26, 5).collect();
     let opts = WriterOptions {
         flush_every_steps: 7,
         ..WriterOptions::default()
@@ -162,11 +163,12 @@ fn analyze_writes_the_documented_tables_and_figures() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let rows = json.as_array().unwrap();
     assert_eq!(rows.len(), 2);
-    // N_c = 2 on the reference run by construction; isolated pairs 1.52 σ apart against
-    // 1.02 σ: 2 (1.55 / 1.05)² with the bin centres of 0.1 σ bins (2 % for noise bins).
+    // N_c = 2 on the reference run by construction; isolated pairs 1.52–1.78 σ apart against
+    // 1.02–1.28 σ: 2 (1.65 / 1.15)² with the mean bin centres of 0.1 σ bins (4 % for noise
+    // bins).
     assert_eq!(rows[0]["n_c"], 2.0);
     let nc = rows[1]["n_c"].as_f64().unwrap();
-    let want = 2.0 * (1.55f64 / 1.05).powi(2);
+    let want = 2.0 * (1.65f64 / 1.15).powi(2);
     assert!((nc - want).abs() < 0.04 * want, "N_c {nc} vs {want}");
     let units = std::fs::read_to_string(out.join("columns.csv")).unwrap();
     assert!(units.lines().any(|l| l.starts_with("p_s,m/t²")), "{units}");
@@ -381,7 +383,9 @@ fn export_writes_the_documented_frames() {
         .unwrap()
         .into_no_null_iter()
         .collect();
-    assert!(((x[1] - x[0]).hypot(y[1] - y[0]) - 1.02).abs() < 1e-12);
+    // Grains 0 and 1 are a pair, 1.02 to 1.28 σ apart.
+    let d = (x[1] - x[0]).hypot(y[1] - y[0]);
+    assert!((1.02..1.28).contains(&d), "pair distance {d}");
 
     let missing = dir.path().join("missing.mcap");
     assert_clean_failure(

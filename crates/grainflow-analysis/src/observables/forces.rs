@@ -716,7 +716,11 @@ impl Observable for ForceCorrelation {
         // The integration range is chosen once, on all steps, and kept for the
         // leave-one-block-out values (the jackknife error does not include its choice).
         let range = integration_bins(self.bin, &c, Some(&c_err), &np);
-        let full = range.as_ref().and_then(|r| {
+        // Fewer than NOISE_RUN_BINS bins: ⟨ℓ⟩ would be (close to) the centre of the contact
+        // bin, a property of the binning rather than of C(ℓ), with a jackknife error that
+        // leaves out the choice of the range. It is left empty, and the warning says why.
+        let resolved = range.as_ref().filter(|r| r.len() >= NOISE_RUN_BINS);
+        let full = resolved.and_then(|r| {
             let l = mean_length_over(&ell, &c, r)?;
             Some((
                 l,
@@ -726,15 +730,12 @@ impl Observable for ForceCorrelation {
         });
         let loo_l: Vec<Option<f64>> = loo_c
             .iter()
-            .map(|cb| range.as_ref().and_then(|r| mean_length_over(&ell, cb, r)))
+            .map(|cb| resolved.and_then(|r| mean_length_over(&ell, cb, r)))
             .collect();
         // Eq. 7 with the signed C over the same bins, and the exponential tail; the tail's
         // bins are chosen once on all steps, like the range.
-        let signed = |cb: &[Option<f64>]| {
-            range
-                .as_ref()
-                .and_then(|r| signed_mean_length_over(&ell, cb, r))
-        };
+        let signed =
+            |cb: &[Option<f64>]| resolved.and_then(|r| signed_mean_length_over(&ell, cb, r));
         let full_signed = signed(&c);
         let loo_signed: Vec<Option<f64>> = loo_c.iter().map(|cb| signed(cb)).collect();
         let tail = range.as_ref().and_then(|r| tail_bins(&ell, r));
@@ -754,7 +755,7 @@ impl Observable for ForceCorrelation {
             .map(|(&s, &n)| (n > 0.0).then(|| s / n))
             .collect();
         let mut in_range = vec![false; self.nbins];
-        for &k in range.iter().flatten() {
+        for &k in resolved.into_iter().flatten() {
             in_range[k] = true;
         }
         let df = DataFrame::new(
@@ -771,22 +772,23 @@ impl Observable for ForceCorrelation {
         )
         .map_err(AnalysisError::polars("building the C(ℓ) table"))?;
         let mut warnings = Vec::new();
-        if full.is_none() {
+        if let Some(r) = range.as_ref()
+            && r.len() < NOISE_RUN_BINS
+        {
+            warnings.push(format!(
+                "force correlation: no ⟨ℓ⟩ (nor N_c): C(ℓ) stands above its noise in {} bin(s) \
+                 only ({} sampled steps), fewer than the {NOISE_RUN_BINS} that make ⟨ℓ⟩ more \
+                 than the centre of the contact bin; a longer run, a smaller \
+                 --force-corr-stride or a finer --corr-bin resolves it",
+                r.len(),
+                self.sampled
+            ));
+        } else if full.is_none() {
             warnings.push(format!(
                 "force correlation: no ⟨ℓ⟩ ({} sampled steps, {} force-bearing grain samples): \
                  C(ℓ) is empty or consistent with zero from contact on; a longer run or a \
                  smaller --force-corr-stride gives more samples",
                 self.sampled, nf
-            ));
-        } else if let Some(r) = range.as_ref()
-            && r.len() < NOISE_RUN_BINS
-        {
-            warnings.push(format!(
-                "force correlation: ⟨ℓ⟩ comes from {} bin(s) of C(ℓ) only ({} sampled steps): its \
-                 error bar leaves out the choice of that range and is meaningless; a longer run \
-                 or a smaller --force-corr-stride gives more samples",
-                r.len(),
-                self.sampled
             ));
         } else if let Some((_, _, hi)) = full
             && hi >= self.nbins as f64 * self.bin - 1e-9
