@@ -28,7 +28,8 @@ pub fn register_font() {
 
 const SIZE: (u32, u32) = (900, 600);
 
-fn fig_err(path: &Path) -> impl Fn(String) -> AnalysisError + '_ {
+/// The error of drawing the figure at `path`, from a plotters message.
+pub fn fig_err(path: &Path) -> impl Fn(String) -> AnalysisError + '_ {
     move |what| AnalysisError::Figure {
         path: path.to_owned(),
         what,
@@ -177,15 +178,59 @@ pub struct Axes<'a> {
 pub struct Drawn {
     /// Pixel ranges (x, y) of the plotting area.
     pub plot: (std::ops::Range<i32>, std::ops::Range<i32>),
+    /// Pixel ranges (x, y) of the legend, beside the plot so that it hides no data.
+    pub legend: (std::ops::Range<i32>, std::ops::Range<i32>),
     /// The x tick labels drawn.
     pub x_labels: Vec<String>,
     /// The y tick labels drawn.
     pub y_labels: Vec<String>,
 }
 
-/// Draws lines (with markers when `points`) on `root`. On a log y axis the values are plotted as
-/// log₁₀ y with labels in y. Lines are 1 px wide: wider lines escape the plot area in plotters
-/// 0.3 (its issue #549). `None` when there is nothing to draw.
+/// Pixel height of one legend row.
+const LEGEND_ROW: i32 = 20;
+
+/// Width in pixels of the legend column for `lines`: the swatch and the longest label (DejaVu
+/// Sans at 14 px averages under 8 px per character), at most a third of the figure.
+fn legend_width(lines: &[Line], figure_width: u32) -> u32 {
+    let chars = lines.iter().map(|l| l.0.chars().count()).max().unwrap_or(0) as u32;
+    (48 + 8 * chars).min(figure_width / 3)
+}
+
+/// The legend of `lines` in its own column: a swatch (with a marker when `points`) and the name
+/// of each line, from the top of the plot down.
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    lines: &[Line],
+    points: bool,
+    top: i32,
+) -> std::result::Result<(), String> {
+    let err = |x: &dyn std::fmt::Display| x.to_string();
+    for (k, (name, _)) in lines.iter().enumerate() {
+        let y = top + LEGEND_ROW / 2 + k as i32 * LEGEND_ROW;
+        let color = Palette99::pick(k).to_rgba();
+        area.draw(&PathElement::new(
+            vec![(6, y), (30, y)],
+            color.stroke_width(2),
+        ))
+        .map_err(|x| err(&x))?;
+        if points {
+            area.draw(&Circle::new((18, y), 4, color.filled()))
+                .map_err(|x| err(&x))?;
+        }
+        area.draw(&Text::new(
+            name.as_str(),
+            (38, y - 8),
+            ("sans-serif", 14).into_font(),
+        ))
+        .map_err(|x| err(&x))?;
+    }
+    Ok(())
+}
+
+/// Draws lines (with markers when `points`) on `root`, their legend in a column to the right of
+/// the plot (inside it, it hid the points at the largest ν of the cross-run figures). On a log
+/// y axis the values are plotted as log₁₀ y with labels in y. Lines are 1 px wide: wider lines
+/// escape the plot area in plotters 0.3 (its issue #549). `None` when there is nothing to draw.
 pub fn draw_lines<DB: DrawingBackend>(
     root: &DrawingArea<DB, plotters::coord::Shift>,
     axes: &Axes<'_>,
@@ -207,8 +252,13 @@ pub fn draw_lines<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(|x| err(&x))?;
     let x_labels = std::cell::RefCell::new(Vec::new());
     let y_labels = std::cell::RefCell::new(Vec::new());
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 22))
+    let below_title = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|x| err(&x))?;
+    let width = below_title.dim_in_pixel().0;
+    let (plot_area, legend_area) =
+        below_title.split_horizontally(width - legend_width(lines, width));
+    let mut chart = ChartBuilder::on(&plot_area)
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(80)
@@ -244,16 +294,12 @@ pub fn draw_lines<DB: DrawingBackend>(
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(|x| err(&x))?;
-    for (k, (name, pts)) in lines.iter().enumerate() {
+    for (k, (_, pts)) in lines.iter().enumerate() {
         let color = Palette99::pick(k).to_rgba();
         let pts: Vec<(f64, f64)> = pts.iter().filter_map(|&p| plotted(p, log_y)).collect();
         chart
             .draw_series(LineSeries::new(pts.clone(), color.stroke_width(1)))
-            .map_err(|x| err(&x))?
-            .label(name.as_str())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-            });
+            .map_err(|x| err(&x))?;
         if points {
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
@@ -283,17 +329,14 @@ pub fn draw_lines<DB: DrawingBackend>(
             )
             .map_err(|x| err(&x))?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(|x| err(&x))?;
     let plot = chart.plotting_area().get_pixel_range();
     drop(chart);
+    let legend_top = plot.1.start - legend_area.get_base_pixel().1;
+    draw_legend(&legend_area, lines, points, legend_top)?;
+    let legend = legend_area.get_pixel_range();
     Ok(Some(Drawn {
         plot,
+        legend,
         x_labels: x_labels.into_inner(),
         y_labels: y_labels.into_inner(),
     }))
@@ -336,7 +379,8 @@ pub fn chart_with_errors(
 /// Draws a PNG of `size` pixels at `path` with `draw`, which paints the drawing area and says
 /// whether it drew anything. A drawn figure is saved under the temporary name and published
 /// ([`PartialFile`]); on an error, or when nothing was drawn, nothing appears at `path`.
-fn png(
+/// Every PNG of the workspace is written through it.
+pub fn png(
     path: &Path,
     size: (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<bool>,
@@ -376,7 +420,7 @@ pub fn run_figures(run: &RunResult, dir: &Path) -> Result<Vec<PathBuf>> {
     let ts = &run.timeseries;
     let sheared = run.scene.shear_rate != 0.0;
     let xname = if sheared { "strain" } else { "time" };
-    let xlabel = if sheared { "strain γ̇t" } else { "time" };
+    let xlabel = if sheared { "strain" } else { "time" };
     let p = dir.join("timeseries.png");
     let lines: Vec<Line> = [
         ("p_s", "p^s static"),
@@ -448,62 +492,82 @@ pub fn run_figures(run: &RunResult, dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-fn network_png(path: &Path, run: &RunResult, snap: &DataFrame) -> Result<()> {
-    register_font();
-    let e = fig_err(path);
-    let (lx, ly) = (run.scene.box_x, run.scene.box_y);
+/// The size in pixels of the network snapshot of a `lx` × `ly` cell: 900 wide, the height
+/// keeping the cell's aspect, plus the caption.
+fn network_size(lx: f64, ly: f64) -> (u32, u32) {
     let w = 900u32;
-    let h = ((f64::from(w) * ly / lx) as u32).clamp(200, 1800) + 40;
-    png(path, (w, h), |root| {
-        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-        let window = column(snap, "window_steps")
-            .first()
-            .copied()
-            .flatten()
-            .unwrap_or(0.0);
-        let step = column(snap, "step")
-            .first()
-            .copied()
-            .flatten()
-            .unwrap_or(0.0);
-        // The cell padded by the largest radius on every side, so that no disk reaches the
-        // caption or leaves the image.
-        let pad = 0.5 * run.scene.diameter.iter().copied().fold(0.0, f64::max);
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                format!(
-                    "{}: collision-episode networks over {window} step(s) ending at step {step} \
-                 (grey: in no episode)",
-                    run.name
-                ),
-                ("sans-serif", 18),
-            )
-            .margin(5)
-            .build_cartesian_2d(-pad..lx + pad, -pad..ly + pad)
-            .map_err(|x| e(x.to_string()))?;
-        let scale = f64::from(w - 10) / (lx + 2.0 * pad);
-        let (x, y, d, c) = (
-            column(snap, "x"),
-            column(snap, "y"),
-            column(snap, "diameter"),
-            column(snap, "component"),
-        );
-        let items: Vec<_> = (0..x.len())
-            .filter_map(|k| {
-                let (x, y, d, c) = (x[k]?, y[k]?, d[k]?, c[k]?);
-                let r = ((0.5 * d * scale) as i32).max(1);
-                let style = if c < 0.0 {
-                    RGBColor(200, 200, 200).filled()
-                } else {
-                    Palette99::pick(c as usize).filled()
-                };
-                Some(Circle::new((x, y), r, style))
-            })
-            .collect();
-        chart.draw_series(items).map_err(|x| e(x.to_string()))?;
+    (w, ((f64::from(w) * ly / lx) as u32).clamp(200, 1800) + 40)
+}
+
+fn network_png(path: &Path, run: &RunResult, snap: &DataFrame) -> Result<()> {
+    let (lx, ly) = (run.scene.box_x, run.scene.box_y);
+    let largest = run.scene.diameter.iter().copied().fold(0.0, f64::max);
+    png(path, network_size(lx, ly), |root| {
+        draw_network(root, &run.name, (lx, ly), largest, snap).map_err(fig_err(path))?;
         Ok(true)
     })
     .map(|_| ())
+}
+
+/// Draws the collision-episode networks of the snapshot `snap` (columns `x`, `y`, `diameter`,
+/// `component`, `window_steps`, `step`) of run `name` in a `lx` × `ly` cell whose largest
+/// grain has diameter `largest`: disks to scale, one colour per network, grey for grains in
+/// none. The cell is padded by the largest radius (and 2 pixels) so that no disk reaches the
+/// caption or leaves the plot. Returns the pixel ranges (x, y) of the plotting area.
+fn draw_network<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    name: &str,
+    (lx, ly): (f64, f64),
+    largest: f64,
+    snap: &DataFrame,
+) -> std::result::Result<(std::ops::Range<i32>, std::ops::Range<i32>), String> {
+    register_font();
+    let err = |x: &dyn std::fmt::Display| x.to_string();
+    root.fill(&WHITE).map_err(|x| err(&x))?;
+    let first = |c: &str| column(snap, c).first().copied().flatten().unwrap_or(0.0);
+    let (window, step) = (first("window_steps"), first("step"));
+    // The largest radius plus 2 pixels (disks are drawn with whole-pixel radii, and a disk on
+    // the cell's edge reached one pixel past the plot).
+    let (w, h) = root.dim_in_pixel();
+    let rough_scale = (f64::from(w.saturating_sub(10)) / (lx + largest))
+        .min(f64::from(h.saturating_sub(40)) / (ly + largest))
+        .max(1e-9);
+    let pad = 0.5 * largest + 2.0 / rough_scale;
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            format!(
+                "{name}: collision-episode networks over {window} step(s) ending at step {step} \
+                 (grey: in no episode)"
+            ),
+            ("sans-serif", 18),
+        )
+        .margin(5)
+        .build_cartesian_2d(-pad..lx + pad, -pad..ly + pad)
+        .map_err(|x| err(&x))?;
+    let plot = chart.plotting_area().get_pixel_range();
+    // Pixels per σ: the smaller of the two axes' scales, so that a disk stays inside the cell.
+    let scale = (f64::from(plot.0.end - plot.0.start) / (lx + 2.0 * pad))
+        .min(f64::from(plot.1.end - plot.1.start) / (ly + 2.0 * pad));
+    let (x, y, d, c) = (
+        column(snap, "x"),
+        column(snap, "y"),
+        column(snap, "diameter"),
+        column(snap, "component"),
+    );
+    let items: Vec<_> = (0..x.len())
+        .filter_map(|k| {
+            let (x, y, d, c) = (x[k]?, y[k]?, d[k]?, c[k]?);
+            let r = ((0.5 * d * scale) as i32).max(1);
+            let style = if c < 0.0 {
+                RGBColor(200, 200, 200).filled()
+            } else {
+                Palette99::pick(c as usize).filled()
+            };
+            Some(Circle::new((x, y), r, style))
+        })
+        .collect();
+    chart.draw_series(items).map_err(|x| err(&x))?;
+    Ok(plot)
 }
 
 /// Groups runs by restitution: (e, [(ν, value, run index)]).
@@ -769,10 +833,22 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
     if pts.is_empty() {
         return Ok(false);
     }
-    let e = fig_err(path);
+    png(path, SIZE, |root| {
+        draw_nc_map(root, &pts).map_err(fig_err(path))?;
+        Ok(true)
+    })
+}
+
+/// Draws Fig. 1 ([`nc_map`]) of the points (ν, 1 − e, N_c > 0) on `root`.
+fn draw_nc_map<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    pts: &[(f64, f64, f64)],
+) -> std::result::Result<Drawn, String> {
+    register_font();
+    let e = |x: &dyn std::fmt::Display| x.to_string();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     let (mut c0, mut c1) = (f64::MAX, f64::MIN);
-    for &(x, y, c) in &pts {
+    for &(x, y, c) in pts {
         x0 = x0.min(x);
         x1 = x1.max(x);
         y0 = y0.min(y);
@@ -788,8 +864,8 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
     let hull = convex_hull(pts.iter().map(|p| (p.0, p.1)).collect());
     let log_pts: Vec<(f64, f64, f64)> = pts.iter().map(|&(x, y, c)| (x, y, c.ln())).collect();
 
-    png(path, SIZE, |root| {
-        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+    {
+        root.fill(&WHITE).map_err(|x| e(&x))?;
         let (left, right) = root.split_horizontally(SIZE.0 - 120);
         let mut chart = ChartBuilder::on(&left)
             .caption(
@@ -800,14 +876,32 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
             .x_label_area_size(45)
             .y_label_area_size(60)
             .build_cartesian_2d((x0 - px)..(x1 + px), (y0 - py)..(y1 + py))
-            .map_err(|x| e(x.to_string()))?;
+            .map_err(|x| e(&x))?;
+        let (x_labels, y_labels) = (
+            std::cell::RefCell::new(Vec::new()),
+            std::cell::RefCell::new(Vec::new()),
+        );
+        let (xspan, yspan) = (x1 - x0 + 2.0 * px, y1 - y0 + 2.0 * py);
+        let fx = |v: &f64| {
+            let l = tick_label(*v, xspan);
+            x_labels.borrow_mut().push(l.clone());
+            l
+        };
+        let fy = |v: &f64| {
+            let l = tick_label(*v, yspan);
+            y_labels.borrow_mut().push(l.clone());
+            l
+        };
         chart
             .configure_mesh()
             .x_desc("packing fraction ν")
             .y_desc("1 − e")
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy)
             .label_style(("sans-serif", 14))
             .draw()
-            .map_err(|x| e(x.to_string()))?;
+            .map_err(|x| e(&x))?;
+        let plot = chart.plotting_area().get_pixel_range();
         if pts.len() >= 2 && !levels.is_empty() {
             let (gx, gy) = (160usize, 110usize);
             let (hx, hy) = ((x1 - x0) / gx as f64, (y1 - y0) / gy as f64);
@@ -837,33 +931,33 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
                     }
                 }
             }
-            chart.draw_series(rects).map_err(|x| e(x.to_string()))?;
+            chart.draw_series(rects).map_err(|x| e(&x))?;
             chart
                 .draw_series(
                     edges
                         .into_iter()
                         .map(|seg| PathElement::new(seg, BLACK.stroke_width(1))),
                 )
-                .map_err(|x| e(x.to_string()))?;
+                .map_err(|x| e(&x))?;
         }
         chart
             .draw_series(
                 pts.iter()
                     .map(|&(x, y, c)| Circle::new((x, y), 6, band_colour(band(c), nb).filled())),
             )
-            .map_err(|x| e(x.to_string()))?;
+            .map_err(|x| e(&x))?;
         chart
             .draw_series(
                 pts.iter()
                     .map(|&(x, y, _)| Circle::new((x, y), 6, BLACK.stroke_width(2))),
             )
-            .map_err(|x| e(x.to_string()))?;
+            .map_err(|x| e(&x))?;
         chart
             .draw_series(pts.iter().map(|&(x, y, c)| {
                 EmptyElement::at((x, y))
                     + Text::new(sig3(c), (8, -18), ("sans-serif", 14).into_font())
             }))
-            .map_err(|x| e(x.to_string()))?;
+            .map_err(|x| e(&x))?;
         // Colour bar: one box per band with its range.
         let bar = right.margin(60, 60, 10, 10);
         let (_, bh) = bar.dim_in_pixel();
@@ -874,7 +968,7 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
                 [(0, top), (24, top + step)],
                 band_colour(k, nb).filled(),
             ))
-            .map_err(|x| e(x.to_string()))?;
+            .map_err(|x| e(&x))?;
             let label = match (k.checked_sub(1).map(|i| levels[i]), levels.get(k)) {
                 (None, Some(h)) => format!("< {}", sig3(*h)),
                 (Some(l), Some(h)) => format!("{}–{}", sig3(l), sig3(*h)),
@@ -886,13 +980,18 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
                 (30, top + step / 2 - 7),
                 ("sans-serif", 13).into_font(),
             ))
-            .map_err(|x| e(x.to_string()))?;
+            .map_err(|x| e(&x))?;
         }
         right
             .draw(&Text::new("N_c", (10, 30), ("sans-serif", 16).into_font()))
-            .map_err(|x| e(x.to_string()))?;
-        Ok(true)
-    })
+            .map_err(|x| e(&x))?;
+        Ok(Drawn {
+            plot,
+            legend: right.get_pixel_range(),
+            x_labels: x_labels.into_inner(),
+            y_labels: y_labels.into_inner(),
+        })
+    }
 }
 
 #[cfg(test)]
@@ -972,10 +1071,16 @@ mod figure_checks {
             .map(|k| Palette99::pick(k).to_rgba().rgb())
             .collect();
         let (xr, yr) = &drawn.plot;
+        let (lx, ly) = &drawn.legend;
+        assert!(
+            lx.start >= xr.end,
+            "{name}: the legend {lx:?} overlaps the plot {xr:?}"
+        );
         let mut outside = 0;
         for py in 0..h as i32 {
             for px in 0..w as i32 {
-                if xr.contains(&px) && yr.contains(&py) {
+                if (xr.contains(&px) && yr.contains(&py)) || (lx.contains(&px) && ly.contains(&py))
+                {
                     continue;
                 }
                 let i = ((py as u32 * w + px as u32) * 3) as usize;
@@ -1061,6 +1166,132 @@ mod figure_checks {
         ];
         check("error bars", &runs, &errors, false, true);
         check("error bars, log", &runs, &errors, true, true);
+    }
+
+    /// Pixels of any of `colours` in `buf` (`w` wide) outside all of the pixel rectangles
+    /// `inside`.
+    fn stray_pixels(
+        buf: &[u8],
+        (w, h): (u32, u32),
+        colours: &[(u8, u8, u8)],
+        inside: &[&(std::ops::Range<i32>, std::ops::Range<i32>)],
+    ) -> usize {
+        let mut n = 0;
+        for py in 0..h as i32 {
+            for px in 0..w as i32 {
+                if inside
+                    .iter()
+                    .any(|(xr, yr)| xr.contains(&px) && yr.contains(&py))
+                {
+                    continue;
+                }
+                let i = ((py as u32 * w + px as u32) * 3) as usize;
+                if colours.contains(&(buf[i], buf[i + 1], buf[i + 2])) {
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
+
+    /// The network snapshot: grains touching every side of the cell (and the largest one in a
+    /// corner) are drawn whole inside the plot, none over the caption, in cells of either aspect.
+    #[test]
+    fn network_disks_stay_below_the_caption_and_inside_the_image() {
+        for (lx, ly) in [(30.0, 30.0), (60.0, 20.0), (20.0, 50.0)] {
+            let mut rng = crate::synthetic::Rng::new(3);
+            let (mut x, mut y, mut d, mut c) = (vec![], vec![], vec![], vec![]);
+            for k in 0..400 {
+                x.push(lx * rng.uniform());
+                y.push(ly * rng.uniform());
+                d.push(if k % 2 == 0 { 1.0 } else { 1.4 });
+                c.push(f64::from(k % 7));
+            }
+            // On the edges and corners of the cell.
+            for (px, py) in [(0.0, 0.0), (lx, ly), (0.0, ly), (lx, 0.0), (0.5 * lx, ly)] {
+                x.push(px);
+                y.push(py);
+                d.push(1.4);
+                c.push(1.0);
+            }
+            let n = x.len();
+            let snap = DataFrame::new(
+                n,
+                vec![
+                    polars::prelude::Column::new("x".into(), x),
+                    polars::prelude::Column::new("y".into(), y),
+                    polars::prelude::Column::new("diameter".into(), d),
+                    polars::prelude::Column::new("component".into(), c),
+                    polars::prelude::Column::new("window_steps".into(), vec![10u64; n]),
+                    polars::prelude::Column::new("step".into(), vec![500u64; n]),
+                ],
+            )
+            .unwrap();
+            let size = network_size(lx, ly);
+            let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
+            let plot = {
+                let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+                let plot = draw_network(&root, "check", (lx, ly), 1.4, &snap).unwrap();
+                root.present().unwrap();
+                plot
+            };
+            let colours: Vec<(u8, u8, u8)> =
+                (0..7).map(|k| Palette99::pick(k).to_rgba().rgb()).collect();
+            let stray = stray_pixels(&buf, size, &colours, &[&plot]);
+            assert_eq!(stray, 0, "{lx}×{ly}: {stray} disk pixels outside the plot");
+            assert!(
+                plot.1.start >= 20,
+                "{lx}×{ly}: the plot {plot:?} reaches the caption"
+            );
+        }
+    }
+
+    /// Fig. 1: bands and points inside the plot, the colour bar beside it, legible ticks, for a
+    /// grid of runs and for the narrow ranges of two runs.
+    #[test]
+    fn nc_map_stays_in_its_plot_and_has_legible_ticks() {
+        let grid: Vec<(f64, f64, f64)> = [0.6, 0.7, 0.78, 0.8, 0.82]
+            .iter()
+            .flat_map(|&nu| {
+                [0.08, 0.5, 1.0]
+                    .into_iter()
+                    .map(move |y| (nu, y, 2.0 + 300.0 * (nu - 0.6f64).powi(2) * (1.0 + y)))
+            })
+            .collect();
+        let two = vec![(0.8, 0.5, 4.0), (0.8001, 0.5, 40.0)];
+        for (name, pts) in [("grid", grid), ("two runs", two)] {
+            let mut buf = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+            let drawn = {
+                let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
+                let d = draw_nc_map(&root, &pts).unwrap();
+                root.present().unwrap();
+                d
+            };
+            let c1 = pts.iter().map(|p| p.2).fold(f64::MIN, f64::max);
+            let c0 = pts.iter().map(|p| p.2).fold(f64::MAX, f64::min);
+            let nb = contour_levels(c0, c1).len() + 1;
+            let colours: Vec<(u8, u8, u8)> = (0..nb)
+                .map(|k| {
+                    let RGBColor(r, g, b) = band_colour(k, nb);
+                    (r, g, b)
+                })
+                .collect();
+            let stray = stray_pixels(&buf, SIZE, &colours, &[&drawn.plot, &drawn.legend]);
+            assert_eq!(
+                stray, 0,
+                "{name}: {stray} band pixels outside the plot and bar"
+            );
+            assert!(
+                drawn.legend.0.start >= drawn.plot.0.end,
+                "{name}: bar over the plot"
+            );
+            for (axis, labels) in [("x", &drawn.x_labels), ("y", &drawn.y_labels)] {
+                let mut distinct = labels.clone();
+                distinct.sort();
+                distinct.dedup();
+                assert!(distinct.len() >= 3, "{name}: {axis} ticks {labels:?}");
+            }
+        }
     }
 
     #[test]

@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use anyhow::{Context as _, Result, anyhow};
-use grainflow_format::PartialFile;
+use anyhow::Result;
+use grainflow_analysis::figures;
 use plotters::prelude::*;
 
 /// One data set.
@@ -40,21 +40,15 @@ pub fn loglog_columns(
     series: &[Series],
     columns: usize,
 ) -> Result<()> {
-    grainflow_analysis::figures::register_font();
-    let err = |e: String| anyhow!("cannot draw {}: {e}", path.display());
+    figures::register_font();
+    let err = figures::fig_err(path);
     let h = 700 + legend_height(series.len(), columns);
     let w = 1000 + 150 * (columns.max(2) as u32 - 2);
-    let partial = PartialFile::new(path);
-    // Owned, so that the drawing areas borrow it and not `partial`, which publish consumes.
-    let tmp = partial.path().to_owned();
-    let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    panel(&root, title, 22, xlabel, ylabel, series, columns).map_err(err)?;
-    root.present().map_err(|e| err(e.to_string()))?;
-    drop(root);
-    partial
-        .publish()
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    figures::png(path, (w, h), |root| {
+        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        panel(root, title, 22, xlabel, ylabel, series, columns).map_err(&err)?;
+        Ok(true)
+    })?;
     Ok(())
 }
 
@@ -67,28 +61,21 @@ pub fn loglog_panels(
     ylabel: &str,
     panels: &[(String, Vec<Series>)],
 ) -> Result<()> {
-    grainflow_analysis::figures::register_font();
-    let err = |e: String| anyhow!("cannot draw {}: {e}", path.display());
+    figures::register_font();
+    let err = figures::fig_err(path);
     let k = panels.len().max(1);
     let most = panels.iter().map(|p| p.1.len()).max().unwrap_or(0);
     let h = 690 + legend_height(most, 2);
-    let partial = PartialFile::new(path);
-    // Owned, so that the drawing areas borrow it and not `partial`, which publish consumes.
-    let tmp = partial.path().to_owned();
-    let canvas = BitMapBackend::new(&tmp, (750 * k as u32, h)).into_drawing_area();
-    canvas.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let root = canvas
-        .titled(title, ("sans-serif", 22))
-        .map_err(|e| err(e.to_string()))?;
-    for (area, (name, series)) in root.split_evenly((1, k)).iter().zip(panels) {
-        panel(area, name, 18, xlabel, ylabel, series, 2).map_err(err)?;
-    }
-    root.present().map_err(|e| err(e.to_string()))?;
-    drop(root);
-    drop(canvas);
-    partial
-        .publish()
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    figures::png(path, (750 * k as u32, h), |canvas| {
+        canvas.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        let root = canvas
+            .titled(title, ("sans-serif", 22))
+            .map_err(|e| err(e.to_string()))?;
+        for (area, (name, series)) in root.split_evenly((1, k)).iter().zip(panels) {
+            panel(area, name, 18, xlabel, ylabel, series, 2).map_err(&err)?;
+        }
+        Ok(true)
+    })?;
     Ok(())
 }
 
