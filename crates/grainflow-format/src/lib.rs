@@ -18,9 +18,10 @@
 //! reader can decode the file from the file alone. The scene file is attached as
 //! [`SCENE_ATTACHMENT`].
 //!
-//! Messages are grouped into zstd-compressed chunks ([`WriterOptions`]); a chunk is finished
-//! at the latest every `flush_every_steps` steps, so a killed writer loses at most that many
-//! steps, and [`Recording::open`] reads such a truncated file up to its last complete chunk.
+//! Messages are grouped into zstd-compressed chunks ([`WriterOptions`]); a chunk is finished,
+//! and handed to the operating system, once it exceeds `chunk_size` bytes or holds
+//! `flush_every_steps` steps, so a killed writer loses at most the open chunk, and
+//! [`Recording::open`] reads such a truncated file up to its last complete chunk.
 //!
 //! Every file grainflow writes — recordings, tables, figures, replays — goes through
 //! [`partial`]: written under a hidden temporary name next to its destination, renamed onto it

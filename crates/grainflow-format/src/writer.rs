@@ -25,7 +25,8 @@ use crate::{
 /// Defaults were chosen by the measurement in `docs/performance.md` ("Recording format").
 #[derive(Debug, Clone, PartialEq)]
 pub struct WriterOptions {
-    /// Target uncompressed size of one chunk in bytes; a chunk is finished once it exceeds it.
+    /// Target uncompressed size of one chunk in bytes; a chunk is finished (and handed to the
+    /// operating system) after the step that makes it exceed this.
     pub chunk_size: u64,
     /// zstd compression level (1 = fastest … 19 = smallest); 0 stores chunks uncompressed.
     pub compression_level: i32,
@@ -87,6 +88,8 @@ pub struct Flushed {
     steps: AtomicU64,
     bytes: AtomicU64,
     published: AtomicBool,
+    /// The longest wall time between two flushes, in nanoseconds.
+    longest_gap_ns: AtomicU64,
 }
 
 impl Flushed {
@@ -101,6 +104,12 @@ impl Flushed {
     /// Whether the file is under its final name yet.
     pub fn published(&self) -> bool {
         self.published.load(Ordering::Acquire)
+    }
+
+    /// The longest wall time so far between two flushes (from the writer's creation for the
+    /// first): what a kill at the worst moment loses of the run's work.
+    pub fn longest_gap(&self) -> Duration {
+        Duration::from_nanos(self.longest_gap_ns.load(Ordering::Relaxed))
     }
 }
 
@@ -118,9 +127,15 @@ pub struct RecordingWriter<W: Write + Seek> {
     buf: Vec<u8>,
     opts: WriterOptions,
     steps_since_flush: u64,
+    /// Uncompressed bytes of the open chunk's records, compared with `chunk_size`.
+    chunk_bytes: u64,
     last_flush: Instant,
     file: Option<FileState>,
 }
+
+/// Bytes of an MCAP message record besides its data: opcode (1), record length (8), channel id
+/// (2), sequence (4), log time (8), publish time (8).
+const MESSAGE_RECORD_OVERHEAD: u64 = 31;
 
 /// The file side of a recording written to a path.
 struct FileState {
@@ -201,7 +216,10 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .compression(compression)
             .compression_level(u32::try_from(opts.compression_level.max(0)).unwrap_or(0))
             .compression_threads(opts.compression_threads)
-            .chunk_size(Some(opts.chunk_size.max(1)))
+            // Chunks are closed by this writer (`write_encoded_step`), never by the MCAP
+            // library: its size-closed chunks bypassed `flush`, so their tail waited in the
+            // write buffer until the next chunk closed (unreadable after a kill).
+            .chunk_size(None)
             .create(w)
             .map_err(mcap_err)?;
         let run_schema = inner
@@ -244,6 +262,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             buf: Vec::new(),
             opts,
             steps_since_flush: 0,
+            chunk_bytes: 0,
             last_flush: Instant::now(),
             file: None,
         })
@@ -282,11 +301,15 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .map_err(|e| self.mcap_err(e))?;
         self.sequence = self.sequence.wrapping_add(1);
         self.steps_since_flush += 1;
+        self.chunk_bytes += message.len() as u64 + MESSAGE_RECORD_OVERHEAD;
         let due_by_time = self
             .opts
             .flush_interval
             .is_some_and(|t| self.last_flush.elapsed() >= t);
-        if self.steps_since_flush >= self.opts.flush_every_steps.max(1) || due_by_time {
+        if self.steps_since_flush >= self.opts.flush_every_steps.max(1)
+            || self.chunk_bytes > self.opts.chunk_size
+            || due_by_time
+        {
             self.flush()?;
         }
         Ok(())
@@ -309,8 +332,14 @@ impl<W: Write + Seek> RecordingWriter<W> {
     pub fn flush(&mut self) -> Result<()> {
         self.inner.flush().map_err(|e| self.mcap_err(e))?;
         self.steps_since_flush = 0;
+        self.chunk_bytes = 0;
+        let gap = self.last_flush.elapsed();
         self.last_flush = Instant::now();
         if let Some(f) = self.file.as_mut() {
+            f.flushed.longest_gap_ns.fetch_max(
+                u64::try_from(gap.as_nanos()).unwrap_or(u64::MAX),
+                Ordering::Relaxed,
+            );
             f.after_flush(self.sequence, false)?;
         }
         Ok(())

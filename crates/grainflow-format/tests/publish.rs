@@ -154,3 +154,44 @@ fn a_publish_gate_publishes_at_the_first_flush_past_its_step_count() {
     assert!(r.truncation().is_none());
     assert_eq!(r.last_step().unwrap().unwrap().step, 11);
 }
+
+/// A chunk closed by its size bound (not by the step bound) reaches the operating system at
+/// once: a reader of the live file sees every step of every closed chunk, so a kill loses at
+/// most the open chunk (the tail of a size-closed chunk used to wait in the write buffer until
+/// the next chunk closed, leaving that chunk unreadable).
+#[test]
+fn a_chunk_closed_by_size_is_readable_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let dest = dir.path().join("run.mcap");
+    let s = steps(400);
+    let o = WriterOptions {
+        chunk_size: 64 << 10,
+        flush_every_steps: 1_000_000,
+        ..WriterOptions::default()
+    };
+    let smallest = s.iter().map(prost::Message::encoded_len).min().unwrap() as u64;
+    let per_chunk = (64 << 10) / smallest + 1;
+    let mut w = RecordingWriter::create(&dest, &header(30), o).unwrap();
+    let mut seen_growth = 0;
+    let mut last_readable = None;
+    for (k, st) in s.iter().enumerate() {
+        w.write_step(&StepView::of(st)).unwrap();
+        if k % 10 != 9 || !dest.exists() {
+            continue;
+        }
+        let live = Recording::open(&dest).unwrap();
+        let readable = live.last_step().unwrap().map(|l| l.step);
+        // The open chunk holds at most 64 KiB of steps, plus the one that overflowed it.
+        let behind = k as u64 - readable.unwrap_or(0);
+        assert!(
+            behind <= per_chunk + 1,
+            "after step {k} only steps up to {readable:?} are readable"
+        );
+        if readable != last_readable {
+            seen_growth += 1;
+            last_readable = readable;
+        }
+    }
+    assert!(seen_growth >= 5, "chunks closed {seen_growth} times");
+    w.finish().unwrap();
+}

@@ -350,7 +350,12 @@ fn run_recorded<W: Write + Seek + Send + 'static>(
     progress: Option<&mut Progress>,
 ) -> Result<(RunSummary, W), RecordError> {
     match run_scene(world, scene, &mut sink, progress) {
-        Ok(summary) => Ok((summary, sink.close()?)),
+        Ok(mut summary) => {
+            let flushed = sink.flushed.clone();
+            let out = sink.close()?;
+            summary.longest_chunk_interval = flushed.map(|f| f.longest_gap());
+            Ok((summary, out))
+        }
         Err(e) if sink.kept_existing() => Err(RecordError::KeptExisting {
             path: sink.path.clone(),
             source: Box::new(e.into()),

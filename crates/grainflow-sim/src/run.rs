@@ -46,6 +46,10 @@ pub struct RunSummary {
     pub wall: Duration,
     /// The step after which the sink stopped the run, if it did.
     pub stopped_at: Option<u64>,
+    /// For a file recording, the longest wall time between two chunks reaching the operating
+    /// system: what a kill at the worst moment loses (the recording's steps are bounded in
+    /// steps and bytes, not in time, so that its bytes do not depend on the machine).
+    pub longest_chunk_interval: Option<Duration>,
 }
 
 impl RunSummary {

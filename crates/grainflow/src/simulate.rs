@@ -60,6 +60,12 @@ fn print_summary(s: &RunSummary, out: &Path) {
         outln!("mean p^s           - (no step after warm-up)");
     }
     outln!("wall time          {:.2} s", s.wall.as_secs_f64());
+    if let Some(gap) = s.longest_chunk_interval {
+        outln!(
+            "chunk interval     ≤ {:.3} s of wall time (the most a kill could have lost)",
+            gap.as_secs_f64()
+        );
+    }
     outln!("output             {}", out.display());
     if s.unconverged_steps > 0 {
         errln!(
