@@ -41,7 +41,12 @@ tolerance = 1e-6
 flush_every_steps = 50
 TOML
 sed -i "s/STRAIN/${SOAK_STRAIN:-3.0}/" "$work/scene.toml"
+t0=$(date +%s%N)
 "$gf" simulate "$work/scene.toml" --out "$work/reference.mcap" --quiet > /dev/null
+# The uninterrupted run's wall time in ms: kills are spread over a quarter of it, so that
+# several land mid-run however fast the machine is.
+run_ms=$(( ($(date +%s%N) - t0) / 1000000 ))
+window_ms=$(( run_ms / 4 > 50 ? run_ms / 4 : 50 ))
 RANDOM="$seed"
 run="$work/run.mcap"
 recorded=0
@@ -52,10 +57,12 @@ for ((k = 1; k <= kills; k++)); do
         "$gf" simulate "$work/scene.toml" --out "$run" --quiet > /dev/null 2>&1 &
     fi
     pid=$!
-    # 0 … 1.5 s, plus the time a resume spends copying the steps already recorded (about a
-    # second per 3000 steps in the debug build), so that kills land after the copy as well.
-    sleep "$(printf '0.%03d' $((RANDOM % 1000)))"
-    sleep "0.$((RANDOM % 5))"
+    # 0 … a quarter of the run, plus the time a resume spends copying the steps already
+    # recorded (about a second per 3000 steps in the debug build), so that kills land after
+    # the copy as well.
+    ms=$(( RANDOM * 32768 + RANDOM ))
+    ms=$(( ms % window_ms ))
+    sleep "$(printf '%d.%03d' $((ms / 1000)) $((ms % 1000)))"
     sleep "$((recorded / 3000))"
     kill -9 "$pid" 2> /dev/null || true
     wait "$pid" 2> /dev/null || true
