@@ -1,4 +1,5 @@
-//! The recording as polars frames, one MCAP chunk at a time.
+//! The recording one MCAP chunk at a time: decoded columns for the observables, polars frames
+//! on demand for exports.
 //!
 //! A [`Batch`] holds the decoded steps of one chunk. Observables read them through
 //! [`Batch::step`], which borrows the decoded columns directly (no copy). The same data as

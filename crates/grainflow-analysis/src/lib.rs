@@ -1,4 +1,5 @@
-//! Offline analysis of grainflow recordings on polars frames.
+//! Offline analysis of grainflow recordings: flat decoded columns in the kernels, polars for
+//! tables, exports and cross-run work.
 //!
 //! Everything is computed from recordings alone (through `grainflow-format`), never from the
 //! simulator's memory, following Lois, Lemaître & Carlson, "The Breakdown of Kinetic Theory in
@@ -7,8 +8,10 @@
 //! χ (Eq. 6), p^kt (Eq. 5), the pre-collisional velocity correlation, the force–force
 //! correlation C(ℓ), ⟨ℓ⟩ and N_c (Eq. 7), and contact networks (Fig. 2).
 //!
-//! A recording is streamed chunk by chunk ([`frames::Batch`]: `steps`, `grains` and `contacts`
-//! polars frames per MCAP chunk, decoded in parallel), so memory stays bounded. Observables
+//! A recording is streamed chunk by chunk ([`frames::Batch`]: the decoded protobuf columns of
+//! one MCAP chunk, decoded in parallel, which observables read as slices; `steps`, `grains` and
+//! `contacts` polars frames built from them on demand for exports), so memory stays bounded.
+//! The per-run and cross-run tables are polars frames (Parquet, CSV, JSON). Observables
 //! implement [`observable::Observable`] and are registered in [`registry`]. Formulas, units and
 //! conventions: `docs/observables.md`; pipeline and extension recipe: `docs/analysis.md`.
 //!

@@ -3,7 +3,6 @@
 
 use std::collections::HashMap;
 use std::fs::File;
-use std::os::unix::fs::FileExt as _;
 use std::path::Path;
 
 use mcap::records::op;
@@ -93,11 +92,56 @@ pub(crate) fn read_into(
     })?;
     buf.clear();
     buf.resize(len, 0);
-    file.read_exact_at(buf, offset)
-        .map_err(|source| FormatError::Io {
-            path: path.to_owned(),
-            source,
-        })
+    positioned::read_exact_at(file, buf, offset).map_err(|source| FormatError::Io {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+/// Reads at an offset without moving a shared cursor, so that decoding threads can read one
+/// `File` at once: `pread` on Unix, `seek_read` on Windows; elsewhere a seek and a read on the
+/// handle, serialised by a lock.
+mod positioned {
+    use std::fs::File;
+    use std::io;
+
+    #[cfg(unix)]
+    pub(super) fn read_exact_at(file: &File, buf: &mut [u8], offset: u64) -> io::Result<()> {
+        std::os::unix::fs::FileExt::read_exact_at(file, buf, offset)
+    }
+
+    #[cfg(windows)]
+    pub(super) fn read_exact_at(
+        file: &File,
+        mut buf: &mut [u8],
+        mut offset: u64,
+    ) -> io::Result<()> {
+        use std::os::windows::fs::FileExt as _;
+        while !buf.is_empty() {
+            match file.seek_read(buf, offset) {
+                Ok(0) => return Err(io::ErrorKind::UnexpectedEof.into()),
+                Ok(n) => {
+                    buf = &mut buf[n..];
+                    offset += n as u64;
+                }
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(())
+    }
+
+    #[cfg(not(any(unix, windows)))]
+    pub(super) fn read_exact_at(file: &File, buf: &mut [u8], offset: u64) -> io::Result<()> {
+        use std::io::{Read as _, Seek as _, SeekFrom};
+        static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _guard = LOCK
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let mut f = file;
+        f.seek(SeekFrom::Start(offset))?;
+        f.read_exact(buf)
+    }
 }
 
 /// Per-thread buffers of [`decode_chunk`]: the chunk record as read and its decompressed
