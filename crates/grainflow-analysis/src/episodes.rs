@@ -58,7 +58,7 @@ pub struct State<'a> {
     /// See `x`.
     pub y: &'a [f64],
     /// Lees–Edwards offset of these positions.
-    pub delta: f64,
+    pub lees_edwards_offset: f64,
     /// Grain diameters.
     pub diameter: &'a [f64],
     /// The box.
@@ -70,9 +70,11 @@ impl State<'_> {
     #[inline]
     pub fn gap(&self, i: u32, j: u32) -> f64 {
         let (i, j) = (i as usize, j as usize);
-        let p = self
-            .bx
-            .min_image(self.x[j] - self.x[i], self.y[j] - self.y[i], self.delta);
+        let p = self.bx.min_image(
+            self.x[j] - self.x[i],
+            self.y[j] - self.y[i],
+            self.lees_edwards_offset,
+        );
         (p.dx * p.dx + p.dy * p.dy).sqrt() - 0.5 * (self.diameter[i] + self.diameter[j])
     }
 }
@@ -154,7 +156,7 @@ impl Episodes {
                 &state.bx,
                 state.x,
                 state.y,
-                state.delta,
+                state.lees_edwards_offset,
                 range,
                 |a, b, _, _| union.push(pair_key(a as u32, b as u32)),
             );
@@ -231,7 +233,7 @@ mod tests {
             step,
             x: &x,
             y: &y,
-            delta: 0.0,
+            lees_edwards_offset: 0.0,
             diameter: &[1.0, 1.0],
             bx: LeesEdwardsBox {
                 lx: 10.0,

@@ -207,9 +207,9 @@ pub struct StepData<'a> {
     /// Strain γ̇ t.
     pub strain: f64,
     /// Lees–Edwards offset δ of this step's positions.
-    pub delta: f64,
+    pub lees_edwards_offset: f64,
     /// The simulator's online observables for this step.
-    pub diag: proto::Diagnostics,
+    pub diagnostics: proto::Diagnostics,
     /// Grain positions (wrapped) and laboratory velocities.
     pub x: &'a [f64],
     /// See `x`.
@@ -219,9 +219,9 @@ pub struct StepData<'a> {
     /// See `x`.
     pub vy: &'a [f64],
     /// Contact pairs (i < j), in the solver's order.
-    pub ci: &'a [u32],
-    /// See `ci`.
-    pub cj: &'a [u32],
+    pub i: &'a [u32],
+    /// See `i`.
+    pub j: &'a [u32],
     /// Contact normals (i → j's image).
     pub nx: &'a [f64],
     /// See `nx`.
@@ -231,7 +231,7 @@ pub struct StepData<'a> {
     /// Normal impulses P > 0.
     pub impulse: &'a [f64],
     /// Pre-collision normal relative velocities u⁻.
-    pub u_pre: &'a [f64],
+    pub normal_velocity_pre: &'a [f64],
     /// x image of j.
     pub image_x: &'a [i32],
     /// y image of j (across the sheared boundary).
@@ -301,31 +301,55 @@ impl Batch {
         self.contact_off.last().copied().unwrap_or(0)
     }
 
-    /// The k-th step of the batch.
+    /// The k-th step of the batch. The recorded message is destructured field by field, so a
+    /// field added to `grainflow.v1.Step` does not compile here until it is passed on or named
+    /// as left out.
     pub fn step(&self, k: usize) -> StepData<'_> {
-        let s = &self.steps[k];
-        let g = s.grains.as_ref().unwrap_or(NO_GRAINS);
-        let c = s.contacts.as_ref().unwrap_or(NO_CONTACTS);
+        let proto::Step {
+            step,
+            time,
+            strain,
+            lees_edwards_offset,
+            grains,
+            contacts,
+            // Solver statistics are read through the steps frame, not by observables.
+            solver: _,
+            diagnostics,
+            // Δt_n with the header's dt filled in for fixed-step runs: `self.dt`.
+            dt: _,
+        } = &self.steps[k];
+        let proto::Grains { x, y, vx, vy } = grains.as_ref().unwrap_or(NO_GRAINS);
+        let proto::Contacts {
+            i,
+            j,
+            nx,
+            ny,
+            gap,
+            impulse,
+            normal_velocity_pre,
+            image_x,
+            image_y,
+        } = contacts.as_ref().unwrap_or(NO_CONTACTS);
         let (c0, c1) = (self.contact_off[k], self.contact_off[k + 1]);
         StepData {
-            step: s.step,
-            time: s.time,
-            strain: s.strain,
-            delta: s.lees_edwards_offset,
-            diag: s.diagnostics.unwrap_or_default(),
-            x: &g.x,
-            y: &g.y,
-            vx: &g.vx,
-            vy: &g.vy,
-            ci: &c.i,
-            cj: &c.j,
-            nx: &c.nx,
-            ny: &c.ny,
-            gap: &c.gap,
-            impulse: &c.impulse,
-            u_pre: &c.normal_velocity_pre,
-            image_x: &c.image_x,
-            image_y: &c.image_y,
+            step: *step,
+            time: *time,
+            strain: *strain,
+            lees_edwards_offset: *lees_edwards_offset,
+            diagnostics: diagnostics.unwrap_or_default(),
+            x,
+            y,
+            vx,
+            vy,
+            i,
+            j,
+            nx,
+            ny,
+            gap,
+            impulse,
+            normal_velocity_pre,
+            image_x,
+            image_y,
             was_active_prev: &self.was_prev[c0..c1],
             has_prev: self.has_prev[k],
             dt: self.dt[k],
@@ -343,19 +367,85 @@ impl Batch {
 
     /// The `steps` frame: one row per step (see the module table).
     pub fn steps_frame(&self) -> Result<DataFrame> {
-        let st = &self.steps;
-        let f = |name: &str, get: &dyn Fn(&proto::Step) -> f64| {
-            col::<Float64Type>(name, st.iter().map(get).collect())
-        };
-        let solver = |s: &proto::Step| s.solver.unwrap_or_default();
-        let diag = |s: &proto::Step| s.diagnostics.unwrap_or_default();
+        let n = self.len();
+        let (mut step, mut time, mut strain, mut offset) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        let (mut sweeps, mut residual, mut converged, mut candidates, mut max_ov, mut mean_ov) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        let mut online: [Vec<f64>; 7] = Default::default();
+        for s in &self.steps {
+            // Destructured field by field: a field added to the schema is a compile error here
+            // until it is exported (or named as left out).
+            let proto::Step {
+                step: k,
+                time: t,
+                strain: g,
+                lees_edwards_offset: d,
+                // Per-grain and per-contact columns: the grains and contacts frames.
+                grains: _,
+                contacts: _,
+                solver,
+                diagnostics,
+                // Not a column: Δt_n is the header's dt in fixed-step runs.
+                dt: _,
+            } = s;
+            let proto::SolverStats {
+                sweeps: sw,
+                residual: r,
+                converged: c,
+                candidates: cand,
+                max_overlap,
+                mean_overlap,
+            } = solver.unwrap_or_default();
+            let proto::Diagnostics {
+                static_xx,
+                static_xy,
+                static_yy,
+                collisional_xx,
+                collisional_xy,
+                collisional_yy,
+                kinetic_energy,
+            } = diagnostics.unwrap_or_default();
+            step.push(*k);
+            time.push(*t);
+            strain.push(*g);
+            offset.push(*d);
+            sweeps.push(sw);
+            residual.push(r);
+            converged.push(c);
+            candidates.push(cand);
+            max_ov.push(max_overlap);
+            mean_ov.push(mean_overlap);
+            for (column, v) in online.iter_mut().zip([
+                static_xx,
+                static_xy,
+                static_yy,
+                collisional_xx,
+                collisional_xy,
+                collisional_yy,
+                kinetic_energy,
+            ]) {
+                column.push(v);
+            }
+        }
+        let [sxx, sxy, syy, cxx, cxy, cyy, ke] = online;
         DataFrame::new(
-            st.len(),
+            n,
             vec![
-                col::<UInt64Type>("step", st.iter().map(|s| s.step).collect()),
-                f("time", &|s| s.time),
-                f("strain", &|s| s.strain),
-                f("lees_edwards_offset", &|s| s.lees_edwards_offset),
+                col::<UInt64Type>("step", step),
+                col::<Float64Type>("time", time),
+                col::<Float64Type>("strain", strain),
+                col::<Float64Type>("lees_edwards_offset", offset),
                 col::<UInt32Type>(
                     "contacts",
                     self.contact_off
@@ -363,30 +453,21 @@ impl Batch {
                         .map(|w| u32::try_from(w[1] - w[0]).unwrap_or(u32::MAX))
                         .collect(),
                 ),
-                col::<UInt32Type>(
-                    "solver_sweeps",
-                    st.iter().map(|s| solver(s).sweeps).collect(),
-                ),
-                f("solver_residual", &|s| solver(s).residual),
-                BooleanChunked::from_iter_values(
-                    "solver_converged".into(),
-                    st.iter().map(|s| solver(s).converged),
-                )
-                .into_series()
-                .into_column(),
-                col::<UInt32Type>(
-                    "solver_candidates",
-                    st.iter().map(|s| solver(s).candidates).collect(),
-                ),
-                f("max_overlap", &|s| solver(s).max_overlap),
-                f("mean_overlap", &|s| solver(s).mean_overlap),
-                f("online_static_xx", &|s| diag(s).static_xx),
-                f("online_static_xy", &|s| diag(s).static_xy),
-                f("online_static_yy", &|s| diag(s).static_yy),
-                f("online_collisional_xx", &|s| diag(s).collisional_xx),
-                f("online_collisional_xy", &|s| diag(s).collisional_xy),
-                f("online_collisional_yy", &|s| diag(s).collisional_yy),
-                f("online_kinetic_energy", &|s| diag(s).kinetic_energy),
+                col::<UInt32Type>("solver_sweeps", sweeps),
+                col::<Float64Type>("solver_residual", residual),
+                BooleanChunked::from_iter_values("solver_converged".into(), converged.into_iter())
+                    .into_series()
+                    .into_column(),
+                col::<UInt32Type>("solver_candidates", candidates),
+                col::<Float64Type>("max_overlap", max_ov),
+                col::<Float64Type>("mean_overlap", mean_ov),
+                col::<Float64Type>("online_static_xx", sxx),
+                col::<Float64Type>("online_static_xy", sxy),
+                col::<Float64Type>("online_static_yy", syy),
+                col::<Float64Type>("online_collisional_xx", cxx),
+                col::<Float64Type>("online_collisional_xy", cxy),
+                col::<Float64Type>("online_collisional_yy", cyy),
+                col::<Float64Type>("online_kinetic_energy", ke),
             ],
         )
         .map_err(AnalysisError::polars("building the steps frame"))
@@ -417,13 +498,17 @@ impl Batch {
             }
             v
         };
-        let column = |get: &dyn Fn(&proto::Grains) -> &[f64]| {
-            let mut v = Vec::with_capacity(rows);
-            for s in &self.steps {
-                v.extend_from_slice(get(s.grains.as_ref().unwrap_or(NO_GRAINS)));
-            }
-            v
-        };
+        // The steps' grain columns end to end, destructured field by field (a field added to
+        // the schema is a compile error here until it is exported).
+        let mut all = proto::Grains::default();
+        for s in &self.steps {
+            let proto::Grains { x, y, vx, vy } = s.grains.as_ref().unwrap_or(NO_GRAINS);
+            all.x.extend_from_slice(x);
+            all.y.extend_from_slice(y);
+            all.vx.extend_from_slice(vx);
+            all.vy.extend_from_slice(vy);
+        }
+        let proto::Grains { x, y, vx, vy } = all;
         let ids: Vec<u32> = (0..n as u32).collect();
         let mut g_id = Vec::with_capacity(rows);
         for _ in &self.steps {
@@ -438,10 +523,10 @@ impl Batch {
                 col::<UInt32Type>("grain", g_id),
                 col::<Float64Type>("diameter", repeat(&self.diameter)),
                 col::<Float64Type>("mass", repeat(&self.mass)),
-                col::<Float64Type>("x", column(&|g| &g.x)),
-                col::<Float64Type>("y", column(&|g| &g.y)),
-                col::<Float64Type>("vx", column(&|g| &g.vx)),
-                col::<Float64Type>("vy", column(&|g| &g.vy)),
+                col::<Float64Type>("x", x),
+                col::<Float64Type>("y", y),
+                col::<Float64Type>("vx", vx),
+                col::<Float64Type>("vy", vy),
             ],
         )
         .map_err(AnalysisError::polars("building the grains frame"))
@@ -454,30 +539,44 @@ impl Batch {
             s.contacts.as_ref().unwrap_or(NO_CONTACTS)
         }
         let mut c_step = Vec::with_capacity(rows);
+        // The steps' contact columns end to end, destructured field by field (a field added
+        // to the schema is a compile error here until it is exported).
+        let mut all = proto::Contacts::default();
         for s in &self.steps {
-            c_step.extend(std::iter::repeat_n(s.step, contacts(s).i.len()));
+            let proto::Contacts {
+                i,
+                j,
+                nx,
+                ny,
+                gap,
+                impulse,
+                normal_velocity_pre,
+                image_x,
+                image_y,
+            } = contacts(s);
+            c_step.extend(std::iter::repeat_n(s.step, i.len()));
+            all.i.extend_from_slice(i);
+            all.j.extend_from_slice(j);
+            all.nx.extend_from_slice(nx);
+            all.ny.extend_from_slice(ny);
+            all.gap.extend_from_slice(gap);
+            all.impulse.extend_from_slice(impulse);
+            all.normal_velocity_pre
+                .extend_from_slice(normal_velocity_pre);
+            all.image_x.extend_from_slice(image_x);
+            all.image_y.extend_from_slice(image_y);
         }
-        let u32s = |get: &dyn Fn(&proto::Contacts) -> &[u32]| {
-            let mut v = Vec::with_capacity(rows);
-            for s in &self.steps {
-                v.extend_from_slice(get(contacts(s)));
-            }
-            v
-        };
-        let i32s = |get: &dyn Fn(&proto::Contacts) -> &[i32]| {
-            let mut v = Vec::with_capacity(rows);
-            for s in &self.steps {
-                v.extend_from_slice(get(contacts(s)));
-            }
-            v
-        };
-        let f64s = |get: &dyn Fn(&proto::Contacts) -> &[f64]| {
-            let mut v = Vec::with_capacity(rows);
-            for s in &self.steps {
-                v.extend_from_slice(get(contacts(s)));
-            }
-            v
-        };
+        let proto::Contacts {
+            i,
+            j,
+            nx,
+            ny,
+            gap,
+            impulse,
+            normal_velocity_pre,
+            image_x,
+            image_y,
+        } = all;
         let was_prev = (0..self.len()).flat_map(|k| {
             let known = self.has_prev[k];
             self.was_prev[self.contact_off[k]..self.contact_off[k + 1]]
@@ -494,15 +593,15 @@ impl Batch {
             rows,
             vec![
                 col::<UInt64Type>("step", c_step),
-                col::<UInt32Type>("i", u32s(&|c| &c.i)),
-                col::<UInt32Type>("j", u32s(&|c| &c.j)),
-                col::<Float64Type>("nx", f64s(&|c| &c.nx)),
-                col::<Float64Type>("ny", f64s(&|c| &c.ny)),
-                col::<Float64Type>("gap", f64s(&|c| &c.gap)),
-                col::<Float64Type>("impulse", f64s(&|c| &c.impulse)),
-                col::<Float64Type>("normal_velocity_pre", f64s(&|c| &c.normal_velocity_pre)),
-                col::<Int32Type>("image_x", i32s(&|c| &c.image_x)),
-                col::<Int32Type>("image_y", i32s(&|c| &c.image_y)),
+                col::<UInt32Type>("i", i),
+                col::<UInt32Type>("j", j),
+                col::<Float64Type>("nx", nx),
+                col::<Float64Type>("ny", ny),
+                col::<Float64Type>("gap", gap),
+                col::<Float64Type>("impulse", impulse),
+                col::<Float64Type>("normal_velocity_pre", normal_velocity_pre),
+                col::<Int32Type>("image_x", image_x),
+                col::<Int32Type>("image_y", image_y),
                 BooleanChunked::from_iter_options("was_active_prev".into(), was_prev)
                     .into_series()
                     .into_column(),
@@ -681,7 +780,7 @@ impl FrameBuilder {
                 step: s.step,
                 x: &g.x,
                 y: &g.y,
-                delta: s.lees_edwards_offset,
+                lees_edwards_offset: s.lees_edwards_offset,
                 diameter: &ctx.diameter,
                 bx: ctx.bx,
             };

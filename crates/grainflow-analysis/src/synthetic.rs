@@ -112,7 +112,7 @@ pub struct Contact {
     /// Impulse P > 0.
     pub impulse: f64,
     /// Pre-collision normal relative velocity u⁻.
-    pub u_pre: f64,
+    pub normal_velocity_pre: f64,
     /// Images (x, y) of j.
     pub image: (i32, i32),
 }
@@ -142,7 +142,7 @@ pub fn step(
         ny: contacts.iter().map(|c| c.n.1).collect(),
         gap: vec![0.0; contacts.len()],
         impulse: contacts.iter().map(|c| c.impulse).collect(),
-        normal_velocity_pre: contacts.iter().map(|c| c.u_pre).collect(),
+        normal_velocity_pre: contacts.iter().map(|c| c.normal_velocity_pre).collect(),
         image_x: contacts.iter().map(|c| c.image.0).collect(),
         image_y: contacts.iter().map(|c| c.image.1).collect(),
     };
@@ -247,7 +247,7 @@ pub fn random_gas_steps(
                 j: a.max(b),
                 n: (th.cos(), th.sin()),
                 impulse: rng.uniform() * 1e-3,
-                u_pre: -rng.uniform(),
+                normal_velocity_pre: -rng.uniform(),
                 image: (0, 0),
             });
         }
@@ -293,7 +293,7 @@ pub fn binary_pair_steps(
                 j: b as u32,
                 n: (th.cos(), th.sin()),
                 impulse: (0.5 + rng.uniform()) * 1e-3,
-                u_pre: -rng.uniform(),
+                normal_velocity_pre: -rng.uniform(),
                 image: (0, 0),
             });
         }

@@ -57,7 +57,7 @@ fn binary_collision_gives_equal_static_and_collisional_stress() {
                 j: 1,
                 n: (th.cos(), th.sin()),
                 impulse: mu * (1.0 + 0.7) * (-u),
-                u_pre: u,
+                normal_velocity_pre: u,
                 image: (0, i32::from(k % 3 == 0)),
             };
             let contacts = if k == 0 { vec![] } else { vec![c] };
@@ -107,7 +107,7 @@ fn static_configuration_gives_the_hand_computed_static_stress() {
             j: 1,
             n: (1.0, 0.0),
             impulse: 0.02,
-            u_pre: 0.0,
+            normal_velocity_pre: 0.0,
             image: (0, 0),
         }, // F = 2 → xx 2
         Contact {
@@ -115,7 +115,7 @@ fn static_configuration_gives_the_hand_computed_static_stress() {
             j: 2,
             n: (0.0, 1.0),
             impulse: 0.03,
-            u_pre: 0.0,
+            normal_velocity_pre: 0.0,
             image: (0, 0),
         }, // F = 3 → yy 3
         Contact {
@@ -123,7 +123,7 @@ fn static_configuration_gives_the_hand_computed_static_stress() {
             j: 3,
             n: (0.6, 0.8),
             impulse: 0.01,
-            u_pre: 0.0,
+            normal_velocity_pre: 0.0,
             image: (1, 0),
         }, // F = 1 → .36 .48 .64
     ];
@@ -242,7 +242,7 @@ fn colliding_pairs_are_excluded_from_the_velocity_correlation() {
         j: 1,
         n: (1.0, 0.0),
         impulse: 0.1,
-        u_pre: -2.0,
+        normal_velocity_pre: -2.0,
         image: (0, 0),
     };
     let with = [c];
@@ -322,7 +322,7 @@ fn force_correlation_uses_the_lees_edwards_minimum_image() {
         j: 1,
         n: (0.3 / 0.9962, 0.95 / 0.9962),
         impulse: 0.01,
-        u_pre: -1.0,
+        normal_velocity_pre: -1.0,
         image: (0, 1),
     };
     let s = synthetic::step(
@@ -381,7 +381,7 @@ fn a_shorter_correlation_range_keeps_the_same_bins() {
                         j: 2 * i + 1,
                         n: (a.cos(), a.sin()),
                         impulse: rng.uniform(),
-                        u_pre: -1.0,
+                        normal_velocity_pre: -1.0,
                         image: (0, 0),
                     }
                 })
@@ -481,7 +481,7 @@ fn exponential_force_field_gives_its_decay_length() {
                         j: npts as u32,
                         n: (-fx / norm, -fy / norm),
                         impulse: norm * dt,
-                        u_pre: -1.0,
+                        normal_velocity_pre: -1.0,
                         image: (0, 0),
                     }
                 })
@@ -605,7 +605,7 @@ fn contact_networks_of_a_hand_built_graph() {
         j,
         n: (1.0, 0.0),
         impulse: 0.1,
-        u_pre: -1.0,
+        normal_velocity_pre: -1.0,
         image: (0, 0),
     };
     let by_step: [Vec<Contact>; 4] = [
@@ -700,7 +700,7 @@ fn new_contacts_and_collision_frequency_across_chunks() {
         j,
         n: (1.0, 0.0),
         impulse: 0.1,
-        u_pre: -1.0,
+        normal_velocity_pre: -1.0,
         image: (0, 0),
     };
     // Pair (0,1) persists for steps 1–5; (2,3) at steps 2, 3 (chunk boundary at 3/4 with
@@ -800,7 +800,7 @@ fn elastic_molecular_chaos_data_satisfy_the_enskog_relation() {
                         j: a.max(b),
                         n: (th.cos(), th.sin()),
                         impulse: mu * (1.0 + e) * g,
-                        u_pre: -g,
+                        normal_velocity_pre: -g,
                         image: (0, 0),
                     }
                 })
@@ -1275,7 +1275,7 @@ fn force_window_averages_the_impulses_over_its_duration() {
         j: 1,
         n: (1.0, 0.0),
         impulse: p,
-        u_pre: -1.0,
+        normal_velocity_pre: -1.0,
         image: (0, 0),
     };
     let steps: Vec<proto::Step> = (0..8)

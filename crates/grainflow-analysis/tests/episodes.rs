@@ -70,7 +70,7 @@ fn recording(dir: &std::path::Path) -> std::path::PathBuf {
                 j,
                 n,
                 impulse: mu * (1.0 + E) * -u_pre(pair, k),
-                u_pre: u_pre(pair, k),
+                normal_velocity_pre: u_pre(pair, k),
                 image,
             };
             if ca {

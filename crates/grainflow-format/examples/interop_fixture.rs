@@ -117,25 +117,64 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 collisional_yy: value(&mut s),
                 kinetic_energy: value(&mut s).abs(),
             }),
-            dt: 0.0,
+            // Δt_n as an adaptive run records it (0 in fixed-step runs).
+            dt: value(&mut s).abs(),
         };
         w.write_step(&StepView::of(&step))?;
-        let g = step.grains.as_ref().ok_or("grains")?;
-        let ct = step.contacts.as_ref().ok_or("contacts")?;
-        let so = step.solver.unwrap_or_default();
-        let d = step.diagnostics.unwrap_or_default();
+        // Destructured field by field, so that a field added to the schema is a compile error
+        // here until the third-party reader is asked to decode it too.
+        let proto::Step {
+            step: k,
+            time,
+            strain,
+            lees_edwards_offset,
+            grains,
+            contacts,
+            solver,
+            diagnostics,
+            dt,
+        } = &step;
+        let proto::Grains { x, y, vx, vy } = grains.as_ref().ok_or("grains")?;
+        let proto::Contacts {
+            i,
+            j,
+            nx,
+            ny,
+            gap,
+            impulse,
+            normal_velocity_pre,
+            image_x,
+            image_y,
+        } = contacts.as_ref().ok_or("contacts")?;
+        let proto::SolverStats {
+            sweeps,
+            residual,
+            converged,
+            candidates,
+            max_overlap,
+            mean_overlap,
+        } = solver.unwrap_or_default();
+        let proto::Diagnostics {
+            static_xx,
+            static_xy,
+            static_yy,
+            collisional_xx,
+            collisional_xy,
+            collisional_yy,
+            kinetic_energy,
+        } = diagnostics.unwrap_or_default();
         expected.push(json!({
-            "step": step.step, "time": step.time, "strain": step.strain,
-            "lees_edwards_offset": step.lees_edwards_offset,
-            "grains": {"x": g.x, "y": g.y, "vx": g.vx, "vy": g.vy},
-            "contacts": {"i": ct.i, "j": ct.j, "nx": ct.nx, "ny": ct.ny, "gap": ct.gap,
-                         "impulse": ct.impulse, "normal_velocity_pre": ct.normal_velocity_pre,
-                         "image_x": ct.image_x, "image_y": ct.image_y},
-            "solver": {"sweeps": so.sweeps, "residual": so.residual, "converged": so.converged,
-                       "candidates": so.candidates, "max_overlap": so.max_overlap, "mean_overlap": so.mean_overlap},
-            "diagnostics": {"static_xx": d.static_xx, "static_xy": d.static_xy, "static_yy": d.static_yy,
-                            "collisional_xx": d.collisional_xx, "collisional_xy": d.collisional_xy,
-                            "collisional_yy": d.collisional_yy, "kinetic_energy": d.kinetic_energy},
+            "step": k, "time": time, "strain": strain,
+            "lees_edwards_offset": lees_edwards_offset, "dt": dt,
+            "grains": {"x": x, "y": y, "vx": vx, "vy": vy},
+            "contacts": {"i": i, "j": j, "nx": nx, "ny": ny, "gap": gap,
+                         "impulse": impulse, "normal_velocity_pre": normal_velocity_pre,
+                         "image_x": image_x, "image_y": image_y},
+            "solver": {"sweeps": sweeps, "residual": residual, "converged": converged,
+                       "candidates": candidates, "max_overlap": max_overlap, "mean_overlap": mean_overlap},
+            "diagnostics": {"static_xx": static_xx, "static_xy": static_xy, "static_yy": static_yy,
+                            "collisional_xx": collisional_xx, "collisional_xy": collisional_xy,
+                            "collisional_yy": collisional_yy, "kinetic_energy": kinetic_energy},
         }));
     }
     w.finish()?;

@@ -91,12 +91,10 @@ impl<'a> GrainsView<'a> {
 
     /// Borrows the columns of an owned message.
     pub fn of(g: &'a proto::Grains) -> Self {
-        Self {
-            x: &g.x,
-            y: &g.y,
-            vx: &g.vx,
-            vy: &g.vy,
-        }
+        // Destructured, as every site that lists a step's fields: a field added to the schema
+        // is a compile error here until it is carried.
+        let proto::Grains { x, y, vx, vy } = g;
+        Self { x, y, vx, vy }
     }
 }
 
@@ -125,57 +123,92 @@ impl<'a> ContactsView<'a> {
 
     /// Borrows the columns of an owned message.
     pub fn of(c: &'a proto::Contacts) -> Self {
+        let proto::Contacts {
+            i,
+            j,
+            nx,
+            ny,
+            gap,
+            impulse,
+            normal_velocity_pre,
+            image_x,
+            image_y,
+        } = c;
         Self {
-            i: &c.i,
-            j: &c.j,
-            nx: &c.nx,
-            ny: &c.ny,
-            gap: &c.gap,
-            impulse: &c.impulse,
-            normal_velocity_pre: &c.normal_velocity_pre,
-            image_x: &c.image_x,
-            image_y: &c.image_y,
+            i,
+            j,
+            nx,
+            ny,
+            gap,
+            impulse,
+            normal_velocity_pre,
+            image_x,
+            image_y,
         }
     }
 
     fn encoded_len(&self) -> usize {
-        encoding::uint32::encoded_len_packed(1, self.i)
-            + encoding::uint32::encoded_len_packed(2, self.j)
-            + encoding::double::encoded_len_packed(3, self.nx)
-            + encoding::double::encoded_len_packed(4, self.ny)
-            + encoding::double::encoded_len_packed(5, self.gap)
-            + encoding::double::encoded_len_packed(6, self.impulse)
-            + encoding::double::encoded_len_packed(7, self.normal_velocity_pre)
-            + encoding::sint32::encoded_len_packed(8, self.image_x)
-            + encoding::sint32::encoded_len_packed(9, self.image_y)
+        let ContactsView {
+            i,
+            j,
+            nx,
+            ny,
+            gap,
+            impulse,
+            normal_velocity_pre,
+            image_x,
+            image_y,
+        } = *self;
+        encoding::uint32::encoded_len_packed(1, i)
+            + encoding::uint32::encoded_len_packed(2, j)
+            + encoding::double::encoded_len_packed(3, nx)
+            + encoding::double::encoded_len_packed(4, ny)
+            + encoding::double::encoded_len_packed(5, gap)
+            + encoding::double::encoded_len_packed(6, impulse)
+            + encoding::double::encoded_len_packed(7, normal_velocity_pre)
+            + encoding::sint32::encoded_len_packed(8, image_x)
+            + encoding::sint32::encoded_len_packed(9, image_y)
     }
 
     fn encode_raw(&self, buf: &mut Vec<u8>) {
-        encoding::uint32::encode_packed(1, self.i, buf);
-        encoding::uint32::encode_packed(2, self.j, buf);
-        encoding::double::encode_packed(3, self.nx, buf);
-        encoding::double::encode_packed(4, self.ny, buf);
-        encoding::double::encode_packed(5, self.gap, buf);
-        encoding::double::encode_packed(6, self.impulse, buf);
-        encoding::double::encode_packed(7, self.normal_velocity_pre, buf);
-        encoding::sint32::encode_packed(8, self.image_x, buf);
-        encoding::sint32::encode_packed(9, self.image_y, buf);
+        let ContactsView {
+            i,
+            j,
+            nx,
+            ny,
+            gap,
+            impulse,
+            normal_velocity_pre,
+            image_x,
+            image_y,
+        } = *self;
+        encoding::uint32::encode_packed(1, i, buf);
+        encoding::uint32::encode_packed(2, j, buf);
+        encoding::double::encode_packed(3, nx, buf);
+        encoding::double::encode_packed(4, ny, buf);
+        encoding::double::encode_packed(5, gap, buf);
+        encoding::double::encode_packed(6, impulse, buf);
+        encoding::double::encode_packed(7, normal_velocity_pre, buf);
+        encoding::sint32::encode_packed(8, image_x, buf);
+        encoding::sint32::encode_packed(9, image_y, buf);
     }
 }
 
 impl GrainsView<'_> {
     fn encoded_len(&self) -> usize {
-        encoding::double::encoded_len_packed(1, self.x)
-            + encoding::double::encoded_len_packed(2, self.y)
-            + encoding::double::encoded_len_packed(3, self.vx)
-            + encoding::double::encoded_len_packed(4, self.vy)
+        let GrainsView { x, y, vx, vy } = *self;
+        encoding::double::encoded_len_packed(1, x)
+            + encoding::double::encoded_len_packed(2, y)
+            + encoding::double::encoded_len_packed(3, vx)
+            + encoding::double::encoded_len_packed(4, vy)
     }
 
     fn encode_raw(&self, buf: &mut Vec<u8>) {
-        encoding::double::encode_packed(1, self.x, buf);
-        encoding::double::encode_packed(2, self.y, buf);
-        encoding::double::encode_packed(3, self.vx, buf);
-        encoding::double::encode_packed(4, self.vy, buf);
+        let GrainsView { x, y, vx, vy } = *self;
+        encoding::double::encode_packed(1, x, buf);
+        encoding::double::encode_packed(2, y, buf);
+        encoding::double::encode_packed(3, vx, buf);
+        encoding::double::encode_packed(4, vy, buf);
     }
 }
 
@@ -188,20 +221,27 @@ fn sub_message(tag: u32, len: usize, buf: &mut Vec<u8>) {
 impl<'a> StepView<'a> {
     /// Borrows an owned step message (missing sub-messages read as empty).
     pub fn of(s: &'a proto::Step) -> Self {
+        let proto::Step {
+            step,
+            time,
+            strain,
+            lees_edwards_offset,
+            grains,
+            contacts,
+            solver,
+            diagnostics,
+            dt,
+        } = s;
         Self {
-            step: s.step,
-            time: s.time,
-            strain: s.strain,
-            lees_edwards_offset: s.lees_edwards_offset,
-            grains: s.grains.as_ref().map(GrainsView::of).unwrap_or_default(),
-            contacts: s
-                .contacts
-                .as_ref()
-                .map(ContactsView::of)
-                .unwrap_or_default(),
-            solver: s.solver.unwrap_or_default(),
-            diagnostics: s.diagnostics.unwrap_or_default(),
-            dt: s.dt,
+            step: *step,
+            time: *time,
+            strain: *strain,
+            lees_edwards_offset: *lees_edwards_offset,
+            grains: grains.as_ref().map(GrainsView::of).unwrap_or_default(),
+            contacts: contacts.as_ref().map(ContactsView::of).unwrap_or_default(),
+            solver: solver.unwrap_or_default(),
+            diagnostics: diagnostics.unwrap_or_default(),
+            dt: *dt,
         }
     }
 
@@ -217,30 +257,37 @@ impl<'a> StepView<'a> {
     /// equivalent `proto::Step`). Checks the column lengths first.
     pub fn encode(&self, buf: &mut Vec<u8>) -> Result<()> {
         self.validate()?;
-        let grains_len = self.grains.encoded_len();
-        let contacts_len = self.contacts.encoded_len();
+        let StepView {
+            step,
+            time,
+            strain,
+            lees_edwards_offset,
+            grains,
+            contacts,
+            solver,
+            diagnostics,
+            dt,
+        } = *self;
+        let grains_len = grains.encoded_len();
+        let contacts_len = contacts.encoded_len();
         buf.reserve(grains_len + contacts_len + 128);
-        if self.step != 0 {
-            encoding::uint64::encode(1, &self.step, buf);
+        if step != 0 {
+            encoding::uint64::encode(1, &step, buf);
         }
-        for (tag, v) in [
-            (2, self.time),
-            (3, self.strain),
-            (4, self.lees_edwards_offset),
-        ] {
+        for (tag, v) in [(2, time), (3, strain), (4, lees_edwards_offset)] {
             if v.to_bits() != 0 {
                 encoding::double::encode(tag, &v, buf);
             }
         }
         sub_message(5, grains_len, buf);
-        self.grains.encode_raw(buf);
+        grains.encode_raw(buf);
         sub_message(6, contacts_len, buf);
-        self.contacts.encode_raw(buf);
-        encoding::message::encode(7, &self.solver, buf);
-        encoding::message::encode(8, &self.diagnostics, buf);
+        contacts.encode_raw(buf);
+        encoding::message::encode(7, &solver, buf);
+        encoding::message::encode(8, &diagnostics, buf);
         // Absent in fixed-step runs (0), so their bytes are those of schema 1.0.
-        if self.dt.to_bits() != 0 {
-            encoding::double::encode(9, &self.dt, buf);
+        if dt.to_bits() != 0 {
+            encoding::double::encode(9, &dt, buf);
         }
         Ok(())
     }
@@ -284,43 +331,213 @@ pub fn bitwise_eq(a: &proto::Step, b: &proto::Step) -> bool {
     fn f(a: &[f64], b: &[f64]) -> bool {
         a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
     }
-    let (x, y) = (StepView::of(a), StepView::of(b));
-    let (g, h) = (x.grains, y.grains);
-    let (c, d) = (x.contacts, y.contacts);
-    let (s, t) = (x.solver, y.solver);
-    let (p, q) = (x.diagnostics, y.diagnostics);
-    let scalars = |v: &StepView<'_>, s: &proto::SolverStats, p: &proto::Diagnostics| {
-        [
-            v.time,
-            v.dt,
-            v.strain,
-            v.lees_edwards_offset,
-            s.residual,
-            s.max_overlap,
-            s.mean_overlap,
-            p.static_xx,
-            p.static_xy,
-            p.static_yy,
-            p.collisional_xx,
-            p.collisional_xy,
-            p.collisional_yy,
-            p.kinetic_energy,
-        ]
-    };
-    x.step == y.step
-        && f(&scalars(&x, &s, &p), &scalars(&y, &t, &q))
-        && (s.sweeps, s.converged, s.candidates) == (t.sweeps, t.converged, t.candidates)
-        && [(g.x, h.x), (g.y, h.y), (g.vx, h.vx), (g.vy, h.vy)]
-            .iter()
-            .all(|(u, v)| f(u, v))
-        && (c.i, c.j, c.image_x, c.image_y) == (d.i, d.j, d.image_x, d.image_y)
-        && [
-            (c.nx, d.nx),
-            (c.ny, d.ny),
-            (c.gap, d.gap),
-            (c.impulse, d.impulse),
-        ]
-        .iter()
-        .all(|(u, v)| f(u, v))
-        && f(c.normal_velocity_pre, d.normal_velocity_pre)
+    let (p, q) = (fields(&StepView::of(a)), fields(&StepView::of(b)));
+    p.scalars == q.scalars
+        && p.floats.len() == q.floats.len()
+        && p.floats.iter().zip(&q.floats).all(|(u, v)| f(u, v))
+        && p.unsigned == q.unsigned
+        && p.signed == q.signed
+}
+
+/// Every field of a step, for [`bitwise_eq`]: the scalars as bits, the columns as slices.
+struct Fields<'a> {
+    scalars: Vec<u64>,
+    floats: Vec<&'a [f64]>,
+    unsigned: Vec<&'a [u32]>,
+    signed: Vec<&'a [i32]>,
+}
+
+/// Each struct destructured field by field (no `..`), so a field added to the schema is a
+/// compile error here until it is compared: the determinism and resume tests, which compare
+/// with [`bitwise_eq`], then cannot silently ignore it.
+fn fields<'a>(v: &StepView<'a>) -> Fields<'a> {
+    let StepView {
+        step,
+        time,
+        strain,
+        lees_edwards_offset,
+        grains,
+        contacts,
+        solver,
+        diagnostics,
+        dt,
+    } = *v;
+    let GrainsView { x, y, vx, vy } = grains;
+    let ContactsView {
+        i,
+        j,
+        nx,
+        ny,
+        gap,
+        impulse,
+        normal_velocity_pre,
+        image_x,
+        image_y,
+    } = contacts;
+    let proto::SolverStats {
+        sweeps,
+        residual,
+        converged,
+        candidates,
+        max_overlap,
+        mean_overlap,
+    } = solver;
+    let proto::Diagnostics {
+        static_xx,
+        static_xy,
+        static_yy,
+        collisional_xx,
+        collisional_xy,
+        collisional_yy,
+        kinetic_energy,
+    } = diagnostics;
+    Fields {
+        scalars: vec![
+            step,
+            time.to_bits(),
+            strain.to_bits(),
+            lees_edwards_offset.to_bits(),
+            dt.to_bits(),
+            u64::from(sweeps),
+            residual.to_bits(),
+            u64::from(converged),
+            u64::from(candidates),
+            max_overlap.to_bits(),
+            mean_overlap.to_bits(),
+            static_xx.to_bits(),
+            static_xy.to_bits(),
+            static_yy.to_bits(),
+            collisional_xx.to_bits(),
+            collisional_xy.to_bits(),
+            collisional_yy.to_bits(),
+            kinetic_energy.to_bits(),
+        ],
+        floats: vec![x, y, vx, vy, nx, ny, gap, impulse, normal_velocity_pre],
+        unsigned: vec![i, j],
+        signed: vec![image_x, image_y],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn populated() -> proto::Step {
+        proto::Step {
+            step: 7,
+            time: 0.5,
+            strain: 0.25,
+            lees_edwards_offset: 1.5,
+            grains: Some(proto::Grains {
+                x: vec![1.0, 2.0],
+                y: vec![3.0, 4.0],
+                vx: vec![0.1, 0.2],
+                vy: vec![0.3, 0.4],
+            }),
+            contacts: Some(proto::Contacts {
+                i: vec![0],
+                j: vec![1],
+                nx: vec![0.6],
+                ny: vec![0.8],
+                gap: vec![-1e-4],
+                impulse: vec![2e-3],
+                normal_velocity_pre: vec![-0.7],
+                image_x: vec![1],
+                image_y: vec![-1],
+            }),
+            solver: Some(proto::SolverStats {
+                sweeps: 12,
+                residual: 1e-7,
+                converged: true,
+                candidates: 3,
+                max_overlap: 1e-4,
+                mean_overlap: 5e-5,
+            }),
+            diagnostics: Some(proto::Diagnostics {
+                static_xx: 1.0,
+                static_xy: 2.0,
+                static_yy: 3.0,
+                collisional_xx: 4.0,
+                collisional_xy: 5.0,
+                collisional_yy: 6.0,
+                kinetic_energy: 7.0,
+            }),
+            dt: 1e-3,
+        }
+    }
+
+    /// A change in any one field, including 0 → −0, makes two steps unequal.
+    #[test]
+    fn bitwise_eq_sees_every_field() {
+        let a = populated();
+        assert!(bitwise_eq(&a, &a.clone()));
+        type Mutation = fn(&mut proto::Step);
+        let mutations: Vec<(&str, Mutation)> = vec![
+            ("step", |s| s.step += 1),
+            ("time", |s| s.time = -s.time),
+            ("strain", |s| s.strain += 1.0),
+            ("lees_edwards_offset", |s| s.lees_edwards_offset += 1.0),
+            ("dt", |s| s.dt = 0.0),
+            ("x", |s| s.grains.as_mut().unwrap().x[1] += 1.0),
+            ("y", |s| s.grains.as_mut().unwrap().y[0] += 1.0),
+            ("vx", |s| {
+                s.grains.as_mut().unwrap().vx.pop();
+            }),
+            ("vy", |s| s.grains.as_mut().unwrap().vy[0] = -0.3),
+            ("i", |s| s.contacts.as_mut().unwrap().i[0] = 1),
+            ("j", |s| s.contacts.as_mut().unwrap().j[0] = 0),
+            ("nx", |s| s.contacts.as_mut().unwrap().nx[0] = 0.0),
+            ("ny", |s| s.contacts.as_mut().unwrap().ny[0] = 0.0),
+            ("gap", |s| s.contacts.as_mut().unwrap().gap[0] = 0.0),
+            ("impulse", |s| s.contacts.as_mut().unwrap().impulse[0] = 0.0),
+            ("normal_velocity_pre", |s| {
+                s.contacts.as_mut().unwrap().normal_velocity_pre[0] = 0.0;
+            }),
+            ("image_x", |s| s.contacts.as_mut().unwrap().image_x[0] = 0),
+            ("image_y", |s| s.contacts.as_mut().unwrap().image_y[0] = 0),
+            ("sweeps", |s| s.solver.as_mut().unwrap().sweeps = 0),
+            ("residual", |s| s.solver.as_mut().unwrap().residual = 0.0),
+            ("converged", |s| {
+                s.solver.as_mut().unwrap().converged = false;
+            }),
+            ("candidates", |s| s.solver.as_mut().unwrap().candidates = 0),
+            ("max_overlap", |s| {
+                s.solver.as_mut().unwrap().max_overlap = 0.0;
+            }),
+            ("mean_overlap", |s| {
+                s.solver.as_mut().unwrap().mean_overlap = 0.0;
+            }),
+            ("static_xx", |s| {
+                s.diagnostics.as_mut().unwrap().static_xx = 0.0;
+            }),
+            ("static_xy", |s| {
+                s.diagnostics.as_mut().unwrap().static_xy = 0.0;
+            }),
+            ("static_yy", |s| {
+                s.diagnostics.as_mut().unwrap().static_yy = 0.0;
+            }),
+            ("collisional_xx", |s| {
+                s.diagnostics.as_mut().unwrap().collisional_xx = 0.0;
+            }),
+            ("collisional_xy", |s| {
+                s.diagnostics.as_mut().unwrap().collisional_xy = 0.0;
+            }),
+            ("collisional_yy", |s| {
+                s.diagnostics.as_mut().unwrap().collisional_yy = 0.0;
+            }),
+            ("kinetic_energy", |s| {
+                s.diagnostics.as_mut().unwrap().kinetic_energy = -0.0;
+            }),
+        ];
+        for (name, m) in mutations {
+            let mut b = a.clone();
+            m(&mut b);
+            assert!(!bitwise_eq(&a, &b), "a change of {name} went unseen");
+        }
+        // 0 and −0 differ.
+        let (mut z, mut m) = (a.clone(), a.clone());
+        z.strain = 0.0;
+        m.strain = -0.0;
+        assert!(!bitwise_eq(&z, &m));
+    }
 }

@@ -47,9 +47,9 @@ pub fn images(
 /// Centre-to-centre segment of each active contact, from grain i along the solver's normal to
 /// j's image: length (D_i + D_j)/2 + gap (the mid-step geometry the impulse acted on).
 pub fn contact_segments(sd: &StepData<'_>, diameter: &[f64]) -> Vec<[[f32; 2]; 2]> {
-    (0..sd.ci.len())
+    (0..sd.i.len())
         .map(|k| {
-            let (i, j) = (sd.ci[k] as usize, sd.cj[k] as usize);
+            let (i, j) = (sd.i[k] as usize, sd.j[k] as usize);
             let len = 0.5
                 * (diameter.get(i).copied().unwrap_or(1.0)
                     + diameter.get(j).copied().unwrap_or(1.0))
@@ -70,8 +70,8 @@ pub fn contact_segments(sd: &StepData<'_>, diameter: &[f64]) -> Vec<[[f32; 2]; 2
 pub fn force_magnitudes(sd: &StepData<'_>, n: usize, dt: f64) -> Vec<f64> {
     let mut fx = vec![0.0; n];
     let mut fy = vec![0.0; n];
-    for k in 0..sd.ci.len() {
-        let (i, j) = (sd.ci[k] as usize, sd.cj[k] as usize);
+    for k in 0..sd.i.len() {
+        let (i, j) = (sd.i[k] as usize, sd.j[k] as usize);
         if i >= n || j >= n {
             continue;
         }
@@ -113,19 +113,19 @@ mod tests {
             step: 0,
             time: 0.0,
             strain: 0.0,
-            delta: 0.0,
-            diag: grainflow_format::proto::Diagnostics::default(),
+            lees_edwards_offset: 0.0,
+            diagnostics: grainflow_format::proto::Diagnostics::default(),
             x: &x,
             y: &y,
             vx: &zeros,
             vy: &zeros,
-            ci: &[0],
-            cj: &[1],
+            i: &[0],
+            j: &[1],
             nx: &[0.6],
             ny: &[0.8],
             gap: &[0.0],
             impulse: &[2.0],
-            u_pre: &[-1.0],
+            normal_velocity_pre: &[-1.0],
             image_x: &[0],
             image_y: &[0],
             was_active_prev: &[false],

@@ -331,7 +331,7 @@ fn log_frame(
             .map(|(x, y)| flip([*x as f32, *y as f32]))
             .collect();
     let margin = ctx.diameter.iter().copied().fold(0.0, f64::max);
-    let (img_pos, img_of) = scene::images(cell, sd.delta, sd.x, sd.y, margin);
+    let (img_pos, img_of) = scene::images(cell, sd.lees_edwards_offset, sd.x, sd.y, margin);
     let img_pos: Vec<[f32; 2]> = img_pos.into_iter().map(flip).collect();
     let img_radii: Vec<f32> = img_of
         .iter()

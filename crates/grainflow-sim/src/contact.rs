@@ -10,7 +10,7 @@ pub(crate) struct ContactSet {
     pub ny: Vec<f64>,
     pub gap: Vec<f64>,
     pub impulse: Vec<f64>,
-    pub u_pre: Vec<f64>,
+    pub normal_velocity_pre: Vec<f64>,
     pub image_x: Vec<i32>,
     pub image_y: Vec<i32>,
     // Solver-only columns (empty in the active set).
@@ -23,19 +23,35 @@ pub(crate) struct ContactSet {
 }
 
 impl ContactSet {
+    /// Empties every column. Destructured field by field, so that a new column cannot be left
+    /// holding the previous step's values.
     pub fn clear(&mut self) {
-        self.i.clear();
-        self.j.clear();
-        self.nx.clear();
-        self.ny.clear();
-        self.gap.clear();
-        self.impulse.clear();
-        self.u_pre.clear();
-        self.image_x.clear();
-        self.image_y.clear();
-        self.mu.clear();
-        self.target.clear();
-        self.svx.clear();
+        let ContactSet {
+            i,
+            j,
+            nx,
+            ny,
+            gap,
+            impulse,
+            normal_velocity_pre,
+            image_x,
+            image_y,
+            mu,
+            target,
+            svx,
+        } = self;
+        i.clear();
+        j.clear();
+        nx.clear();
+        ny.clear();
+        gap.clear();
+        impulse.clear();
+        normal_velocity_pre.clear();
+        image_x.clear();
+        image_y.clear();
+        mu.clear();
+        target.clear();
+        svx.clear();
     }
 
     pub fn len(&self) -> usize {

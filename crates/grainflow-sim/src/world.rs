@@ -109,7 +109,7 @@ pub struct World {
     /// Active contacts of the last step (recorded; warm start of the next step).
     active: ContactSet,
     stats: SolverStats,
-    diag: Diagnostics,
+    diagnostics: Diagnostics,
 }
 
 impl World {
@@ -246,9 +246,9 @@ impl World {
                 converged: true,
                 ..SolverStats::default()
             },
-            diag: Diagnostics::default(),
+            diagnostics: Diagnostics::default(),
         };
-        w.diag.kinetic_energy = w.fluctuating_kinetic_energy();
+        w.diagnostics.kinetic_energy = w.fluctuating_kinetic_energy();
         Ok(w)
     }
 
@@ -294,7 +294,7 @@ impl World {
     }
     /// Diagnostics of the last step.
     pub fn diagnostics(&self) -> Diagnostics {
-        self.diag
+        self.diagnostics
     }
     /// Warm-start impulses the next step will use, (i, j, P) sorted by (i, j).
     pub fn warm_start(&self) -> Vec<(u32, u32, f64)> {
@@ -345,12 +345,12 @@ impl World {
                 ny: &a.ny[..k],
                 gap: &a.gap[..k],
                 impulse: &a.impulse[..k],
-                normal_velocity_pre: &a.u_pre[..k],
+                normal_velocity_pre: &a.normal_velocity_pre[..k],
                 image_x: &a.image_x[..k],
                 image_y: &a.image_y[..k],
             },
             solver: self.stats,
-            diagnostics: self.diag,
+            diagnostics: self.diagnostics,
         }
     }
 
@@ -501,7 +501,7 @@ impl World {
             sys.ny.push(ny);
             sys.gap.push(gap);
             sys.impulse.push(warm);
-            sys.u_pre.push(u);
+            sys.normal_velocity_pre.push(u);
             sys.image_x.push(c.image_x);
             sys.image_y.push(c.image_y);
             sys.mu.push(1.0 / (self.inv_mass[i] + self.inv_mass[j]));
@@ -595,7 +595,7 @@ impl World {
             sxy += fs * nx * ny;
             syy += fs * ny * ny;
             // Σ^bc A = (1 + e)/(2Δt) Σ μ (D_i + D_j) n̂ n̂ (−u⁻).
-            let fc = (1.0 + e) / (2.0 * dt) * sys.mu[k] * dsum * (-sys.u_pre[k]);
+            let fc = (1.0 + e) / (2.0 * dt) * sys.mu[k] * dsum * (-sys.normal_velocity_pre[k]);
             cxx += fc * nx * nx;
             cxy += fc * nx * ny;
             cyy += fc * ny * ny;
@@ -611,7 +611,7 @@ impl World {
             act.ny.push(ny);
             act.gap.push(sys.gap[k]);
             act.impulse.push(p);
-            act.u_pre.push(sys.u_pre[k]);
+            act.normal_velocity_pre.push(sys.normal_velocity_pre[k]);
             act.image_x.push(sys.image_x[k]);
             act.image_y.push(sys.image_y[k]);
         }
@@ -638,7 +638,7 @@ impl World {
         self.time = t_end;
         self.last_dt = dt;
         let ke = self.fluctuating_kinetic_energy();
-        self.diag = Diagnostics {
+        self.diagnostics = Diagnostics {
             static_xx: sxx / area,
             static_xy: sxy / area,
             static_yy: syy / area,

@@ -73,7 +73,7 @@ impl Observable for Collisions {
         let count = |flags: &[bool]| flags.iter().filter(|&&f| f).count() as f64;
         for k in 0..batch.len() {
             let sd = batch.step(k);
-            let c = sd.ci.len() as f64;
+            let c = sd.i.len() as f64;
             let freq = |n: f64| 2.0 * n / (nf * sd.dt);
             out[0].push(Some(c));
             out[1].push(Some(2.0 * c / nf));

@@ -46,8 +46,8 @@ pub fn grain_forces(sd: &StepData<'_>, n: usize, dt: f64) -> (Vec<f64>, Vec<f64>
 
 /// Adds the contact forces ±P n̂/Δt of a step to `fx`, `fy` and marks the grains that bear one.
 fn add_forces(sd: &StepData<'_>, dt: f64, fx: &mut [f64], fy: &mut [f64], bears: &mut [bool]) {
-    for k in 0..sd.ci.len() {
-        let (i, j) = (sd.ci[k] as usize, sd.cj[k] as usize);
+    for k in 0..sd.i.len() {
+        let (i, j) = (sd.i[k] as usize, sd.j[k] as usize);
         let f = sd.impulse[k] / dt;
         let (x, y) = (f * sd.nx[k], f * sd.ny[k]);
         fx[i] -= x;
@@ -515,7 +515,7 @@ impl ForceCorrelation {
         }
         // The force-bearing grains, contiguous, in order of y (then grain id) when the
         // positions are wrapped (see `accumulate_sorted`), else in grain order.
-        let (bx, delta) = (ctx.bx, sd.delta);
+        let (bx, delta) = (ctx.bx, sd.lees_edwards_offset);
         s.order.clear();
         s.order.extend((0..n).filter(|&a| s.bears[a]));
         let wrapped = bx.is_wrapped(sd.x, sd.y, delta);

@@ -43,8 +43,8 @@ pub fn stresses(sd: &StepData<'_>, ctx: &RunContext) -> Stresses {
     let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
     let (mut cxx, mut cxy, mut cyy) = (0.0, 0.0, 0.0);
     let (mut exx, mut exy, mut eyy) = (0.0, 0.0, 0.0);
-    for k in 0..sd.ci.len() {
-        let (i, j) = (sd.ci[k] as usize, sd.cj[k] as usize);
+    for k in 0..sd.i.len() {
+        let (i, j) = (sd.i[k] as usize, sd.j[k] as usize);
         let (nx, ny) = (sd.nx[k], sd.ny[k]);
         let p = sd.impulse[k];
         let dsum = d[i] + d[j];
@@ -53,7 +53,7 @@ pub fn stresses(sd: &StepData<'_>, ctx: &RunContext) -> Stresses {
         sxy += fs * nx * ny;
         syy += fs * ny * ny;
         let mu = 1.0 / (1.0 / m[i] + 1.0 / m[j]);
-        let fc = (1.0 + e) / (2.0 * dt) * mu * dsum * (-sd.u_pre[k]);
+        let fc = (1.0 + e) / (2.0 * dt) * mu * dsum * (-sd.normal_velocity_pre[k]);
         cxx += fc * nx * nx;
         cxy += fc * nx * ny;
         cyy += fc * ny * ny;
@@ -172,7 +172,7 @@ impl Observable for Stress {
         for k in 0..batch.len() {
             let sd = batch.step(k);
             let st = stresses(&sd, ctx);
-            let d = sd.diag;
+            let d = sd.diagnostics;
             let check = [
                 rel_diff(st.s[0], d.static_xx),
                 rel_diff(st.s[1], d.static_xy),

@@ -66,10 +66,16 @@ fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
     // loop.
     let pairs = &mut s.pairs;
     pairs.clear();
-    s.grid
-        .for_each_pair(&ctx.bx, sd.x, sd.y, sd.delta, radius, |a, b, dx, dy| {
+    s.grid.for_each_pair(
+        &ctx.bx,
+        sd.x,
+        sd.y,
+        sd.lees_edwards_offset,
+        radius,
+        |a, b, dx, dy| {
             pairs.push((a as u32, b as u32, dx, dy));
-        });
+        },
+    );
     let (dvx, collided) = (&s.dvx, &s.collided);
     let (mut sum, mut count) = (0.0, 0usize);
     for &(a, b, dx, dy) in pairs.iter() {
