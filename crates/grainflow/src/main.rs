@@ -19,7 +19,6 @@ macro_rules! errln {
 }
 
 mod analyze;
-mod bench;
 mod console;
 mod export;
 mod inspect;
@@ -53,7 +52,7 @@ enum Command {
     /// Watch a recording in the rerun viewer (or save it as .rrd).
     Replay(replay::ReplayArgs),
     /// Regenerate the speed and accuracy reports (docs/bench): sim, kernel, error, stability.
-    Bench(bench::BenchArgs),
+    Bench(grainflow_bench::BenchArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -65,7 +64,7 @@ fn main() -> std::process::ExitCode {
         Command::Analyze(args) => analyze::run(args),
         Command::Export(args) => export::run(args),
         Command::Replay(args) => replay::run(args),
-        Command::Bench(args) => bench::run(args),
+        Command::Bench(args) => grainflow_bench::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -11,6 +11,21 @@
 //! - `convergence`: every paper observable against Δt·γ̇, episode and per-step definitions side
 //!   by side (simulated, recorded, analysed from the recording);
 //! - `all`: the five in turn.
+//!
+//! A crate of its own so that the product CLI stays the product (the harness was three quarters
+//! of it), with a thin `grainflow bench` entry so that the one command the docs name keeps
+//! working; the examples that need the simulator and the analysis together live here too. It is
+//! a harness, not a library API: like the binary that calls it, it reports errors with
+//! `anyhow` (its `run` is the command).
+
+/// `eprintln!` that never panics on a closed stderr (a failed write is dropped): progress lines
+/// are a report, the files written are the point.
+macro_rules! errln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
 
 mod convergence;
 mod error;

@@ -1,7 +1,7 @@
 #!/bin/sh
 # Regenerates the "Performance" table of docs/analysis.md.
 #
-#   crates/grainflow-analysis/examples/perf.sh DIR [OLD_BENCH]
+#   crates/grainflow-bench/examples/perf.sh DIR [OLD_BENCH]
 #
 # Builds the bench example (workspace crates and dependencies at opt-level 2), simulates and
 # records the benchmark run (N = 1000, ν = 0.8, e = 0.5, 5000 steps from rest) into DIR with
@@ -12,7 +12,7 @@ set -eu
 dir=$1
 old=${2:-}
 cd "$(dirname "$0")/../../.."
-CARGO_PROFILE_DEV_OPT_LEVEL=2 cargo build -q -p grainflow-analysis --example analysis_bench
+CARGO_PROFILE_DEV_OPT_LEVEL=2 cargo build -q -p grainflow-bench --example analysis_bench
 new=$(ls -t target/debug/examples/analysis_bench-* | grep -v '\.d$' | while read -r f; do
     if grep -q "decode+check" "$f"; then echo "$f"; break; fi; done)
 mkdir -p "$dir"

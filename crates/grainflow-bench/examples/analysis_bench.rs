@@ -1,5 +1,5 @@
 //! Analysis throughput (not a timed test). Run with
-//! `cargo run --release -p grainflow-analysis --example analysis_bench -- MODE ...`:
+//! `cargo run --release -p grainflow-bench --example analysis_bench -- MODE ...`:
 //!
 //! - `synth PATH STEPS` writes a synthetic N = 1000 recording (2000 contacts per step);
 //! - `sim PATH STEPS` simulates and records N = 1000, ν = 0.8, e = 0.5 with grainflow-sim and
@@ -120,8 +120,8 @@ fn main() {
                 std::fs::create_dir_all(&dir).unwrap();
                 for (name, table) in &run.tables {
                     let f = std::fs::File::create(format!("{dir}/{name}.csv")).unwrap();
-                    use polars::prelude::SerWriter as _;
-                    polars::prelude::CsvWriter::new(f)
+                    use grainflow_analysis::polars::prelude::SerWriter as _;
+                    grainflow_analysis::polars::prelude::CsvWriter::new(f)
                         .finish(&mut table.clone())
                         .unwrap();
                 }
