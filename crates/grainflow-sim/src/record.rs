@@ -25,7 +25,9 @@ use grainflow_format::{
 };
 
 use crate::run::{Progress, RunError, RunSummary, emit_current, run_scene};
-use crate::scene::{Activation, NORM_NAME, ResolvedScene, Scene, SceneError, Stepping};
+use crate::scene::{
+    Activation, NORM_NAME, RecordScene, ResolvedScene, Scene, SceneError, SolverSettings, Stepping,
+};
 use crate::sink::{ControlFlow, RunEnd, StepSink, StepView};
 use crate::world::{SimError, World};
 
@@ -82,37 +84,66 @@ impl From<RunError<FormatError>> for RecordError {
 
 /// The header's resolved scene for `scene`.
 pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
+    // Destructured field by field: a field added to the resolved scene does not compile here
+    // until it is recorded in the header (or named as left out).
+    let ResolvedScene {
+        diameter,
+        mass,
+        box_x,
+        box_y,
+        packing_fraction,
+        restitution,
+        shear_rate,
+        dt,
+        stepping,
+        end_time,
+        seed,
+        total_steps,
+        warmup_steps,
+        areal_density,
+        distribution,
+        initial_temperature,
+        solver,
+        // How the file is written, not what was simulated: not part of the header.
+        record: _,
+    } = scene;
+    let SolverSettings {
+        tolerance,
+        max_sweeps,
+        relaxation,
+        activation,
+    } = solver;
     proto::ResolvedScene {
-        grain_count: scene.grain_count() as u32,
-        diameter: scene.diameter.clone(),
-        mass: scene.mass.clone(),
-        box_x: scene.box_x,
-        box_y: scene.box_y,
-        packing_fraction: scene.packing_fraction,
-        restitution: scene.restitution,
-        shear_rate: scene.shear_rate,
-        dt: scene.dt,
-        seed: scene.seed,
-        total_steps: scene.total_steps,
-        warmup_steps: scene.warmup_steps,
-        areal_density: scene.areal_density,
-        size_distribution: scene.distribution.describe(),
-        initial_temperature: scene.initial_temperature,
+        grain_count: diameter.len() as u32,
+        diameter: diameter.clone(),
+        mass: mass.clone(),
+        box_x: *box_x,
+        box_y: *box_y,
+        packing_fraction: *packing_fraction,
+        restitution: *restitution,
+        shear_rate: *shear_rate,
+        dt: *dt,
+        seed: *seed,
+        total_steps: *total_steps,
+        warmup_steps: *warmup_steps,
+        areal_density: *areal_density,
+        size_distribution: distribution.describe(),
+        initial_temperature: *initial_temperature,
         solver: Some(proto::SolverSettings {
-            tolerance: scene.solver.tolerance,
-            max_sweeps: scene.solver.max_sweeps,
-            relaxation: scene.solver.relaxation,
+            tolerance: *tolerance,
+            max_sweeps: *max_sweeps,
+            relaxation: *relaxation,
             norm: NORM_NAME.to_string(),
-            activation: match scene.solver.activation {
+            activation: match activation {
                 Activation::Overlap => proto::Activation::Overlap,
                 Activation::Predictive => proto::Activation::Predictive,
             } as i32,
         }),
-        stepping: match scene.stepping {
+        stepping: match stepping {
             Stepping::Fixed => None,
             Stepping::Adaptive { max_approach } => Some(proto::AdaptiveStepping {
-                max_approach,
-                end_time: scene.end_time,
+                max_approach: *max_approach,
+                end_time: *end_time,
             }),
         },
     }
@@ -143,17 +174,24 @@ pub fn run_header(scene: &ResolvedScene, scene_toml: &str) -> proto::RunHeader {
 /// Writer options from the scene's `[record]` table (format defaults otherwise).
 pub fn writer_options(scene: &ResolvedScene) -> WriterOptions {
     let mut o = WriterOptions::default();
-    let r = &scene.record;
-    if let Some(c) = r.chunk_size {
+    let RecordScene {
+        // Where, not how: the CLI's output path.
+        path: _,
+        chunk_size,
+        compression_level,
+        flush_every_steps,
+        flush_interval_seconds,
+    } = &scene.record;
+    if let Some(c) = *chunk_size {
         o.chunk_size = c;
     }
-    if let Some(l) = r.compression_level {
+    if let Some(l) = *compression_level {
         o.compression_level = l;
     }
-    if let Some(f) = r.flush_every_steps {
+    if let Some(f) = *flush_every_steps {
         o.flush_every_steps = f;
     }
-    if let Some(s) = r.flush_interval_seconds {
+    if let Some(s) = *flush_interval_seconds {
         o.flush_interval = Some(Duration::from_secs_f64(s));
     }
     o

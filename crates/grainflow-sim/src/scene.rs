@@ -12,6 +12,8 @@ use std::fmt;
 
 use crate::rng::Rng;
 
+pub mod field;
+
 /// Scene text the CLI runs when no scene file is given (N = 500, ν = 0.8, e = 0.5, 3 strain).
 pub const DEFAULT_SCENE: &str = include_str!("default_scene.toml");
 
@@ -22,7 +24,7 @@ const STREAM_SIZES: u64 = 3;
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
-    /// Seed of the random initial configuration (default 1).
+    /// Seed of the random initial configuration ([`field::SEED`]).
     pub seed: Option<u64>,
     /// The grains.
     #[serde(default)]
@@ -45,17 +47,18 @@ pub struct Scene {
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct GrainsScene {
-    /// Number of grains N (required, ≥ 1).
+    /// Number of grains N ([`field::COUNT`], required).
     pub count: Option<u64>,
-    /// "bidisperse" (default), "monodisperse" or "polydisperse".
+    /// The size distribution ([`field::DISTRIBUTION`]).
     pub distribution: Option<String>,
-    /// Bidisperse: large/small diameter ratio (default 1.4).
+    /// Bidisperse: large/small diameter ratio ([`field::DIAMETER_RATIO`]).
     pub diameter_ratio: Option<f64>,
-    /// Bidisperse: number fraction of large grains (default 0.5).
+    /// Bidisperse: number fraction of large grains ([`field::LARGE_FRACTION`]).
     pub large_fraction: Option<f64>,
-    /// Polydisperse: half-width w, diameters uniform in [1 − w, 1 + w] before rescaling (default 0.2).
+    /// Polydisperse: half-width w, diameters uniform in [1 − w, 1 + w] before rescaling
+    /// ([`field::POLYDISPERSITY`]).
     pub polydispersity: Option<f64>,
-    /// Areal mass density ρ (default 1).
+    /// Areal mass density ρ ([`field::AREAL_DENSITY`]).
     pub areal_density: Option<f64>,
 }
 
@@ -63,15 +66,15 @@ pub struct GrainsScene {
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct FlowScene {
-    /// Packing fraction ν (required).
+    /// Packing fraction ν ([`field::PACKING_FRACTION`], required).
     pub packing_fraction: Option<f64>,
-    /// Normal restitution coefficient e ∈ [0, 1] (required).
+    /// Normal restitution coefficient e ([`field::RESTITUTION`], required).
     pub restitution: Option<f64>,
-    /// Shear rate γ̇ ≥ 0 (default 1); 0 means a plain periodic box.
+    /// Shear rate γ̇ ([`field::SHEAR_RATE`]); 0 means a plain periodic box.
     pub shear_rate: Option<f64>,
-    /// Initial granular temperature T₀ = ⟨|δv|²⟩ (both components), default 0.
+    /// Initial granular temperature T₀ = ⟨|δv|²⟩ (both components, [`field::INITIAL_TEMPERATURE`]).
     pub initial_temperature: Option<f64>,
-    /// Box aspect ratio L_x/L_y (default 1).
+    /// Box aspect ratio L_x/L_y ([`field::ASPECT_RATIO`]).
     pub aspect_ratio: Option<f64>,
 }
 
@@ -79,20 +82,21 @@ pub struct FlowScene {
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TimeScene {
-    /// Δt·γ̇ when sheared, Δt otherwise (default 1e-3).
+    /// Δt·γ̇ when sheared, Δt otherwise ([`field::DT`]).
     pub dt: Option<f64>,
     /// Run length as total strain γ̇ t (sheared scenes).
     pub strain: Option<f64>,
     /// Run length as time.
     pub duration: Option<f64>,
-    /// Warm-up as strain (sheared scenes); default 0.
+    /// Warm-up as strain (sheared scenes, [`field::WARMUP_STRAIN`]).
     pub warmup_strain: Option<f64>,
-    /// Warm-up as time; default 0.
+    /// Warm-up as time ([`field::WARMUP_TIME`]).
     pub warmup_time: Option<f64>,
-    /// "fixed" (default): Δt = `dt` every step; "adaptive": Δt_n = min(dt, max_approach / v_max).
+    /// "fixed": Δt = `dt` every step; "adaptive": Δt_n = min(dt, max_approach / v_max)
+    /// ([`field::STEPPING`]).
     pub stepping: Option<String>,
     /// Adaptive stepping only: the largest distance, in σ, that any touching pair may approach
-    /// in one step (default 0.005).
+    /// in one step ([`field::MAX_APPROACH`]).
     pub max_approach: Option<f64>,
 }
 
@@ -100,11 +104,11 @@ pub struct TimeScene {
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SolverScene {
-    /// Relative tolerance of the "quad" norm (default 1e-4; see docs/performance.md).
+    /// Relative tolerance of the "quad" norm ([`field::TOLERANCE`]; see docs/performance.md).
     pub tolerance: Option<f64>,
-    /// Maximum Gauss–Seidel sweeps per step (default 5000).
+    /// Maximum Gauss–Seidel sweeps per step ([`field::MAX_SWEEPS`]).
     pub max_sweeps: Option<u64>,
-    /// Relaxation factor ω ∈ (0, 2) (default 1).
+    /// Relaxation factor ω ([`field::RELAXATION`]).
     pub relaxation: Option<f64>,
     /// Which pairs enter the system and with which target: "overlap" or "predictive"
     /// (see [`Activation`]).
@@ -172,21 +176,6 @@ impl SizeDistribution {
     }
 }
 
-/// Recording options (mirrors the format's writer options; `None` = the format's default).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct RecordOptions {
-    /// Output path from the scene.
-    pub path: Option<String>,
-    /// MCAP chunk size in bytes.
-    pub chunk_size: Option<u64>,
-    /// zstd compression level.
-    pub compression_level: Option<i32>,
-    /// Flush at least every this many steps.
-    pub flush_every_steps: Option<u64>,
-    /// Flush at least every this many seconds.
-    pub flush_interval_seconds: Option<f64>,
-}
-
 /// Which pairs enter the contact system of a step, and the complementarity target of each
 /// (docs/simulator.md, "Time stepping").
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -237,12 +226,6 @@ pub struct SolverSettings {
     pub activation: Activation,
 }
 
-/// Default of `solver.activation`.
-pub const DEFAULT_ACTIVATION: Activation = Activation::Overlap;
-
-/// Default of `time.max_approach` (adaptive stepping), in σ.
-pub const DEFAULT_MAX_APPROACH: f64 = 0.005;
-
 /// Name of the convergence norm (see `docs/simulator.md`).
 pub const NORM_NAME: &str = "quad";
 
@@ -286,7 +269,7 @@ pub struct ResolvedScene {
     /// Solver settings.
     pub solver: SolverSettings,
     /// Recording options.
-    pub record: RecordOptions,
+    pub record: RecordScene,
 }
 
 impl ResolvedScene {
@@ -333,476 +316,375 @@ fn invalid(
     }
 }
 
-fn finite(field: &'static str, v: f64) -> Result<f64, SceneError> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(invalid(field, v, "must be a finite number"))
-    }
-}
-
-/// `lo < v` (open) or `lo ≤ v` (closed) and `v ≤ hi`.
-fn range(
-    field: &'static str,
-    v: f64,
-    lo: f64,
-    lo_open: bool,
-    hi: f64,
-    hi_open: bool,
-) -> Result<f64, SceneError> {
-    let v = finite(field, v)?;
-    let lo_ok = if lo_open { v > lo } else { v >= lo };
-    let hi_ok = if hi_open { v < hi } else { v <= hi };
-    if lo_ok && hi_ok {
-        Ok(v)
-    } else {
-        let l = if lo_open { '(' } else { '[' };
-        let h = if hi_open { ')' } else { ']' };
-        let hi_s = if hi.is_infinite() {
-            "∞".to_string()
-        } else {
-            hi.to_string()
-        };
-        Err(invalid(
-            field,
-            v,
-            format!("allowed range {l}{lo}, {hi_s}{h}"),
-        ))
-    }
-}
-
 impl Scene {
     /// Parses a scene from TOML text (unknown keys are rejected).
     pub fn from_toml(text: &str) -> Result<Scene, SceneError> {
         toml::from_str(text).map_err(|e| SceneError::Parse(e.to_string()))
     }
 
-    /// Validates every field and resolves defaults, the diameters and the box.
+    /// Validates every field and resolves defaults, the diameters and the box: one function per
+    /// TOML section, each field through its entry in [`field`].
     pub fn resolve(&self) -> Result<ResolvedScene, SceneError> {
-        let g = &self.grains;
-        let count = g.count.ok_or(SceneError::Missing("grains.count"))?;
-        if count == 0 || count > 10_000_000 {
-            return Err(invalid(
-                "grains.count",
-                count,
-                "allowed range [1, 10000000]",
-            ));
-        }
-        let n = count as usize;
-        let dist_name = g.distribution.as_deref().unwrap_or("bidisperse");
-        let only = |field: &'static str, given: bool, kind: &str| -> Result<(), SceneError> {
-            if given {
-                Err(invalid(
-                    field,
-                    "(given)",
-                    format!("only applies to distribution \"{kind}\", not \"{dist_name}\""),
-                ))
-            } else {
-                Ok(())
-            }
-        };
-        let distribution = match dist_name {
-            "monodisperse" => {
-                only(
-                    "grains.diameter_ratio",
-                    g.diameter_ratio.is_some(),
-                    "bidisperse",
-                )?;
-                only(
-                    "grains.large_fraction",
-                    g.large_fraction.is_some(),
-                    "bidisperse",
-                )?;
-                only(
-                    "grains.polydispersity",
-                    g.polydispersity.is_some(),
-                    "polydisperse",
-                )?;
-                SizeDistribution::Monodisperse
-            }
-            "bidisperse" => {
-                only(
-                    "grains.polydispersity",
-                    g.polydispersity.is_some(),
-                    "polydisperse",
-                )?;
-                let ratio = range(
-                    "grains.diameter_ratio",
-                    g.diameter_ratio.unwrap_or(1.4),
-                    1.0,
-                    false,
-                    10.0,
-                    false,
-                )?;
-                let large_fraction = range(
-                    "grains.large_fraction",
-                    g.large_fraction.unwrap_or(0.5),
-                    0.0,
-                    false,
-                    1.0,
-                    false,
-                )?;
-                SizeDistribution::Bidisperse {
-                    ratio,
-                    large_fraction,
-                }
-            }
-            "polydisperse" => {
-                only(
-                    "grains.diameter_ratio",
-                    g.diameter_ratio.is_some(),
-                    "bidisperse",
-                )?;
-                only(
-                    "grains.large_fraction",
-                    g.large_fraction.is_some(),
-                    "bidisperse",
-                )?;
-                let width = range(
-                    "grains.polydispersity",
-                    g.polydispersity.unwrap_or(0.2),
-                    0.0,
-                    false,
-                    0.9,
-                    false,
-                )?;
-                SizeDistribution::Polydisperse { width }
-            }
-            other => {
-                return Err(invalid(
-                    "grains.distribution",
-                    format!("\"{other}\""),
-                    "one of \"monodisperse\", \"bidisperse\", \"polydisperse\"",
-                ));
-            }
-        };
-        let areal_density = range(
-            "grains.areal_density",
-            g.areal_density.unwrap_or(1.0),
-            0.0,
-            true,
-            f64::INFINITY,
-            true,
-        )?;
-        let seed = self.seed.unwrap_or(1);
+        let Scene {
+            seed,
+            grains,
+            flow,
+            time,
+            solver,
+            record,
+        } = self;
+        let seed = field::SEED.resolve(*seed)?;
+        let grains = resolve_grains(grains)?;
+        let flow = resolve_flow(flow, &grains.distribution)?;
+        let time = resolve_time(time, flow.shear_rate)?;
+        let solver = resolve_solver(solver)?;
+        let record = resolve_record(record)?;
 
-        let f = &self.flow;
-        let nu = f
-            .packing_fraction
-            .ok_or(SceneError::Missing("flow.packing_fraction"))?;
-        let limit = distribution.generator_limit();
-        let nu = range("flow.packing_fraction", nu, 0.0, true, limit, false).map_err(|_| {
-            invalid(
-                "flow.packing_fraction",
-                nu,
-                format!(
-                    "allowed range (0, {limit}]: {limit} is the highest packing fraction the initial-configuration generator reaches for a {} size distribution",
-                    distribution.describe()
-                ),
-            )
-        })?;
-        let e = f
-            .restitution
-            .ok_or(SceneError::Missing("flow.restitution"))?;
-        let restitution = range("flow.restitution", e, 0.0, false, 1.0, false)?;
-        let shear_rate = range(
-            "flow.shear_rate",
-            f.shear_rate.unwrap_or(1.0),
-            0.0,
-            false,
-            1e12,
-            false,
-        )?;
-        let initial_temperature = range(
-            "flow.initial_temperature",
-            f.initial_temperature.unwrap_or(0.0),
-            0.0,
-            false,
-            f64::INFINITY,
-            true,
-        )?;
-        let aspect = range(
-            "flow.aspect_ratio",
-            f.aspect_ratio.unwrap_or(1.0),
-            0.01,
-            false,
-            100.0,
-            false,
-        )?;
-        let sheared = shear_rate > 0.0;
-
-        let t = &self.time;
-        let dt_given = range("time.dt", t.dt.unwrap_or(1e-3), 0.0, true, 1.0, false)?;
-        let dt = if sheared {
-            dt_given / shear_rate
-        } else {
-            dt_given
-        };
-        // Run length, in steps.
-        let steps_of = |field: &'static str, v: f64, per_step: f64| -> Result<u64, SceneError> {
-            let v = range(field, v, 0.0, false, f64::INFINITY, true)?;
-            let s = (v / per_step).round();
-            if s > 1e15 {
-                return Err(invalid(field, v, "run too long (more than 1e15 steps)"));
-            }
-            Ok(s as u64)
-        };
-        let (total_steps, warmup_steps) = if sheared {
-            if t.duration.is_some() && t.strain.is_some() {
-                return Err(invalid(
-                    "time.duration",
-                    t.duration.unwrap_or_default(),
-                    "give either time.strain or time.duration, not both",
-                ));
-            }
-            if t.warmup_time.is_some() && t.warmup_strain.is_some() {
-                return Err(invalid(
-                    "time.warmup_time",
-                    t.warmup_time.unwrap_or_default(),
-                    "give either time.warmup_strain or time.warmup_time, not both",
-                ));
-            }
-            let total = match (t.strain, t.duration) {
-                (Some(s), _) => steps_of("time.strain", s, dt_given)?,
-                (None, Some(d)) => steps_of("time.duration", d, dt)?,
-                (None, None) => return Err(SceneError::Missing("time.strain")),
-            };
-            let warm = match (t.warmup_strain, t.warmup_time) {
-                (Some(s), _) => steps_of("time.warmup_strain", s, dt_given)?,
-                (None, Some(d)) => steps_of("time.warmup_time", d, dt)?,
-                (None, None) => 0,
-            };
-            (total, warm)
-        } else {
-            if let Some(s) = t.strain {
-                return Err(invalid(
-                    "time.strain",
-                    s,
-                    "a scene with flow.shear_rate = 0 gives its length as time.duration",
-                ));
-            }
-            if let Some(s) = t.warmup_strain {
-                return Err(invalid(
-                    "time.warmup_strain",
-                    s,
-                    "a scene with flow.shear_rate = 0 gives its warm-up as time.warmup_time",
-                ));
-            }
-            let total = steps_of(
-                "time.duration",
-                t.duration.ok_or(SceneError::Missing("time.duration"))?,
-                dt,
-            )?;
-            let warm = steps_of("time.warmup_time", t.warmup_time.unwrap_or(0.0), dt)?;
-            (total, warm)
-        };
-        let stepping = match t.stepping.as_deref().unwrap_or("fixed") {
-            "fixed" => {
-                if let Some(c) = t.max_approach {
-                    return Err(invalid(
-                        "time.max_approach",
-                        c,
-                        "only applies to time.stepping = \"adaptive\"",
-                    ));
-                }
-                Stepping::Fixed
-            }
-            "adaptive" => Stepping::Adaptive {
-                max_approach: range(
-                    "time.max_approach",
-                    t.max_approach.unwrap_or(DEFAULT_MAX_APPROACH),
-                    0.0,
-                    true,
-                    0.5,
-                    false,
-                )?,
-            },
-            other => {
-                return Err(invalid(
-                    "time.stepping",
-                    format!("\"{other}\""),
-                    "one of \"fixed\", \"adaptive\"",
-                ));
-            }
-        };
-        // The run's end time: from the step count for fixed steps, from the length as given
-        // (strain / γ̇ or duration) for adaptive ones.
-        // The fields that name the run's length and warm-up in errors, with their values.
-        let (length_field, warmup_field) = if sheared {
-            ("time.strain", "time.warmup_strain")
-        } else {
-            ("time.duration", "time.warmup_time")
-        };
-        let length_given = t.strain.or(t.duration).unwrap_or_default();
-        let warmup_given = t.warmup_strain.or(t.warmup_time).unwrap_or_default();
-        let end_time = match stepping {
-            Stepping::Fixed => total_steps as f64 * dt,
-            Stepping::Adaptive { .. } => {
-                if warmup_steps > 0 {
-                    return Err(invalid(
-                        warmup_field,
-                        warmup_given,
-                        "must be 0 with time.stepping = \"adaptive\" (the step index where the \
-                         warm-up ends is not known before the run; cut the analysis with \
-                         `grainflow analyze --strain G0..` instead)",
-                    ));
-                }
-                match (sheared, t.strain, t.duration) {
-                    (true, Some(s), _) => s / shear_rate,
-                    (_, _, Some(d)) => d,
-                    _ => 0.0,
-                }
-            }
-        };
-        let total_steps = match stepping {
-            Stepping::Fixed => total_steps,
-            Stepping::Adaptive { .. } => 0,
-        };
-        if end_time <= 0.0 {
-            return Err(invalid(
-                length_field,
-                length_given,
-                "the run must be at least one time step long",
-            ));
-        }
-        if warmup_steps > total_steps {
-            return Err(invalid(
-                warmup_field,
-                warmup_given,
-                "warm-up must not be longer than the run",
-            ));
-        }
-
-        let s = &self.solver;
-        let tolerance = range(
-            "solver.tolerance",
-            s.tolerance.unwrap_or(1e-4),
-            0.0,
-            true,
-            1.0,
-            true,
-        )?;
-        let max_sweeps = s.max_sweeps.unwrap_or(5000);
-        if max_sweeps == 0 || max_sweeps > 10_000_000 {
-            return Err(invalid(
-                "solver.max_sweeps",
-                max_sweeps,
-                "allowed range [1, 10000000]",
-            ));
-        }
-        let relaxation = range(
-            "solver.relaxation",
-            s.relaxation.unwrap_or(1.0),
-            0.0,
-            true,
-            2.0,
-            true,
-        )?;
-        let activation = match s.activation.as_deref() {
-            None => DEFAULT_ACTIVATION,
-            Some("overlap") => Activation::Overlap,
-            Some("predictive") => Activation::Predictive,
-            Some(other) => {
-                return Err(invalid(
-                    "solver.activation",
-                    format!("\"{other}\""),
-                    "one of \"overlap\", \"predictive\"",
-                ));
-            }
-        };
-
-        let r = &self.record;
-        if let Some(c) = r.chunk_size
-            && c == 0
-        {
-            return Err(invalid("record.chunk_size", c, "must be at least 1 byte"));
-        }
-        // The writer knows zstd levels 1 (fastest) to 22 (smallest) and 0 for uncompressed
-        // chunks; zstd's negative "fast" levels are not available through MCAP.
-        if let Some(l) = r.compression_level
-            && !(0..=22).contains(&l)
-        {
-            return Err(invalid(
-                "record.compression_level",
-                l,
-                "allowed range [0, 22] (0 = uncompressed chunks, 1 = fastest zstd, 22 = smallest)",
-            ));
-        }
-        if let Some(f) = r.flush_every_steps
-            && f == 0
-        {
-            return Err(invalid(
-                "record.flush_every_steps",
-                f,
-                "must be at least 1 step",
-            ));
-        }
-        if let Some(fi) = r.flush_interval_seconds {
-            range(
-                "record.flush_interval_seconds",
-                fi,
-                0.0,
-                true,
-                f64::INFINITY,
-                true,
-            )?;
-        }
-
-        let diameter = diameters(&distribution, n, seed);
+        let n = grains.count as usize;
+        let diameter = diameters(&grains.distribution, n, seed);
         let mass: Vec<f64> = diameter
             .iter()
-            .map(|d| areal_density * std::f64::consts::PI * d * d / 4.0)
+            .map(|d| grains.areal_density * std::f64::consts::PI * d * d / 4.0)
             .collect();
         let grain_area: f64 = diameter
             .iter()
             .map(|d| std::f64::consts::PI * d * d / 4.0)
             .sum();
-        let area = grain_area / nu;
-        let box_y = (area / aspect).sqrt();
-        let box_x = aspect * box_y;
+        let area = grain_area / flow.packing_fraction;
+        let box_y = (area / flow.aspect_ratio).sqrt();
+        let box_x = flow.aspect_ratio * box_y;
         let dmax = diameter.iter().copied().fold(0.0, f64::max);
         if box_x.min(box_y) < 3.0 * dmax {
             return Err(invalid(
-                "grains.count",
-                count,
+                field::COUNT.key,
+                grains.count,
                 format!(
                     "too few grains: the box ({box_x:.3} × {box_y:.3} σ) must be at least 3 largest diameters ({:.3} σ) wide in both directions",
                     3.0 * dmax
                 ),
             ));
         }
+        let Time {
+            dt,
+            stepping,
+            end_time,
+            total_steps,
+            warmup_steps,
+        } = time;
         Ok(ResolvedScene {
             diameter,
             mass,
             box_x,
             box_y,
             packing_fraction: grain_area / (box_x * box_y),
-            restitution,
-            shear_rate,
+            restitution: flow.restitution,
+            shear_rate: flow.shear_rate,
             dt,
             stepping,
             end_time,
             seed,
             total_steps,
             warmup_steps,
-            areal_density,
-            distribution,
-            initial_temperature,
-            solver: SolverSettings {
-                tolerance,
-                max_sweeps: max_sweeps as u32,
-                relaxation,
-                activation,
-            },
-            record: RecordOptions {
-                path: r.path.clone(),
-                chunk_size: r.chunk_size,
-                compression_level: r.compression_level,
-                flush_every_steps: r.flush_every_steps,
-                flush_interval_seconds: r.flush_interval_seconds,
-            },
+            areal_density: grains.areal_density,
+            distribution: grains.distribution,
+            initial_temperature: flow.initial_temperature,
+            solver,
+            record,
         })
     }
+}
+
+/// `[grains]`, resolved.
+struct Grains {
+    count: u64,
+    distribution: SizeDistribution,
+    areal_density: f64,
+}
+
+fn resolve_grains(g: &GrainsScene) -> Result<Grains, SceneError> {
+    let GrainsScene {
+        count,
+        distribution,
+        diameter_ratio,
+        large_fraction,
+        polydispersity,
+        areal_density,
+    } = g;
+    let count = field::COUNT.resolve(*count)?;
+    let dist_name = field::DISTRIBUTION.resolve(distribution.as_deref())?;
+    // A field of another distribution is an error, not silently ignored.
+    let only = |f: field::Real, given: Option<f64>, kind: &str| -> Result<(), SceneError> {
+        match given {
+            Some(_) => Err(invalid(
+                f.key,
+                "(given)",
+                format!("only applies to distribution \"{kind}\", not \"{dist_name}\""),
+            )),
+            None => Ok(()),
+        }
+    };
+    let distribution = match dist_name {
+        "monodisperse" => {
+            only(field::DIAMETER_RATIO, *diameter_ratio, "bidisperse")?;
+            only(field::LARGE_FRACTION, *large_fraction, "bidisperse")?;
+            only(field::POLYDISPERSITY, *polydispersity, "polydisperse")?;
+            SizeDistribution::Monodisperse
+        }
+        "bidisperse" => {
+            only(field::POLYDISPERSITY, *polydispersity, "polydisperse")?;
+            SizeDistribution::Bidisperse {
+                ratio: field::DIAMETER_RATIO.resolve(*diameter_ratio)?,
+                large_fraction: field::LARGE_FRACTION.resolve(*large_fraction)?,
+            }
+        }
+        _ => {
+            only(field::DIAMETER_RATIO, *diameter_ratio, "bidisperse")?;
+            only(field::LARGE_FRACTION, *large_fraction, "bidisperse")?;
+            SizeDistribution::Polydisperse {
+                width: field::POLYDISPERSITY.resolve(*polydispersity)?,
+            }
+        }
+    };
+    Ok(Grains {
+        count,
+        distribution,
+        areal_density: field::AREAL_DENSITY.resolve(*areal_density)?,
+    })
+}
+
+/// `[flow]`, resolved.
+struct Flow {
+    packing_fraction: f64,
+    restitution: f64,
+    shear_rate: f64,
+    initial_temperature: f64,
+    aspect_ratio: f64,
+}
+
+fn resolve_flow(f: &FlowScene, distribution: &SizeDistribution) -> Result<Flow, SceneError> {
+    let FlowScene {
+        packing_fraction,
+        restitution,
+        shear_rate,
+        initial_temperature,
+        aspect_ratio,
+    } = f;
+    let nu = field::PACKING_FRACTION.resolve(*packing_fraction)?;
+    let limit = distribution.generator_limit();
+    if nu > limit {
+        return Err(invalid(
+            field::PACKING_FRACTION.key,
+            nu,
+            format!(
+                "allowed range (0, {limit}]: {limit} is the highest packing fraction the initial-configuration generator reaches for a {} size distribution",
+                distribution.describe()
+            ),
+        ));
+    }
+    Ok(Flow {
+        packing_fraction: nu,
+        restitution: field::RESTITUTION.resolve(*restitution)?,
+        shear_rate: field::SHEAR_RATE.resolve(*shear_rate)?,
+        initial_temperature: field::INITIAL_TEMPERATURE.resolve(*initial_temperature)?,
+        aspect_ratio: field::ASPECT_RATIO.resolve(*aspect_ratio)?,
+    })
+}
+
+/// `[time]`, resolved.
+struct Time {
+    dt: f64,
+    stepping: Stepping,
+    end_time: f64,
+    total_steps: u64,
+    warmup_steps: u64,
+}
+
+fn resolve_time(t: &TimeScene, shear_rate: f64) -> Result<Time, SceneError> {
+    let TimeScene {
+        dt,
+        strain,
+        duration,
+        warmup_strain,
+        warmup_time,
+        stepping,
+        max_approach,
+    } = t;
+    let sheared = shear_rate > 0.0;
+    let dt_given = field::DT.resolve(*dt)?;
+    let dt = if sheared {
+        dt_given / shear_rate
+    } else {
+        dt_given
+    };
+    // Run length, in steps.
+    let steps_of = |f: field::Real, v: f64, per_step: f64| -> Result<u64, SceneError> {
+        let v = f.check(v)?;
+        let s = (v / per_step).round();
+        if s > 1e15 {
+            return Err(invalid(f.key, v, "run too long (more than 1e15 steps)"));
+        }
+        Ok(s as u64)
+    };
+    let (total_steps, warmup_steps) = if sheared {
+        if let (Some(d), Some(_)) = (duration, strain) {
+            return Err(invalid(
+                field::DURATION.key,
+                d,
+                "give either time.strain or time.duration, not both",
+            ));
+        }
+        if let (Some(w), Some(_)) = (warmup_time, warmup_strain) {
+            return Err(invalid(
+                field::WARMUP_TIME.key,
+                w,
+                "give either time.warmup_strain or time.warmup_time, not both",
+            ));
+        }
+        let total = match (strain, duration) {
+            (Some(s), _) => steps_of(field::STRAIN, *s, dt_given)?,
+            (None, Some(d)) => steps_of(field::DURATION, *d, dt)?,
+            (None, None) => return Err(SceneError::Missing(field::STRAIN.key)),
+        };
+        let warm = match (warmup_strain, warmup_time) {
+            (Some(s), _) => steps_of(field::WARMUP_STRAIN, *s, dt_given)?,
+            (None, Some(d)) => steps_of(field::WARMUP_TIME, *d, dt)?,
+            (None, None) => 0,
+        };
+        (total, warm)
+    } else {
+        if let Some(s) = strain {
+            return Err(invalid(
+                field::STRAIN.key,
+                s,
+                "a scene with flow.shear_rate = 0 gives its length as time.duration",
+            ));
+        }
+        if let Some(s) = warmup_strain {
+            return Err(invalid(
+                field::WARMUP_STRAIN.key,
+                s,
+                "a scene with flow.shear_rate = 0 gives its warm-up as time.warmup_time",
+            ));
+        }
+        let total = steps_of(field::DURATION, field::DURATION.resolve(*duration)?, dt)?;
+        let warm = steps_of(
+            field::WARMUP_TIME,
+            field::WARMUP_TIME.resolve(*warmup_time)?,
+            dt,
+        )?;
+        (total, warm)
+    };
+    let stepping = match field::STEPPING.resolve(stepping.as_deref())? {
+        "fixed" => {
+            if let Some(c) = max_approach {
+                return Err(invalid(
+                    field::MAX_APPROACH.key,
+                    c,
+                    "only applies to time.stepping = \"adaptive\"",
+                ));
+            }
+            Stepping::Fixed
+        }
+        _ => Stepping::Adaptive {
+            max_approach: field::MAX_APPROACH.resolve(*max_approach)?,
+        },
+    };
+    // The fields that name the run's length and warm-up in errors, with their values.
+    let (length_field, warmup_field) = if sheared {
+        (field::STRAIN.key, field::WARMUP_STRAIN.key)
+    } else {
+        (field::DURATION.key, field::WARMUP_TIME.key)
+    };
+    let length_given = strain.or(*duration).unwrap_or_default();
+    let warmup_given = warmup_strain.or(*warmup_time).unwrap_or_default();
+    // The run's end time: from the step count for fixed steps, from the length as given
+    // (strain / γ̇ or duration) for adaptive ones.
+    let end_time = match stepping {
+        Stepping::Fixed => total_steps as f64 * dt,
+        Stepping::Adaptive { .. } => {
+            if warmup_steps > 0 {
+                return Err(invalid(
+                    warmup_field,
+                    warmup_given,
+                    "must be 0 with time.stepping = \"adaptive\" (the step index where the \
+                     warm-up ends is not known before the run; cut the analysis with \
+                     `grainflow analyze --strain G0..` instead)",
+                ));
+            }
+            match (sheared, strain, duration) {
+                (true, Some(s), _) => s / shear_rate,
+                (_, _, Some(d)) => *d,
+                _ => 0.0,
+            }
+        }
+    };
+    let total_steps = match stepping {
+        Stepping::Fixed => total_steps,
+        Stepping::Adaptive { .. } => 0,
+    };
+    if end_time <= 0.0 {
+        return Err(invalid(
+            length_field,
+            length_given,
+            "the run must be at least one time step long",
+        ));
+    }
+    if warmup_steps > total_steps {
+        return Err(invalid(
+            warmup_field,
+            warmup_given,
+            "warm-up must not be longer than the run",
+        ));
+    }
+    Ok(Time {
+        dt,
+        stepping,
+        end_time,
+        total_steps,
+        warmup_steps,
+    })
+}
+
+fn resolve_solver(s: &SolverScene) -> Result<SolverSettings, SceneError> {
+    let SolverScene {
+        tolerance,
+        max_sweeps,
+        relaxation,
+        activation,
+    } = s;
+    let max_sweeps = field::MAX_SWEEPS.resolve(*max_sweeps)?;
+    Ok(SolverSettings {
+        tolerance: field::TOLERANCE.resolve(*tolerance)?,
+        // Bounded by 10⁷ above.
+        max_sweeps: u32::try_from(max_sweeps).unwrap_or(u32::MAX),
+        relaxation: field::RELAXATION.resolve(*relaxation)?,
+        activation: match field::ACTIVATION.resolve(activation.as_deref())? {
+            "overlap" => Activation::Overlap,
+            _ => Activation::Predictive,
+        },
+    })
+}
+
+/// `[record]`, checked; unset options keep the format's defaults.
+fn resolve_record(r: &RecordScene) -> Result<RecordScene, SceneError> {
+    let RecordScene {
+        path,
+        chunk_size,
+        compression_level,
+        flush_every_steps,
+        flush_interval_seconds,
+    } = r;
+    Ok(RecordScene {
+        path: path.clone(),
+        chunk_size: chunk_size.map(|c| field::CHUNK_SIZE.check(c)).transpose()?,
+        compression_level: compression_level
+            .map(|l| field::COMPRESSION_LEVEL.check(l).map(|_| l))
+            .transpose()?,
+        flush_every_steps: flush_every_steps
+            .map(|f| field::FLUSH_EVERY_STEPS.check(f))
+            .transpose()?,
+        flush_interval_seconds: field::FLUSH_INTERVAL_SECONDS.optional(*flush_interval_seconds)?,
+    })
 }
 
 /// Diameters for `n` grains, rescaled so that their number-weighted mean is 1.
@@ -967,7 +849,7 @@ mod tests {
     #[test]
     fn activation_and_stepping_resolve() {
         let s = Scene::from_toml(&base()).unwrap().resolve().unwrap();
-        assert_eq!(s.solver.activation, DEFAULT_ACTIVATION);
+        assert_eq!(s.solver.activation.name(), field::ACTIVATION.default);
         assert_eq!(s.stepping, Stepping::Fixed);
         assert_eq!(s.end_time, 1.0);
         let text = base().replace(
@@ -979,10 +861,128 @@ mod tests {
         assert_eq!(
             s.stepping,
             Stepping::Adaptive {
-                max_approach: DEFAULT_MAX_APPROACH
+                max_approach: field::MAX_APPROACH.default.unwrap()
             }
         );
         assert_eq!((s.end_time, s.total_steps), (2.0, 0));
+    }
+
+    /// The key, default and meaning cells of the docs table row naming `key`.
+    fn docs_row<'a>(docs: &'a str, key: &str) -> [&'a str; 3] {
+        let row = docs
+            .lines()
+            .filter(|l| l.starts_with("| `"))
+            .find(|l| {
+                l.split('|')
+                    .nth(1)
+                    .is_some_and(|c| c.contains(&format!("`{key}`")))
+            })
+            .unwrap_or_else(|| panic!("docs/simulator.md has no row for `{key}`"));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        [cells[1], cells[2], cells[3]]
+    }
+
+    /// docs/simulator.md's table of scene fields says what `field` says: every default, every
+    /// range, every choice; the writer options' defaults are the format's.
+    #[test]
+    fn docs_table_matches_the_fields() {
+        let docs = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../docs/simulator.md"
+        ))
+        .unwrap();
+        let number = |key: &str, cell: &str, want: f64| {
+            let got: f64 = cell
+                .parse()
+                .unwrap_or_else(|_| panic!("`{key}`: default {cell:?} is not a number"));
+            assert_eq!(got, want, "`{key}`: the docs say {got}, the code {want}");
+        };
+        for f in field::REALS {
+            let [_, default, meaning] = docs_row(&docs, f.key);
+            match f.default {
+                Some(d) => number(f.key, default, d),
+                None => assert!(
+                    default.starts_with("required") || default.starts_with("the format's"),
+                    "`{}`: default {default:?}",
+                    f.key
+                ),
+            }
+            // The packing fraction's upper end is the generator's limit, documented with it.
+            if f.key != field::PACKING_FRACTION.key {
+                assert!(
+                    meaning.contains(&f.bounds.to_string()),
+                    "`{}`: the docs do not give the range {}: {meaning:?}",
+                    f.key,
+                    f.bounds
+                );
+            }
+        }
+        for f in field::INTEGERS {
+            let [_, default, meaning] = docs_row(&docs, f.key);
+            match f.default {
+                Some(d) => number(f.key, default, d as f64),
+                None => assert!(
+                    default.starts_with("required") || default.starts_with("the format's"),
+                    "`{}`: default {default:?}",
+                    f.key
+                ),
+            }
+            assert!(
+                meaning.contains(&f.range()),
+                "`{}`: the docs do not give the range {}: {meaning:?}",
+                f.key,
+                f.range()
+            );
+        }
+        for f in field::CHOICES {
+            let [_, default, meaning] = docs_row(&docs, f.key);
+            assert_eq!(default, format!("`\"{}\"`", f.default), "`{}`", f.key);
+            for v in f.values {
+                assert!(meaning.contains(&format!("\"{v}\"")), "`{}`: {v}", f.key);
+            }
+        }
+        let w = grainflow_format::WriterOptions::default();
+        let fmt_default = |f: &str| docs_row(&docs, f)[1].to_owned();
+        assert_eq!(
+            fmt_default(field::CHUNK_SIZE.key),
+            format!("the format's ({} MiB)", w.chunk_size >> 20)
+        );
+        assert_eq!(
+            fmt_default(field::COMPRESSION_LEVEL.key),
+            format!("the format's ({})", w.compression_level)
+        );
+        assert_eq!(
+            fmt_default(field::FLUSH_EVERY_STEPS.key),
+            format!("the format's ({})", w.flush_every_steps)
+        );
+        assert!(w.flush_interval.is_none());
+        assert_eq!(
+            fmt_default(field::FLUSH_INTERVAL_SECONDS.key),
+            "the format's (off)"
+        );
+    }
+
+    /// A default changed in the field table is what a scene without the key resolves to.
+    #[test]
+    fn an_unset_field_resolves_to_its_table_default() {
+        let s = Scene::from_toml(&base()).unwrap().resolve().unwrap();
+        assert_eq!(s.seed, field::SEED.default.unwrap());
+        assert_eq!(s.shear_rate, field::SHEAR_RATE.default.unwrap());
+        assert_eq!(s.dt, field::DT.default.unwrap());
+        assert_eq!(s.solver.tolerance, field::TOLERANCE.default.unwrap());
+        assert_eq!(
+            u64::from(s.solver.max_sweeps),
+            field::MAX_SWEEPS.default.unwrap()
+        );
+        assert_eq!(s.solver.relaxation, field::RELAXATION.default.unwrap());
+        assert_eq!(s.areal_density, field::AREAL_DENSITY.default.unwrap());
+        assert_eq!(
+            s.distribution,
+            SizeDistribution::Bidisperse {
+                ratio: field::DIAMETER_RATIO.default.unwrap(),
+                large_fraction: field::LARGE_FRACTION.default.unwrap(),
+            }
+        );
     }
 
     #[test]
