@@ -11,6 +11,8 @@ use plotters::style::FontStyle;
 use polars::prelude::DataFrame;
 
 use crate::error::{AnalysisError, Result};
+use crate::observables::{collisions, forces, stress, temperature};
+use crate::registry::names;
 use crate::report::AnalysisReport;
 use crate::run::RunResult;
 
@@ -423,9 +425,9 @@ pub fn run_figures(run: &RunResult, dir: &Path) -> Result<Vec<PathBuf>> {
     let xlabel = if sheared { "strain" } else { "time" };
     let p = dir.join("timeseries.png");
     let lines: Vec<Line> = [
-        ("p_s", "p^s static"),
-        ("p_bc", "p^bc collisional"),
-        ("p_k", "p^k kinetic"),
+        (stress::P_S.spec.name, "p^s static"),
+        (stress::P_BC.spec.name, "p^bc collisional"),
+        (stress::P_K.spec.name, "p^k kinetic"),
     ]
     .iter()
     .map(|(c, l)| ((*l).to_owned(), xy(ts, xname, c)))
@@ -443,8 +445,14 @@ pub fn run_figures(run: &RunResult, dir: &Path) -> Result<Vec<PathBuf>> {
     }
     let p = dir.join("temperature.png");
     let lines: Vec<Line> = vec![
-        ("δv² (σ²/t²)".to_owned(), xy(ts, xname, "dv2")),
-        ("ω (1/t)".to_owned(), xy(ts, xname, "omega")),
+        (
+            "δv² (σ²/t²)".to_owned(),
+            xy(ts, xname, temperature::DV2.spec.name),
+        ),
+        (
+            "ω (1/t)".to_owned(),
+            xy(ts, xname, collisions::OMEGA.spec.name),
+        ),
     ];
     if line_chart(
         &p,
@@ -469,7 +477,7 @@ pub fn run_figures(run: &RunResult, dir: &Path) -> Result<Vec<PathBuf>> {
         let title = format!(
             "{}: force correlation, ⟨ℓ⟩ = {}",
             run.name,
-            run.value("mean_l")
+            run.value(forces::MEAN_L)
                 .map_or("—".to_owned(), |l| format!("{l:.3} σ"))
         );
         if line_chart(
@@ -603,11 +611,11 @@ fn by_e(report: &AnalysisReport, name: &str) -> Vec<ByE> {
 pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     let (mut lines, mut errors): (Vec<Line>, Vec<Errors>) = (Vec::new(), Vec::new());
-    for (e, pts, err) in by_e(report, "p_s_over_p_bc") {
+    for (e, pts, err) in by_e(report, names::P_S_OVER_P_BC) {
         lines.push((format!("p^s/p^bc, e = {e}"), pts));
         errors.push(err);
     }
-    for (e, pts, err) in by_e(report, "s_s_over_s_bc") {
+    for (e, pts, err) in by_e(report, names::S_S_OVER_S_BC) {
         lines.push((format!("s^s/s^bc, e = {e}"), pts));
         errors.push(err);
     }
@@ -628,9 +636,9 @@ pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<Path
     }
     let (mut lines, mut errors): (Vec<Line>, Vec<Errors>) = (Vec::new(), Vec::new());
     for (name, label) in [
-        ("p_s_over_p_star", "p^s/p*"),
-        ("p_bc_over_p_star", "p^bc/p*"),
-        ("p_kt_over_p_star", "p^kt/p*"),
+        (names::P_S_OVER_P_STAR, "p^s/p*"),
+        (names::P_BC_OVER_P_STAR, "p^bc/p*"),
+        (names::P_KT_OVER_P_STAR, "p^kt/p*"),
     ] {
         for (e, pts, err) in by_e(report, name) {
             lines.push((format!("{label}, e = {e}"), pts));
@@ -652,7 +660,7 @@ pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<Path
     )? {
         out.push(p);
     }
-    let (lines, errors): (Vec<Line>, Vec<Errors>) = by_e(report, "vcorr")
+    let (lines, errors): (Vec<Line>, Vec<Errors>) = by_e(report, names::VCORR)
         .into_iter()
         .map(|(e, pts, err)| ((format!("e = {e}"), pts), err))
         .unzip();
@@ -671,7 +679,7 @@ pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<Path
     )? {
         out.push(p);
     }
-    let (lines, errors): (Vec<Line>, Vec<Errors>) = by_e(report, "n_c")
+    let (lines, errors): (Vec<Line>, Vec<Errors>) = by_e(report, crate::report::N_C)
         .into_iter()
         .map(|(e, pts, err)| ((format!("e = {e}"), pts), err))
         .unzip();
@@ -826,7 +834,7 @@ fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
         .runs
         .iter()
         .filter_map(|r| {
-            let v = r.value("n_c")?;
+            let v = r.value(crate::report::N_C)?;
             (v > 0.0).then_some((r.scene.packing_fraction, 1.0 - r.scene.restitution, v))
         })
         .collect();

@@ -42,9 +42,99 @@ impl SeriesSpec {
     }
 }
 
-/// Values of every series of an observable over one batch: `values[s][k]` is series `s` at the
-/// batch's step `k`; `None` where it is undefined (not sampled, no previous step, ...).
-pub type BatchValues = Vec<Vec<Option<f64>>>;
+/// A handle to one series of an observable: its spec and its column in [`BatchValues`].
+/// Declared with [`declare_series!`], which numbers the handles in declaration order, so that a
+/// value is written to a series by name and the order of a list cannot drift from the specs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Series {
+    /// Column of the series in its observable's [`BatchValues`].
+    pub index: usize,
+    /// Name, unit and description.
+    pub spec: SeriesSpec,
+}
+
+/// Declares the series of an observable once: one handle constant per series
+/// ([`Series`], numbered in order) and `SERIES`, the list its `series()` returns.
+///
+/// ```ignore
+/// declare_series! {
+///     P_S = SeriesSpec::new("p_s", "m/t²", "static pressure (Eq. 3)");
+///     S_S = SeriesSpec::new("s_s", "m/t²", "static shear stress (Eq. 3)");
+/// }
+/// ```
+#[macro_export]
+macro_rules! declare_series {
+    ($($(#[$m:meta])* $handle:ident = $spec:expr;)+) => {
+        $crate::declare_series!(@at 0usize; $($(#[$m])* $handle = $spec;)+);
+        /// Every series of this observable, in column order.
+        pub const SERIES: &[$crate::observable::Series] = &[$($handle),+];
+    };
+    (@at $k:expr; $(#[$m:meta])* $handle:ident = $spec:expr; $($rest:tt)*) => {
+        $(#[$m])*
+        #[doc = concat!("Series handle: `", stringify!($spec), "`.")]
+        pub const $handle: $crate::observable::Series =
+            $crate::observable::Series { index: $k, spec: $spec };
+        $crate::declare_series!(@at $k + 1usize; $($rest)*);
+    };
+    (@at $k:expr;) => {};
+}
+
+/// Values of every series of an observable over one batch, written through its [`Series`]
+/// handles; `None` where a value is undefined (not sampled, no previous step, not finite).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BatchValues {
+    columns: Vec<Vec<Option<f64>>>,
+}
+
+impl BatchValues {
+    /// Empty columns for `series` with room for `steps` values each.
+    pub fn new(series: &[Series], steps: usize) -> Self {
+        Self {
+            columns: (0..series.len())
+                .map(|_| Vec::with_capacity(steps))
+                .collect(),
+        }
+    }
+
+    /// Columns for `series` holding `steps` undefined values, to be filled by [`set`](Self::set).
+    pub fn undefined(series: &[Series], steps: usize) -> Self {
+        Self {
+            columns: vec![vec![None; steps]; series.len()],
+        }
+    }
+
+    /// Appends `v` to series `s` (`None` if it is not finite).
+    pub fn push(&mut self, s: Series, v: f64) {
+        self.columns[s.index].push(v.is_finite().then_some(v));
+    }
+
+    /// Appends `v` to series `s` (`None` stays undefined, as does a value that is not finite).
+    pub fn push_opt(&mut self, s: Series, v: Option<f64>) {
+        self.columns[s.index].push(v.filter(|x| x.is_finite()));
+    }
+
+    /// Appends an undefined value to each of `series`.
+    pub fn push_undefined(&mut self, series: &[Series]) {
+        for s in series {
+            self.columns[s.index].push(None);
+        }
+    }
+
+    /// Sets step `k` of series `s`.
+    pub fn set(&mut self, s: Series, k: usize, v: Option<f64>) {
+        self.columns[s.index][k] = v.filter(|x| x.is_finite());
+    }
+
+    /// The value of series `s` at step `k` of the batch.
+    pub fn get(&self, s: Series, k: usize) -> Option<f64> {
+        self.columns.get(s.index)?.get(k).copied().flatten()
+    }
+
+    /// The columns, in series order.
+    pub fn into_columns(self) -> Vec<Vec<Option<f64>>> {
+        self.columns
+    }
+}
 
 /// A scalar an observable computes at the end (e.g. ⟨ℓ⟩ from the accumulated C(ℓ)), with its
 /// leave-one-block-out values for the jackknife error.
@@ -77,8 +167,8 @@ pub struct Finished {
 pub trait Observable: Send {
     /// Short name used in messages.
     fn name(&self) -> &'static str;
-    /// The per-step series it produces, in the order of [`Observable::process`]'s output.
-    fn series(&self) -> Vec<SeriesSpec>;
+    /// The per-step series it produces (its `SERIES` from [`declare_series!`]).
+    fn series(&self) -> &'static [Series];
     /// Processes one batch (the steps of one MCAP chunk, in order).
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues>;
     /// Called after the last batch.
@@ -104,19 +194,9 @@ pub struct Derived {
     pub eval: fn(Lookup<'_>, &RunContext) -> Option<f64>,
 }
 
-/// Helper for observables: a batch-shaped output with `series` columns.
-pub fn empty_values(series: usize, steps: usize) -> BatchValues {
-    vec![vec![None; steps]; series]
-}
-
 /// `a / b` when both exist and b ≠ 0 and the result is finite.
 pub fn ratio(a: Option<f64>, b: Option<f64>) -> Option<f64> {
     let (a, b) = (a?, b?);
     let r = a / b;
     (b != 0.0 && r.is_finite()).then_some(r)
-}
-
-/// Helper for observables: `series` empty columns with room for `steps` values each.
-pub fn with_capacity(series: usize, steps: usize) -> BatchValues {
-    (0..series).map(|_| Vec::with_capacity(steps)).collect()
 }

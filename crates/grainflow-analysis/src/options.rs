@@ -170,6 +170,9 @@ pub struct AnalysisOptions {
     pub window: usize,
     /// Draw PNG figures in [`crate::AnalysisReport::write`].
     pub figures: bool,
+    /// The observables to run, by name ([`crate::registry::OBSERVABLE_NAMES`]); empty = all.
+    /// Derived quantities whose inputs are not computed are null.
+    pub observables: Vec<String>,
 }
 
 impl Default for AnalysisOptions {
@@ -191,6 +194,7 @@ impl Default for AnalysisOptions {
             bin_steps: 0,
             window: 0,
             figures: true,
+            observables: Vec::new(),
         }
     }
 }
@@ -208,6 +212,16 @@ impl AnalysisOptions {
     /// Checks the numeric options.
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(AnalysisError::Option(m));
+        if let Some(unknown) = self
+            .observables
+            .iter()
+            .find(|o| !crate::registry::OBSERVABLE_NAMES.contains(&o.as_str()))
+        {
+            return bad(format!(
+                "--observables: no observable named {unknown:?}; the observables are {}",
+                crate::registry::OBSERVABLE_NAMES.join(", ")
+            ));
+        }
         if !(self.vcorr_radius.is_finite() && self.vcorr_radius > 0.0) {
             return bad(format!(
                 "vcorr radius must be > 0, got {}",

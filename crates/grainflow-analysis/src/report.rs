@@ -10,8 +10,12 @@ use grainflow_format::PartialFile;
 use polars::prelude::*;
 
 use crate::error::{AnalysisError, Result};
+use crate::observables::forces;
 use crate::options::{AnalysisOptions, NcReference};
 use crate::run::{Estimate, EstimateKind, RunResult, analyze_run};
+
+/// Summary name of the cross-run cluster size N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)².
+pub const N_C: &str = "n_c";
 
 /// The analysis of a set of recordings.
 #[derive(Debug, Clone)]
@@ -78,7 +82,7 @@ pub fn analyze(paths: &[PathBuf], opts: &AnalysisOptions) -> Result<AnalysisRepo
                     &own
                 }
             };
-            let e = run.estimate("mean_l");
+            let e = run.estimate(forces::MEAN_L);
             let l = e.and_then(|e| e.value).ok_or_else(|| {
                 let why = run
                     .warnings
@@ -94,7 +98,7 @@ pub fn analyze(paths: &[PathBuf], opts: &AnalysisOptions) -> Result<AnalysisRepo
         }
     };
     for run in &mut runs {
-        let own = run.estimate("mean_l").cloned();
+        let own = run.estimate(forces::MEAN_L).cloned();
         let (value, error) = match (&reference, own) {
             (
                 Some((_, lref, eref)),
@@ -121,7 +125,7 @@ pub fn analyze(paths: &[PathBuf], opts: &AnalysisOptions) -> Result<AnalysisRepo
             _ => (None, None),
         };
         run.estimates.push(Estimate {
-            name: "n_c".into(),
+            name: N_C.into(),
             unit: "grains".into(),
             description: "cluster size N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)², 2 on the reference run".into(),
             value,

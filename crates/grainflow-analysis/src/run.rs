@@ -160,7 +160,10 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
         ));
     }
     let mut obs = registry::observables(opts);
-    let specs: Vec<Vec<SeriesSpec>> = obs.iter().map(|o| o.series()).collect();
+    let specs: Vec<Vec<SeriesSpec>> = obs
+        .iter()
+        .map(|o| o.series().iter().map(|s| s.spec).collect())
+        .collect();
     let mut columns: Vec<Vec<Vec<Option<f64>>>> =
         specs.iter().map(|s| vec![Vec::new(); s.len()]).collect();
     let (mut steps, mut times, mut strains) = (Vec::new(), Vec::new(), Vec::new());
@@ -201,7 +204,7 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
                     .zip(timings.observables.iter_mut())
                 {
                     let t0 = Instant::now();
-                    let vals = o.process(&b, &ctx)?;
+                    let vals = o.process(&b, &ctx)?.into_columns();
                     t.1 += t0.elapsed().as_secs_f64();
                     if vals.len() != cols.len() || vals.iter().any(|v| v.len() != b.len()) {
                         return Err(AnalysisError::BadStep {
@@ -373,7 +376,7 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
     }
     if let Some(Some(c)) = estimates
         .iter()
-        .find(|e| e.name == "stress_check")
+        .find(|e| e.name == crate::observables::stress::STRESS_CHECK.spec.name)
         .map(|e| e.value)
         && c > 1e-9
     {

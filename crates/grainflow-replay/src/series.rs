@@ -17,9 +17,9 @@
 //! A value the analysis leaves empty (not finite) is logged as NaN.
 
 use grainflow_analysis::frames::Batch;
-use grainflow_analysis::observable::Observable;
-use grainflow_analysis::observables::stress::Stress;
-use grainflow_analysis::observables::temperature::Temperature;
+use grainflow_analysis::observable::{BatchValues, Observable};
+use grainflow_analysis::observables::stress::{self, Stress};
+use grainflow_analysis::observables::temperature::{self, Temperature};
 use grainflow_analysis::{AnalysisError, RunContext};
 use grainflow_format::proto;
 
@@ -58,38 +58,12 @@ impl Series {
 
 /// Evaluates the analysis crate's stress and temperature observables on a batch and returns,
 /// per step of the batch, the first four series of [`NAMES`] (the solver statistics are
-/// added by the caller from the recorded steps).
+/// added by the caller from the recorded steps). The series are read through the observables'
+/// handles, so a renamed or reordered series is a compile error here, not a wrong column.
+#[derive(Default)]
 pub struct Evaluator {
     stress: Stress,
     temperature: Temperature,
-    /// Output column of `p_s`, `p_bc`, `p_k` in the stress observable's series.
-    stress_cols: [usize; 3],
-    /// Output column of `dv2` in the temperature observable's series.
-    dv2_col: usize,
-}
-
-fn column_of(obs: &dyn Observable, name: &str) -> usize {
-    obs.series()
-        .iter()
-        .position(|s| s.name == name)
-        .unwrap_or_else(|| {
-            panic!(
-                "the analysis' {} observable has no series {name}",
-                obs.name()
-            )
-        })
-}
-
-impl Default for Evaluator {
-    fn default() -> Self {
-        let (stress, temperature) = (Stress, Temperature);
-        Self {
-            stress_cols: ["p_s", "p_bc", "p_k"].map(|n| column_of(&stress, n)),
-            dv2_col: column_of(&temperature, "dv2"),
-            stress,
-            temperature,
-        }
-    }
 }
 
 impl Evaluator {
@@ -101,14 +75,14 @@ impl Evaluator {
     ) -> Result<Vec<[f64; 4]>, AnalysisError> {
         let st = self.stress.process(batch, ctx)?;
         let te = self.temperature.process(batch, ctx)?;
-        let get = |col: &[Option<f64>], k: usize| col.get(k).copied().flatten().unwrap_or(f64::NAN);
+        let get = |v: &BatchValues, s, k| v.get(s, k).unwrap_or(f64::NAN);
         Ok((0..batch.len())
             .map(|k| {
                 [
-                    get(&st[self.stress_cols[0]], k),
-                    get(&st[self.stress_cols[1]], k),
-                    get(&st[self.stress_cols[2]], k),
-                    get(&te[self.dv2_col], k),
+                    get(&st, stress::P_S, k),
+                    get(&st, stress::P_BC, k),
+                    get(&st, stress::P_K, k),
+                    get(&te, temperature::DV2, k),
                 ]
             })
             .collect())

@@ -64,6 +64,11 @@ pub struct AnalyzeArgs {
     /// Print the summary table as JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Run only these observables (comma-separated: stress, temperature, collisions, vcorr,
+    /// forces, networks; default all). Derived quantities whose inputs are not computed are
+    /// left empty.
+    #[arg(long, value_delimiter = ',', value_name = "NAMES")]
+    pub observables: Vec<String>,
 }
 
 impl AnalyzeArgs {
@@ -92,6 +97,7 @@ impl AnalyzeArgs {
             bin_steps: self.bin_steps,
             window: 0,
             figures: !self.no_figures,
+            observables: self.observables.clone(),
         };
         opts.validate()?;
         Ok(opts)

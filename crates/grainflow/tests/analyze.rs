@@ -246,6 +246,51 @@ fn analyze_json_prints_the_summary_and_warnings_go_to_stderr() {
     assert!(!out.join("fig1_nc_map.png").exists());
 }
 
+/// `--observables` runs only those named: their summary values are there, the others' and the
+/// formulas that need them are null; an unknown name is a clear error.
+#[test]
+fn analyze_runs_only_the_observables_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = recording(dir.path(), "r.mcap", 0.5, 1.02);
+    let out = dir.path().join("out");
+    let o = grainflow(&[
+        "analyze",
+        s(&rec),
+        "--out",
+        s(&out),
+        "--json",
+        "--no-figures",
+        "--observables",
+        "stress,temperature",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for present in [
+        "p_s",
+        "p_bc",
+        "dv2",
+        "p_star",
+        "p_s_over_p_bc",
+        "p_s_over_p_star",
+    ] {
+        assert!(v[0][present].is_number(), "{present}: {}", v[0][present]);
+    }
+    for absent in ["omega", "chi", "p_kt", "mean_l", "clusters", "vcorr"] {
+        assert!(v[0][absent].is_null(), "{absent}: {}", v[0][absent]);
+    }
+    assert_clean_failure(
+        &grainflow(&[
+            "analyze",
+            s(&rec),
+            "--out",
+            s(&out),
+            "--observables",
+            "stress,colisions",
+        ]),
+        &["--observables", "\"colisions\"", "collisions"],
+    );
+}
+
 #[test]
 fn analyze_reports_bad_input_clearly() {
     let dir = tempfile::tempdir().unwrap();

@@ -28,7 +28,7 @@ use rayon::prelude::*;
 use crate::error::{AnalysisError, Result};
 use crate::frames::{Batch, StepData};
 use crate::geometry::LeesEdwardsBox;
-use crate::observable::{BatchValues, Finished, Observable, Scalar, SeriesSpec};
+use crate::observable::{BatchValues, Finished, Observable, Scalar, Series, SeriesSpec};
 use crate::options::{RunContext, WindowClock};
 
 /// Bins with fewer pairs (over the whole run) than this, or than [`MIN_PAIR_FRACTION`] of the
@@ -607,20 +607,31 @@ impl ForceCorrelation {
     }
 }
 
+/// Summary name of ⟨ℓ⟩ (Eq. 7, signed C).
+pub const MEAN_L: &str = "mean_l";
+/// Summary name of the |C|-weighted mean length.
+pub const MEAN_L_ABS: &str = "mean_l_abs";
+/// Summary name of the exponential tail's decay length.
+pub const TAIL_LENGTH: &str = "tail_length";
+/// The scalars [`ForceCorrelation`] reports at the end, by summary name.
+pub const SCALARS: &[&str] = &[MEAN_L, MEAN_L_ABS, TAIL_LENGTH];
+
+crate::declare_series! {
+    F2 = SeriesSpec::new("f2", "m²σ²/t⁴", "⟨|F|²⟩ over force-bearing grains");
+    FORCE_BEARING = SeriesSpec::new(
+        "force_bearing",
+        "1",
+        "fraction of grains with at least one contact",
+    );
+}
+
 impl Observable for ForceCorrelation {
     fn name(&self) -> &'static str {
         "forces"
     }
 
-    fn series(&self) -> Vec<SeriesSpec> {
-        vec![
-            SeriesSpec::new("f2", "m²σ²/t⁴", "⟨|F|²⟩ over force-bearing grains"),
-            SeriesSpec::new(
-                "force_bearing",
-                "1",
-                "fraction of grains with at least one contact",
-            ),
-        ]
+    fn series(&self) -> &'static [Series] {
+        SERIES
     }
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
@@ -650,11 +661,10 @@ impl Observable for ForceCorrelation {
         for (k, s) in done {
             samples[k] = Some(s);
         }
-        let mut out: BatchValues = crate::observable::with_capacity(2, batch.len());
+        let mut out = BatchValues::new(SERIES, batch.len());
         for s in samples {
             let Some(s) = s else {
-                out[0].push(None);
-                out[1].push(None);
+                out.push_undefined(SERIES);
                 continue;
             };
             self.sampled += 1;
@@ -664,8 +674,8 @@ impl Observable for ForceCorrelation {
             }
             self.f2[s.block] += s.f2;
             self.nf[s.block] += s.nf;
-            out[0].push((s.nf > 0.0).then(|| s.f2 / s.nf));
-            out[1].push(Some(s.nf / ctx.n as f64));
+            out.push_opt(F2, (s.nf > 0.0).then(|| s.f2 / s.nf));
+            out.push(FORCE_BEARING, s.nf / ctx.n as f64);
         }
         Ok(out)
     }
@@ -812,21 +822,21 @@ impl Observable for ForceCorrelation {
         Ok(Finished {
             scalars: vec![
                 Scalar {
-                    name: "mean_l",
+                    name: MEAN_L,
                     unit: "σ",
                     description: "mean force-correlation length ⟨ℓ⟩ = Σ ℓ C / Σ C (Eq. 7, signed C) from contact to where C(ℓ) is lost in its noise",
                     value: full_signed,
                     leave_one_out: loo_signed,
                 },
                 Scalar {
-                    name: "mean_l_abs",
+                    name: MEAN_L_ABS,
                     unit: "σ",
                     description: "Σ ℓ |C| / Σ |C| over the same bins (a + λ for an exponential tail starting at contact a)",
                     value: full.map(|m| m.0),
                     leave_one_out: loo_l,
                 },
                 Scalar {
-                    name: "tail_length",
+                    name: TAIL_LENGTH,
                     unit: "σ",
                     description: "decay length λ of the exponential tail C ∝ e^{−ℓ/λ} (weighted least squares on C from 1 σ past contact to the end of the ⟨ℓ⟩ range)",
                     value: full_lambda,

@@ -16,7 +16,7 @@ use polars::prelude::*;
 use crate::episodes::key_pair;
 use crate::error::{AnalysisError, Result};
 use crate::frames::Batch;
-use crate::observable::{BatchValues, Finished, Observable, SeriesSpec};
+use crate::observable::{BatchValues, Finished, Observable, Series, SeriesSpec};
 use crate::options::{RunContext, WindowClock};
 
 /// Union–find with path halving and union by size.
@@ -103,31 +103,33 @@ pub struct Networks {
     steps: u64,
 }
 
+crate::declare_series! {
+    CLUSTERS = SeriesSpec::new(
+        "clusters",
+        "1",
+        "collision-episode networks (≥ 2 grains) per window",
+    );
+    CLUSTER_MEAN = SeriesSpec::new(
+        "cluster_mean",
+        "grains",
+        "number-mean cluster size per window",
+    );
+    CLUSTER_MEAN_W = SeriesSpec::new(
+        "cluster_mean_w",
+        "grains",
+        "grain-weighted mean cluster size Σs²/Σs",
+    );
+    CLUSTER_MAX = SeriesSpec::new("cluster_max", "grains", "largest cluster per window");
+    CLUSTER_FRACTION = SeriesSpec::new("cluster_fraction", "1", "fraction of grains in clusters");
+}
+
 impl Observable for Networks {
     fn name(&self) -> &'static str {
         "networks"
     }
 
-    fn series(&self) -> Vec<SeriesSpec> {
-        vec![
-            SeriesSpec::new(
-                "clusters",
-                "1",
-                "collision-episode networks (≥ 2 grains) per window",
-            ),
-            SeriesSpec::new(
-                "cluster_mean",
-                "grains",
-                "number-mean cluster size per window",
-            ),
-            SeriesSpec::new(
-                "cluster_mean_w",
-                "grains",
-                "grain-weighted mean cluster size Σs²/Σs",
-            ),
-            SeriesSpec::new("cluster_max", "grains", "largest cluster per window"),
-            SeriesSpec::new("cluster_fraction", "1", "fraction of grains in clusters"),
-        ]
+    fn series(&self) -> &'static [Series] {
+        SERIES
     }
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
@@ -135,7 +137,7 @@ impl Observable for Networks {
             .clock
             .get_or_insert_with(|| WindowClock::new(ctx.opts.network_window, ctx.bx.shear_rate));
         let uf = self.uf.get_or_insert_with(|| UnionFind::new(ctx.n));
-        let mut out: BatchValues = crate::observable::with_capacity(5, batch.len());
+        let mut out = BatchValues::new(SERIES, batch.len());
         for k in 0..batch.len() {
             let sd = batch.step(k);
             if self.steps == 0 {
@@ -147,9 +149,7 @@ impl Observable for Networks {
             }
             self.steps += 1;
             if clock.tick(sd.dt).is_none() {
-                for col in &mut out {
-                    col.push(None);
-                }
+                out.push_undefined(SERIES);
                 continue;
             }
             let window_steps = std::mem::take(&mut self.steps);
@@ -164,11 +164,14 @@ impl Observable for Networks {
             let nc = sizes.len() as f64;
             let in_clusters: usize = sizes.iter().sum();
             let s2: usize = sizes.iter().map(|s| s * s).sum();
-            out[0].push(Some(nc));
-            out[1].push((nc > 0.0).then(|| in_clusters as f64 / nc));
-            out[2].push((in_clusters > 0).then(|| s2 as f64 / in_clusters as f64));
-            out[3].push(Some(sizes.first().copied().unwrap_or(0) as f64));
-            out[4].push(Some(in_clusters as f64 / ctx.n as f64));
+            out.push(CLUSTERS, nc);
+            out.push_opt(CLUSTER_MEAN, (nc > 0.0).then(|| in_clusters as f64 / nc));
+            out.push_opt(
+                CLUSTER_MEAN_W,
+                (in_clusters > 0).then(|| s2 as f64 / in_clusters as f64),
+            );
+            out.push(CLUSTER_MAX, sizes.first().copied().unwrap_or(0) as f64);
+            out.push(CLUSTER_FRACTION, in_clusters as f64 / ctx.n as f64);
             self.snapshot = Some((sd.step, sd.x.to_vec(), sd.y.to_vec(), labels, window_steps));
         }
         Ok(out)

@@ -13,7 +13,7 @@
 
 use crate::error::Result;
 use crate::frames::{Batch, StepData};
-use crate::observable::{BatchValues, Observable, SeriesSpec};
+use crate::observable::{BatchValues, Observable, Series, SeriesSpec};
 use crate::options::RunContext;
 
 /// Σ^s, Σ^bc and Σ^k of one step (each as xx, xy, yy, divided by the area).
@@ -98,77 +98,79 @@ pub struct Stress;
 
 const STRESS_UNIT: &str = "m/t²";
 
+crate::declare_series! {
+    SIGMA_S_XX = SeriesSpec::new("sigma_s_xx", STRESS_UNIT, "static stress Σ^s_xx (Eq. 3)")
+        .series_only();
+    SIGMA_S_YY = SeriesSpec::new("sigma_s_yy", STRESS_UNIT, "static stress Σ^s_yy (Eq. 3)")
+        .series_only();
+    P_S = SeriesSpec::new(
+        "p_s",
+        STRESS_UNIT,
+        "static pressure (Σ^s_xx + Σ^s_yy)/2 (Eq. 3)",
+    );
+    S_S = SeriesSpec::new("s_s", STRESS_UNIT, "static shear stress Σ^s_xy (Eq. 3)");
+    SIGMA_BC_XX = SeriesSpec::new(
+        "sigma_bc_xx",
+        STRESS_UNIT,
+        "collisional stress Σ^bc_xx over episode starts (Eq. 4)",
+    )
+    .series_only();
+    SIGMA_BC_YY = SeriesSpec::new(
+        "sigma_bc_yy",
+        STRESS_UNIT,
+        "collisional stress Σ^bc_yy over episode starts (Eq. 4)",
+    )
+    .series_only();
+    P_BC = SeriesSpec::new(
+        "p_bc",
+        STRESS_UNIT,
+        "collisional pressure (Σ^bc_xx + Σ^bc_yy)/2, one binary impulse per collision episode (Eq. 4)",
+    );
+    S_BC = SeriesSpec::new(
+        "s_bc",
+        STRESS_UNIT,
+        "collisional shear stress Σ^bc_xy, one binary impulse per collision episode (Eq. 4)",
+    );
+    P_BC_STEPS = SeriesSpec::new(
+        "p_bc_steps",
+        STRESS_UNIT,
+        "collisional pressure summed over every active contact of each step (the simulator's; Δt-dependent)",
+    );
+    S_BC_STEPS = SeriesSpec::new(
+        "s_bc_steps",
+        STRESS_UNIT,
+        "collisional shear stress summed over every active contact of each step (Δt-dependent)",
+    );
+    P_K = SeriesSpec::new("p_k", STRESS_UNIT, "kinetic pressure Σ_i m δv²/(2A)");
+    S_K = SeriesSpec::new(
+        "s_k",
+        STRESS_UNIT,
+        "kinetic shear stress Σ_i m δv_x δv_y / A",
+    );
+    KINETIC_ENERGY = SeriesSpec::new(
+        "kinetic_energy",
+        "m σ²/t²",
+        "fluctuating kinetic energy ½ Σ m |δv|²",
+    )
+    .series_only();
+    STRESS_CHECK = SeriesSpec::new(
+        "stress_check",
+        "1",
+        "largest relative difference of Σ^s, Σ^bc and the kinetic energy to the simulator's online diagnostics",
+    );
+}
+
 impl Observable for Stress {
     fn name(&self) -> &'static str {
         "stress"
     }
 
-    fn series(&self) -> Vec<SeriesSpec> {
-        vec![
-            SeriesSpec::new("sigma_s_xx", STRESS_UNIT, "static stress Σ^s_xx (Eq. 3)")
-                .series_only(),
-            SeriesSpec::new("sigma_s_yy", STRESS_UNIT, "static stress Σ^s_yy (Eq. 3)")
-                .series_only(),
-            SeriesSpec::new(
-                "p_s",
-                STRESS_UNIT,
-                "static pressure (Σ^s_xx + Σ^s_yy)/2 (Eq. 3)",
-            ),
-            SeriesSpec::new("s_s", STRESS_UNIT, "static shear stress Σ^s_xy (Eq. 3)"),
-            SeriesSpec::new(
-                "sigma_bc_xx",
-                STRESS_UNIT,
-                "collisional stress Σ^bc_xx over episode starts (Eq. 4)",
-            )
-            .series_only(),
-            SeriesSpec::new(
-                "sigma_bc_yy",
-                STRESS_UNIT,
-                "collisional stress Σ^bc_yy over episode starts (Eq. 4)",
-            )
-            .series_only(),
-            SeriesSpec::new(
-                "p_bc",
-                STRESS_UNIT,
-                "collisional pressure (Σ^bc_xx + Σ^bc_yy)/2, one binary impulse per collision episode (Eq. 4)",
-            ),
-            SeriesSpec::new(
-                "s_bc",
-                STRESS_UNIT,
-                "collisional shear stress Σ^bc_xy, one binary impulse per collision episode (Eq. 4)",
-            ),
-            SeriesSpec::new(
-                "p_bc_steps",
-                STRESS_UNIT,
-                "collisional pressure summed over every active contact of each step (the simulator's; Δt-dependent)",
-            ),
-            SeriesSpec::new(
-                "s_bc_steps",
-                STRESS_UNIT,
-                "collisional shear stress summed over every active contact of each step (Δt-dependent)",
-            ),
-            SeriesSpec::new("p_k", STRESS_UNIT, "kinetic pressure Σ_i m δv²/(2A)"),
-            SeriesSpec::new(
-                "s_k",
-                STRESS_UNIT,
-                "kinetic shear stress Σ_i m δv_x δv_y / A",
-            ),
-            SeriesSpec::new(
-                "kinetic_energy",
-                "m σ²/t²",
-                "fluctuating kinetic energy ½ Σ m |δv|²",
-            )
-            .series_only(),
-            SeriesSpec::new(
-                "stress_check",
-                "1",
-                "largest relative difference of Σ^s, Σ^bc and the kinetic energy to the simulator's online diagnostics",
-            ),
-        ]
+    fn series(&self) -> &'static [Series] {
+        SERIES
     }
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
-        let mut out: BatchValues = crate::observable::with_capacity(14, batch.len());
+        let mut out = BatchValues::new(SERIES, batch.len());
         for k in 0..batch.len() {
             let sd = batch.step(k);
             let st = stresses(&sd, ctx);
@@ -187,25 +189,20 @@ impl Observable for Stress {
             // Episode starts are unknown on the first analysed step.
             let ep = |v: f64| if sd.episode_known { v } else { f64::NAN };
             let b = st.bc_episodes;
-            let vals = [
-                st.s[0],
-                st.s[2],
-                0.5 * (st.s[0] + st.s[2]),
-                st.s[1],
-                ep(b[0]),
-                ep(b[2]),
-                ep(0.5 * (b[0] + b[2])),
-                ep(b[1]),
-                0.5 * (st.bc[0] + st.bc[2]),
-                st.bc[1],
-                0.5 * (st.k[0] + st.k[2]),
-                st.k[1],
-                st.kinetic_energy,
-                check,
-            ];
-            for (col, v) in out.iter_mut().zip(vals) {
-                col.push(v.is_finite().then_some(v));
-            }
+            out.push(SIGMA_S_XX, st.s[0]);
+            out.push(SIGMA_S_YY, st.s[2]);
+            out.push(P_S, 0.5 * (st.s[0] + st.s[2]));
+            out.push(S_S, st.s[1]);
+            out.push(SIGMA_BC_XX, ep(b[0]));
+            out.push(SIGMA_BC_YY, ep(b[2]));
+            out.push(P_BC, ep(0.5 * (b[0] + b[2])));
+            out.push(S_BC, ep(b[1]));
+            out.push(P_BC_STEPS, 0.5 * (st.bc[0] + st.bc[2]));
+            out.push(S_BC_STEPS, st.bc[1]);
+            out.push(P_K, 0.5 * (st.k[0] + st.k[2]));
+            out.push(S_K, st.k[1]);
+            out.push(KINETIC_ENERGY, st.kinetic_energy);
+            out.push(STRESS_CHECK, check);
         }
         Ok(out)
     }

@@ -3,33 +3,35 @@
 
 use crate::error::Result;
 use crate::frames::Batch;
-use crate::observable::{BatchValues, Observable, SeriesSpec};
+use crate::observable::{BatchValues, Observable, Series, SeriesSpec};
 use crate::options::RunContext;
 
 /// The temperature observable.
 #[derive(Debug, Default)]
 pub struct Temperature;
 
+crate::declare_series! {
+    DV2 = SeriesSpec::new(
+        "dv2",
+        "σ²/t²",
+        "granular temperature δv² = ⟨|δv|²⟩ per grain, both components",
+    );
+    DVX2 = SeriesSpec::new("dvx2", "σ²/t²", "⟨δv_x²⟩ per grain").series_only();
+    DVY2 = SeriesSpec::new("dvy2", "σ²/t²", "⟨δv_y²⟩ per grain").series_only();
+    P_STAR = SeriesSpec::new("p_star", "m/t²", "p* = n m̄ δv²/2 (Eq. 5)");
+}
+
 impl Observable for Temperature {
     fn name(&self) -> &'static str {
         "temperature"
     }
 
-    fn series(&self) -> Vec<SeriesSpec> {
-        vec![
-            SeriesSpec::new(
-                "dv2",
-                "σ²/t²",
-                "granular temperature δv² = ⟨|δv|²⟩ per grain, both components",
-            ),
-            SeriesSpec::new("dvx2", "σ²/t²", "⟨δv_x²⟩ per grain").series_only(),
-            SeriesSpec::new("dvy2", "σ²/t²", "⟨δv_y²⟩ per grain").series_only(),
-            SeriesSpec::new("p_star", "m/t²", "p* = n m̄ δv²/2 (Eq. 5)"),
-        ]
+    fn series(&self) -> &'static [Series] {
+        SERIES
     }
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
-        let mut out: BatchValues = crate::observable::with_capacity(4, batch.len());
+        let mut out = BatchValues::new(SERIES, batch.len());
         let nf = ctx.n as f64;
         for k in 0..batch.len() {
             let sd = batch.step(k);
@@ -40,15 +42,10 @@ impl Observable for Temperature {
                 sy += sd.vy[g] * sd.vy[g];
             }
             let dv2 = (sx + sy) / nf;
-            let vals = [
-                dv2,
-                sx / nf,
-                sy / nf,
-                0.5 * ctx.number_density * ctx.mean_mass * dv2,
-            ];
-            for (col, v) in out.iter_mut().zip(vals) {
-                col.push(v.is_finite().then_some(v));
-            }
+            out.push(DV2, dv2);
+            out.push(DVX2, sx / nf);
+            out.push(DVY2, sy / nf);
+            out.push(P_STAR, 0.5 * ctx.number_density * ctx.mean_mass * dv2);
         }
         Ok(out)
     }

@@ -20,7 +20,7 @@ use crate::episodes::key_pair;
 use crate::error::Result;
 use crate::frames::{Adjacency, Batch, StepData};
 use crate::geometry::NeighbourGrid;
-use crate::observable::{BatchValues, Observable, SeriesSpec};
+use crate::observable::{BatchValues, Observable, Series, SeriesSpec};
 use crate::options::RunContext;
 
 /// The velocity-correlation observable.
@@ -93,25 +93,27 @@ fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
     (sum, count as f64)
 }
 
+crate::declare_series! {
+    DV1DV2 = SeriesSpec::new(
+        "dv1dv2",
+        "σ²/t²",
+        "⟨(δv_a·n̂)(δv_b·n̂)⟩ over pairs within the vcorr radius not in a collision episode",
+    );
+    VCORR_PAIRS = SeriesSpec::new(
+        "vcorr_pairs",
+        "1",
+        "pairs in the velocity-correlation average",
+    )
+    .series_only();
+}
+
 impl Observable for VelocityCorrelation {
     fn name(&self) -> &'static str {
         "vcorr"
     }
 
-    fn series(&self) -> Vec<SeriesSpec> {
-        vec![
-            SeriesSpec::new(
-                "dv1dv2",
-                "σ²/t²",
-                "⟨(δv_a·n̂)(δv_b·n̂)⟩ over pairs within the vcorr radius not in a collision episode",
-            ),
-            SeriesSpec::new(
-                "vcorr_pairs",
-                "1",
-                "pairs in the velocity-correlation average",
-            )
-            .series_only(),
-        ]
+    fn series(&self) -> &'static [Series] {
+        SERIES
     }
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
@@ -126,10 +128,10 @@ impl Observable for VelocityCorrelation {
                 (k, sample(&batch.step(k), ctx, scratch))
             })
             .collect();
-        let mut out: BatchValues = crate::observable::empty_values(2, batch.len());
+        let mut out = BatchValues::undefined(SERIES, batch.len());
         for (k, (s, c)) in res {
-            out[0][k] = (c > 0.0).then(|| s / c);
-            out[1][k] = Some(c);
+            out.set(DV1DV2, k, (c > 0.0).then(|| s / c));
+            out.set(VCORR_PAIRS, k, Some(c));
         }
         Ok(out)
     }
