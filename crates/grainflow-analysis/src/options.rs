@@ -7,6 +7,9 @@ use grainflow_format::{Recording, StepRange};
 
 use crate::error::{AnalysisError, Result};
 use crate::geometry::LeesEdwardsBox;
+use crate::observables::forces::ForceOptions;
+use crate::observables::networks::NetworkOptions;
+use crate::observables::vcorr::VcorrOptions;
 
 /// Which steps of a recording to analyse. Ranges are half-open, `[from, to)`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -134,32 +137,15 @@ pub struct AnalysisOptions {
     /// Skip chunks that cannot be read (`grainflow_format::Recording::skip_damaged`) instead
     /// of failing; every skipped chunk is named in a warning with the steps it held.
     pub skip_damaged: bool,
-    /// Radius of the disk around each grain for the pre-collisional velocity correlation, in σ
-    /// (paper: 1.8).
-    pub vcorr_radius: f64,
-    /// Compute the velocity correlation every this many steps (1 = every step).
-    pub vcorr_stride: u64,
-    /// Bin width of the force–force correlation C(ℓ), in σ.
-    pub corr_bin: f64,
-    /// Compute C(ℓ) every this many steps (it costs O(N²) per step), or every this many force
-    /// windows when `force_window` > 0.
-    pub force_corr_stride: u64,
-    /// C(ℓ) of the forces averaged over consecutive windows of this strain (time units
-    /// without shear), F̄ = Σ P n̂ / T, instead of the step's own forces P n̂/Δt (0, the
-    /// paper's). The step's forces make C(ℓ), ⟨ℓ⟩ and N_c depend on Δt in dense flow
-    /// (`docs/observables.md`); window means converge as Δt → 0 at a fixed window.
-    pub force_window: f64,
-    /// C(ℓ) is tabulated up to min(this, half the smaller box side), in σ. Beyond a few tens
-    /// of σ it is noise, and the pairs it skips make large boxes cheaper (the cost is
-    /// ∝ N_f² × 2 ℓ_max / L_y instead of N_f²).
-    pub corr_range: f64,
+    /// Options of the velocity correlation (its own module defines, defaults and checks them).
+    pub vcorr: VcorrOptions,
+    /// Options of the force correlation C(ℓ), ⟨ℓ⟩ and N_c.
+    pub forces: ForceOptions,
     /// Separation ε (σ) that ends a collision episode ([`crate::episodes`]): the events behind
     /// ω, χ, p^kt, Σ^bc, the velocity-correlation exclusion and the contact networks.
     pub episode_threshold: f64,
-    /// Duration of a contact-network window (paper Fig. 2) in strain γ̇ t (in time units for
-    /// a run without shear); 0 = one step. Grains engaged in a common collision episode
-    /// during the window are connected.
-    pub network_window: f64,
+    /// Options of the contact networks.
+    pub networks: NetworkOptions,
     /// Reference for N_c; `None` leaves `n_c` empty (null) with a warning.
     pub nc_reference: Option<NcReference>,
     /// Number of contiguous blocks for jackknife errors of derived quantities.
@@ -181,14 +167,10 @@ impl Default for AnalysisOptions {
             selection: Selection::All,
             include_warmup: false,
             skip_damaged: false,
-            vcorr_radius: 1.8,
-            vcorr_stride: 5,
-            corr_bin: 0.1,
-            force_corr_stride: 10,
-            corr_range: 25.0,
-            force_window: 0.0,
+            vcorr: VcorrOptions::default(),
+            forces: ForceOptions::default(),
             episode_threshold: EPISODE_THRESHOLD_DEFAULT,
-            network_window: NETWORK_WINDOW_DEFAULT,
+            networks: NetworkOptions::default(),
             nc_reference: None,
             jackknife_blocks: 16,
             bin_steps: 0,
@@ -222,39 +204,9 @@ impl AnalysisOptions {
                 crate::registry::OBSERVABLE_NAMES.join(", ")
             ));
         }
-        if !(self.vcorr_radius.is_finite() && self.vcorr_radius > 0.0) {
-            return bad(format!(
-                "vcorr radius must be > 0, got {}",
-                self.vcorr_radius
-            ));
-        }
-        if !(self.corr_bin.is_finite() && self.corr_bin > 0.0) {
-            return bad(format!(
-                "correlation bin must be > 0, got {}",
-                self.corr_bin
-            ));
-        }
-        if !(self.corr_range.is_finite() && self.corr_range > 0.0) {
-            return bad(format!(
-                "--corr-range must be > 0 (σ), got {}",
-                self.corr_range
-            ));
-        }
-        if self.force_corr_stride == 0 || self.vcorr_stride == 0 {
-            return bad("strides must be ≥ 1".into());
-        }
-        if !(self.force_window.is_finite() && self.force_window >= 0.0) {
-            return bad(format!(
-                "--force-window must be ≥ 0 (strain), got {}",
-                self.force_window
-            ));
-        }
-        if !(self.network_window.is_finite() && self.network_window >= 0.0) {
-            return bad(format!(
-                "--network-window must be ≥ 0 (strain), got {}",
-                self.network_window
-            ));
-        }
+        self.vcorr.validate().or_else(bad)?;
+        self.forces.validate().or_else(bad)?;
+        self.networks.validate().or_else(bad)?;
         if !(self.episode_threshold.is_finite()
             && self.episode_threshold > 0.0
             && self.episode_threshold <= 0.5)

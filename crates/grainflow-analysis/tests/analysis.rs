@@ -6,6 +6,9 @@ use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
 use common::series;
+use grainflow_analysis::observables::forces::ForceOptions;
+use grainflow_analysis::observables::networks::NetworkOptions;
+use grainflow_analysis::observables::vcorr::VcorrOptions;
 use grainflow_analysis::synthetic::{self, Contact, Rng};
 use grainflow_analysis::{
     AnalysisError, AnalysisOptions, NcReference, RunResult, Selection, analyze, analyze_run,
@@ -16,7 +19,10 @@ use polars::prelude::*;
 fn opts() -> AnalysisOptions {
     AnalysisOptions {
         figures: false,
-        vcorr_stride: 1,
+        vcorr: VcorrOptions {
+            stride: 1,
+            ..VcorrOptions::default()
+        },
         ..AnalysisOptions::default()
     }
 }
@@ -340,7 +346,10 @@ fn force_correlation_uses_the_lees_edwards_minimum_image() {
         &path,
         &AnalysisOptions {
             selection: Selection::Steps(3, 4),
-            force_corr_stride: 1,
+            forces: ForceOptions {
+                stride: 1,
+                ..ForceOptions::default()
+            },
             ..opts()
         },
     )
@@ -395,8 +404,11 @@ fn a_shorter_correlation_range_keeps_the_same_bins() {
         let run = analyze_run(
             &path,
             &AnalysisOptions {
-                force_corr_stride: 1,
-                corr_range: range,
+                forces: ForceOptions {
+                    stride: 1,
+                    corr_range: range,
+                    ..ForceOptions::default()
+                },
                 ..opts()
             },
         )
@@ -498,8 +510,11 @@ fn exponential_force_field_gives_its_decay_length() {
     let run = analyze_run(
         &path,
         &AnalysisOptions {
-            force_corr_stride: 1,
-            corr_bin: bin,
+            forces: ForceOptions {
+                stride: 1,
+                corr_bin: bin,
+                ..ForceOptions::default()
+            },
             jackknife_blocks: 8,
             ..opts()
         },
@@ -634,7 +649,7 @@ fn contact_networks_of_a_hand_built_graph() {
     let run = analyze_run(
         &path,
         &AnalysisOptions {
-            network_window: 2e-3,
+            networks: NetworkOptions { window: 2e-3 },
             ..opts()
         },
     )
@@ -859,7 +874,10 @@ fn a_correlation_bin_too_fine_for_the_box_is_a_named_error() {
     let dir = tempfile::tempdir().unwrap();
     let path = gas(dir.path(), "fine.mcap", 4, 0, 0.9, 50);
     let o = AnalysisOptions {
-        corr_bin: 1e-3,
+        forces: ForceOptions {
+            corr_bin: 1e-3,
+            ..ForceOptions::default()
+        },
         ..opts()
     };
     let err = analyze_run(&path, &o).unwrap_err();
@@ -868,7 +886,10 @@ fn a_correlation_bin_too_fine_for_the_box_is_a_named_error() {
     assert!(msg.contains("--corr-bin") && msg.contains("4096"), "{msg}");
     // At the limit it runs.
     let o = AnalysisOptions {
-        corr_bin: 10.0 / 4096.0,
+        forces: ForceOptions {
+            corr_bin: 10.0 / 4096.0,
+            ..ForceOptions::default()
+        },
         ..opts()
     };
     assert!(analyze_run(&path, &o).is_ok());
@@ -990,7 +1011,10 @@ fn n_c_is_two_on_the_reference_and_null_without_one() {
     let a = pairs(dir.path(), "a.mcap", 40, 0, 0.92, 1.02, 0.26);
     let b = pairs(dir.path(), "b.mcap", 40, 0, 0.5, 1.52, 0.26);
     let o = AnalysisOptions {
-        force_corr_stride: 2,
+        forces: ForceOptions {
+            stride: 2,
+            ..ForceOptions::default()
+        },
         ..opts()
     };
     let report = analyze(&[a.clone(), b.clone()], &o).unwrap();
@@ -1021,7 +1045,10 @@ fn n_c_is_null_with_the_reason_when_c_stands_in_one_bin() {
     let a = pairs(dir.path(), "a.mcap", 40, 0, 0.92, 1.02, 0.26);
     let b = pairs(dir.path(), "b.mcap", 40, 0, 0.5, 1.52, 0.0);
     let o = AnalysisOptions {
-        force_corr_stride: 2,
+        forces: ForceOptions {
+            stride: 2,
+            ..ForceOptions::default()
+        },
         nc_reference: Some(NcReference::Recording(a.clone())),
         ..opts()
     };
@@ -1294,7 +1321,10 @@ fn force_window_averages_the_impulses_over_its_duration() {
         .collect();
     synthetic::write(&path, &h, steps, WriterOptions::default()).unwrap();
     let o = AnalysisOptions {
-        force_corr_stride: 1,
+        forces: ForceOptions {
+            stride: 1,
+            ..ForceOptions::default()
+        },
         ..opts()
     };
     let own = analyze_run(&path, &o).unwrap();
@@ -1304,7 +1334,10 @@ fn force_window_averages_the_impulses_over_its_duration() {
     let windowed = analyze_run(
         &path,
         &AnalysisOptions {
-            force_window: 2.0 * dt,
+            forces: ForceOptions {
+                window: 2.0 * dt,
+                ..o.forces
+            },
             ..o
         },
     )

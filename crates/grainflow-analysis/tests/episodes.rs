@@ -7,6 +7,8 @@
 mod common;
 
 use common::series;
+use grainflow_analysis::observables::networks::NetworkOptions;
+use grainflow_analysis::observables::vcorr::VcorrOptions;
 use grainflow_analysis::synthetic::{self, Contact};
 use grainflow_analysis::{AnalysisOptions, Selection, analyze_run};
 use grainflow_format::{WriterOptions, proto};
@@ -103,8 +105,11 @@ fn opts() -> AnalysisOptions {
     AnalysisOptions {
         selection: Selection::Steps(1, STEPS as u64 + 1),
         figures: false,
-        vcorr_stride: 1,
-        network_window: 0.0,
+        vcorr: VcorrOptions {
+            stride: 1,
+            ..VcorrOptions::default()
+        },
+        networks: NetworkOptions { window: 0.0 },
         ..AnalysisOptions::default()
     }
 }

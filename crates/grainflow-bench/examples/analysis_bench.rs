@@ -85,8 +85,14 @@ fn main() {
             };
             let opts = AnalysisOptions {
                 figures: false,
-                vcorr_stride: env("VCORR_STRIDE", 5),
-                force_corr_stride: env("FORCE_STRIDE", 10),
+                vcorr: grainflow_analysis::observables::vcorr::VcorrOptions {
+                    stride: env("VCORR_STRIDE", 5),
+                    ..Default::default()
+                },
+                forces: grainflow_analysis::observables::forces::ForceOptions {
+                    stride: env("FORCE_STRIDE", 10),
+                    ..Default::default()
+                },
                 window: env("WINDOW", 0) as usize,
                 ..AnalysisOptions::default()
             };

@@ -5,6 +5,9 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
+use grainflow_analysis::observables::forces::ForceOptions;
+use grainflow_analysis::observables::networks::NetworkOptions;
+use grainflow_analysis::observables::vcorr::VcorrOptions;
 use grainflow_analysis::{AnalysisOptions, NcReference};
 
 /// Arguments of `grainflow analyze`.
@@ -26,37 +29,37 @@ pub struct AnalyzeArgs {
     #[arg(long, value_name = "L")]
     pub nc_reference_length: Option<f64>,
     /// Radius of the velocity-correlation disk, in σ.
-    #[arg(long, default_value_t = 1.8)]
+    #[arg(long, default_value_t = VcorrOptions::default().radius)]
     pub vcorr_radius: f64,
     /// Compute the velocity correlation every N steps.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = VcorrOptions::default().stride)]
     pub vcorr_stride: u64,
     /// Bin width of C(ℓ), in σ.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = ForceOptions::default().corr_bin)]
     pub corr_bin: f64,
     /// Compute C(ℓ) every N steps (O(N²) per sampled step).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = ForceOptions::default().stride)]
     pub force_corr_stride: u64,
     /// C(ℓ) of forces averaged over windows of this strain (time units without shear) instead
     /// of each step's own forces (0, the paper's); see docs/observables.md.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = ForceOptions::default().window)]
     pub force_window: f64,
     /// Largest ℓ of C(ℓ), in σ (at most half the smaller box side).
-    #[arg(long, default_value_t = 25.0)]
+    #[arg(long, default_value_t = ForceOptions::default().corr_range)]
     pub corr_range: f64,
     /// Contact-network window (paper Fig. 2) in strain (time units without shear); 0 = one
     /// step.
-    #[arg(long, default_value_t = grainflow_analysis::options::NETWORK_WINDOW_DEFAULT)]
+    #[arg(long, default_value_t = NetworkOptions::default().window)]
     pub network_window: f64,
     /// Separation (σ) that ends a collision episode: the events behind ω, χ, p^kt, Σ^bc, the
     /// velocity-correlation exclusion and the networks.
     #[arg(long, default_value_t = grainflow_analysis::options::EPISODE_THRESHOLD_DEFAULT)]
     pub episode_threshold: f64,
     /// Jackknife blocks for the errors of derived quantities.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = AnalysisOptions::default().jackknife_blocks)]
     pub jackknife_blocks: usize,
     /// Steps per bin of the binned time series (0 = about 200 bins).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = AnalysisOptions::default().bin_steps)]
     pub bin_steps: u64,
     /// Do not draw PNG figures.
     #[arg(long)]
@@ -84,13 +87,19 @@ impl AnalyzeArgs {
             selection,
             include_warmup: self.select.include_warmup,
             skip_damaged: self.select.skip_damaged,
-            vcorr_radius: self.vcorr_radius,
-            vcorr_stride: self.vcorr_stride,
-            corr_bin: self.corr_bin,
-            force_corr_stride: self.force_corr_stride,
-            corr_range: self.corr_range,
-            force_window: self.force_window,
-            network_window: self.network_window,
+            vcorr: VcorrOptions {
+                radius: self.vcorr_radius,
+                stride: self.vcorr_stride,
+            },
+            forces: ForceOptions {
+                corr_bin: self.corr_bin,
+                stride: self.force_corr_stride,
+                window: self.force_window,
+                corr_range: self.corr_range,
+            },
+            networks: NetworkOptions {
+                window: self.network_window,
+            },
             episode_threshold: self.episode_threshold,
             nc_reference,
             jackknife_blocks: self.jackknife_blocks,

@@ -327,7 +327,7 @@ fn analyze_reports_bad_input_clearly() {
     );
     assert_clean_failure(
         &grainflow(&["analyze", s(&rec), "--out", s(&out), "--vcorr-radius=-1"]),
-        &["vcorr radius"],
+        &["--vcorr-radius"],
     );
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"not a recording").unwrap();

@@ -467,8 +467,8 @@ struct Sample {
 impl ForceCorrelation {
     fn init(&mut self, ctx: &RunContext) -> Result<()> {
         if self.ff.is_empty() {
-            self.bin = ctx.opts.corr_bin;
-            let rmax = (0.5 * ctx.bx.lx.min(ctx.bx.ly)).min(ctx.opts.corr_range);
+            self.bin = ctx.opts.forces.corr_bin;
+            let rmax = (0.5 * ctx.bx.lx.min(ctx.bx.ly)).min(ctx.opts.forces.corr_range);
             self.nbins = ((rmax / self.bin).floor() as usize).max(1);
             if self.nbins > MAX_BINS {
                 return Err(AnalysisError::Option(format!(
@@ -558,7 +558,7 @@ impl ForceCorrelation {
     /// gaps from the first analysed step; every `force_corr_stride`-th one is sampled.
     fn windows(&mut self, batch: &Batch, ctx: &RunContext) -> Vec<(usize, Option<Forces>)> {
         let n = ctx.n;
-        let stride = ctx.opts.force_corr_stride;
+        let stride = ctx.opts.forces.stride;
         let w = &mut self.window;
         let mut out = Vec::new();
         for k in 0..batch.len() {
@@ -568,7 +568,7 @@ impl ForceCorrelation {
                     jx: vec![0.0; n],
                     jy: vec![0.0; n],
                     bears: vec![false; n],
-                    clock: WindowClock::new(ctx.opts.force_window, ctx.bx.shear_rate),
+                    clock: WindowClock::new(ctx.opts.forces.window, ctx.bx.shear_rate),
                 };
             }
             // Impulses: add_forces with Δt = 1.
@@ -607,6 +607,61 @@ impl ForceCorrelation {
     }
 }
 
+/// Options of the force correlation (`AnalysisOptions::forces`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceOptions {
+    /// Bin width of C(ℓ), in σ.
+    pub corr_bin: f64,
+    /// Compute C(ℓ) every this many steps (it costs O(N²) per step), or every this many force
+    /// windows when `window` > 0.
+    pub stride: u64,
+    /// C(ℓ) of the forces averaged over consecutive windows of this strain (time units
+    /// without shear), F̄ = Σ P n̂ / T, instead of the step's own forces P n̂/Δt (0, the
+    /// paper's). The step's forces make C(ℓ), ⟨ℓ⟩ and N_c depend on Δt in dense flow
+    /// (`docs/observables.md`); window means converge as Δt → 0 at a fixed window.
+    pub window: f64,
+    /// C(ℓ) is tabulated up to min(this, half the smaller box side), in σ. Beyond a few tens
+    /// of σ it is noise, and the pairs it skips make large boxes cheaper (the cost is
+    /// ∝ N_f² × 2 ℓ_max / L_y instead of N_f²).
+    pub corr_range: f64,
+}
+
+impl Default for ForceOptions {
+    fn default() -> Self {
+        Self {
+            corr_bin: 0.1,
+            stride: 10,
+            window: 0.0,
+            corr_range: 25.0,
+        }
+    }
+}
+
+impl ForceOptions {
+    /// Checks the values, naming the CLI option.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        if !(self.corr_bin.is_finite() && self.corr_bin > 0.0) {
+            return Err(format!("--corr-bin must be > 0 (σ), got {}", self.corr_bin));
+        }
+        if !(self.corr_range.is_finite() && self.corr_range > 0.0) {
+            return Err(format!(
+                "--corr-range must be > 0 (σ), got {}",
+                self.corr_range
+            ));
+        }
+        if self.stride == 0 {
+            return Err("--force-corr-stride must be ≥ 1".into());
+        }
+        if !(self.window.is_finite() && self.window >= 0.0) {
+            return Err(format!(
+                "--force-window must be ≥ 0 (strain), got {}",
+                self.window
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Summary name of ⟨ℓ⟩ (Eq. 7, signed C).
 pub const MEAN_L: &str = "mean_l";
 /// Summary name of the |C|-weighted mean length.
@@ -636,10 +691,10 @@ impl Observable for ForceCorrelation {
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
         self.init(ctx)?;
-        let stride = ctx.opts.force_corr_stride;
+        let stride = ctx.opts.forces.stride;
         let start = ctx.range.start;
         // Sampled steps, with the window-mean forces when there is a window.
-        let ks: Vec<(usize, Option<Forces>)> = if ctx.opts.force_window > 0.0 {
+        let ks: Vec<(usize, Option<Forces>)> = if ctx.opts.forces.window > 0.0 {
             self.windows(batch, ctx)
         } else {
             (0..batch.len())
@@ -804,12 +859,12 @@ impl Observable for ForceCorrelation {
             && hi >= self.nbins as f64 * self.bin - 1e-9
         {
             let half_box = 0.5 * ctx.bx.lx.min(ctx.bx.ly);
-            warnings.push(if ctx.opts.corr_range < half_box {
+            warnings.push(if ctx.opts.forces.corr_range < half_box {
                 format!(
                     "force correlation: C(ℓ) is still above its noise at the end of its range \
                      ({hi:.2} σ, --corr-range {}): ⟨ℓ⟩ (and N_c) are limited by it; a larger \
                      --corr-range (up to half the box, {half_box:.1} σ) gives the full decay",
-                    ctx.opts.corr_range
+                    ctx.opts.forces.corr_range
                 )
             } else {
                 format!(

@@ -103,6 +103,36 @@ pub struct Networks {
     steps: u64,
 }
 
+/// Options of the contact networks (`AnalysisOptions::networks`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NetworkOptions {
+    /// Duration of a network window (paper Fig. 2) in strain γ̇ t (in time units for a run
+    /// without shear); 0 = one step. Grains engaged in a common collision episode during the
+    /// window are connected.
+    pub window: f64,
+}
+
+impl Default for NetworkOptions {
+    fn default() -> Self {
+        Self {
+            window: crate::options::NETWORK_WINDOW_DEFAULT,
+        }
+    }
+}
+
+impl NetworkOptions {
+    /// Checks the value, naming the CLI option.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        if !(self.window.is_finite() && self.window >= 0.0) {
+            return Err(format!(
+                "--network-window must be ≥ 0 (strain), got {}",
+                self.window
+            ));
+        }
+        Ok(())
+    }
+}
+
 crate::declare_series! {
     CLUSTERS = SeriesSpec::new(
         "clusters",
@@ -135,7 +165,7 @@ impl Observable for Networks {
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
         let clock = self
             .clock
-            .get_or_insert_with(|| WindowClock::new(ctx.opts.network_window, ctx.bx.shear_rate));
+            .get_or_insert_with(|| WindowClock::new(ctx.opts.networks.window, ctx.bx.shear_rate));
         let uf = self.uf.get_or_insert_with(|| UnionFind::new(ctx.n));
         let mut out = BatchValues::new(SERIES, batch.len());
         for k in 0..batch.len() {
@@ -210,7 +240,7 @@ impl Observable for Networks {
                     Column::new("diameter".into(), ctx.diameter.clone()),
                     Column::new("component".into(), labels),
                     Column::new("window_steps".into(), vec![window_steps; n]),
-                    Column::new("window_strain".into(), vec![ctx.opts.network_window; n]),
+                    Column::new("window_strain".into(), vec![ctx.opts.networks.window; n]),
                 ],
             )
             .map_err(AnalysisError::polars("building the network snapshot"))?;
@@ -218,7 +248,7 @@ impl Observable for Networks {
         } else {
             warnings.push(format!(
                 "contact networks: the selection is shorter than one window of {} strain",
-                ctx.opts.network_window
+                ctx.opts.networks.window
             ));
         }
         Ok(Finished {

@@ -43,7 +43,7 @@ struct Scratch {
 
 /// Σ (δv_a·n̂)(δv_b·n̂) and the number of pairs of one step.
 fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
-    let radius = ctx.opts.vcorr_radius;
+    let radius = ctx.opts.vcorr.radius;
     let n = sd.x.len();
     s.dvx.clear();
     s.dvx.extend(
@@ -93,6 +93,40 @@ fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
     (sum, count as f64)
 }
 
+/// Options of the velocity correlation (`AnalysisOptions::vcorr`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VcorrOptions {
+    /// Radius of the disk around each grain, in σ (paper: 1.8).
+    pub radius: f64,
+    /// Compute it every this many steps (1 = every step).
+    pub stride: u64,
+}
+
+impl Default for VcorrOptions {
+    fn default() -> Self {
+        Self {
+            radius: 1.8,
+            stride: 5,
+        }
+    }
+}
+
+impl VcorrOptions {
+    /// Checks the values, naming the CLI option.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        if !(self.radius.is_finite() && self.radius > 0.0) {
+            return Err(format!(
+                "--vcorr-radius must be > 0 (σ), got {}",
+                self.radius
+            ));
+        }
+        if self.stride == 0 {
+            return Err("--vcorr-stride must be ≥ 1".into());
+        }
+        Ok(())
+    }
+}
+
 crate::declare_series! {
     DV1DV2 = SeriesSpec::new(
         "dv1dv2",
@@ -117,7 +151,7 @@ impl Observable for VelocityCorrelation {
     }
 
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
-        let stride = ctx.opts.vcorr_stride;
+        let stride = ctx.opts.vcorr.stride;
         let start = ctx.range.start;
         let sampled: Vec<usize> = (0..batch.len())
             .filter(|&k| (batch.step(k).step - start).is_multiple_of(stride))
