@@ -20,7 +20,7 @@ pub mod solver;
 pub mod world;
 
 pub use run::{Progress, RunError, RunSummary, emit_current, run_scene, run_until};
-pub use scene::{DEFAULT_SCENE, ResolvedScene, Scene, SceneError};
+pub use scene::{DEFAULT_SCENE, ResolvedScene, Scene, SceneError, with_overrides};
 pub use sink::{
     ControlFlow, FnSink, MemorySink, NullSink, OwnedStep, RunEnd, StepSink, StepView, StopWhen,
 };

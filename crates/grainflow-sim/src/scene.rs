@@ -302,6 +302,14 @@ pub enum SceneError {
     /// A required field is missing.
     #[error("scene field `{0}` is required")]
     Missing(&'static str),
+    /// A `--set KEY=VALUE` override could not be applied.
+    #[error("--set {set:?}: {what}")]
+    Override {
+        /// The override as given.
+        set: String,
+        /// What is wrong with it.
+        what: String,
+    },
 }
 
 fn invalid(
@@ -314,6 +322,55 @@ fn invalid(
         value: value.to_string(),
         allowed: allowed.into(),
     }
+}
+
+/// Applies `KEY=VALUE` overrides (`flow.restitution=0.5`, `time.stepping=adaptive`) to the scene
+/// text `text` and returns the new text, for sweeps over a template scene. VALUE is a TOML value
+/// (`0.5`, `"adaptive"`, `true`); anything that does not parse as one is taken as a string. The
+/// keys are checked when the result is parsed (unknown keys are rejected there, by name). The
+/// returned text is re-serialised, without the template's comments.
+pub fn with_overrides(text: &str, sets: &[String]) -> Result<String, SceneError> {
+    if sets.is_empty() {
+        return Ok(text.to_owned());
+    }
+    let mut doc: toml::Table =
+        toml::from_str(text).map_err(|e| SceneError::Parse(e.to_string()))?;
+    for set in sets {
+        let bad = |what: String| SceneError::Override {
+            set: set.clone(),
+            what,
+        };
+        let (key, value) = set
+            .split_once('=')
+            .ok_or_else(|| bad("expected KEY=VALUE, e.g. flow.restitution=0.5".into()))?;
+        let key = key.trim();
+        let value = value.trim();
+        let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_owned()));
+        let path: Vec<&str> = key.split('.').collect();
+        if path.iter().any(|p| p.is_empty()) {
+            return Err(bad(format!(
+                "{key:?} is not a dotted key like flow.restitution"
+            )));
+        }
+        let (last, tables) = path.split_last().expect("split gives at least one part");
+        let mut table = &mut doc;
+        for (k, part) in tables.iter().enumerate() {
+            let entry = table
+                .entry((*part).to_owned())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            table = entry.as_table_mut().ok_or_else(|| {
+                bad(format!(
+                    "{} is a value, not a table",
+                    tables[..=k].join(".")
+                ))
+            })?;
+        }
+        table.insert((*last).to_owned(), parsed);
+    }
+    toml::to_string(&doc).map_err(|e| SceneError::Parse(e.to_string()))
 }
 
 impl Scene {
@@ -983,6 +1040,43 @@ mod tests {
                 large_fraction: field::LARGE_FRACTION.default.unwrap(),
             }
         );
+    }
+
+    /// Overrides set values in existing and new tables, parse TOML values (a bare word is a
+    /// string), and bad ones are named; an unknown key is rejected when the scene is parsed.
+    #[test]
+    fn overrides_set_fields_of_a_template() {
+        let text = with_overrides(
+            &base(),
+            &[
+                "flow.restitution=0.92".into(),
+                "grains.count = 200".into(),
+                "time.stepping=adaptive".into(),
+                "solver.tolerance=1e-6".into(),
+                "seed=7".into(),
+            ],
+        )
+        .unwrap();
+        let s = Scene::from_toml(&text).unwrap().resolve().unwrap();
+        assert_eq!(s.restitution, 0.92);
+        assert_eq!(s.grain_count(), 200);
+        assert!(matches!(s.stepping, Stepping::Adaptive { .. }));
+        assert_eq!(s.solver.tolerance, 1e-6);
+        assert_eq!(s.seed, 7);
+        for (set, needle) in [
+            ("flow.restitution", "KEY=VALUE"),
+            ("flow..restitution=1", "dotted key"),
+            ("flow.restitution.x=1", "flow.restitution is a value"),
+        ] {
+            let e = with_overrides(&base(), &[set.into()])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle) && e.contains(set), "{set}: {e}");
+        }
+        let text = with_overrides(&base(), &["flow.restitutio=0.5".into()]).unwrap();
+        let e = Scene::from_toml(&text).unwrap_err().to_string();
+        assert!(e.contains("restitutio"), "{e}");
+        assert_eq!(with_overrides(&base(), &[]).unwrap(), base());
     }
 
     #[test]

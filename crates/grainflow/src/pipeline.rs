@@ -26,6 +26,9 @@ pub struct RunArgs {
     /// Start even if the recording's estimated size exceeds the free space.
     #[arg(long)]
     pub force: bool,
+    /// Override a field of the scene, `KEY=VALUE` (as `simulate --set`); repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
 }
 
 /// Runs `grainflow run`.
@@ -46,6 +49,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         overwrite: args.overwrite,
         force: args.force,
         skip_damaged: false,
+        sets: args.sets.clone(),
     })?;
     outln!("\n== analyse");
     let analysis = args.out.join("analysis");

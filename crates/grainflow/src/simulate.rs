@@ -6,7 +6,7 @@ use std::time::Duration;
 use anyhow::Context as _;
 use grainflow_sim::budget::{self, human_bytes};
 use grainflow_sim::record::{record_to_file, resume_with};
-use grainflow_sim::{DEFAULT_SCENE, Progress, ResolvedScene, RunSummary, Scene};
+use grainflow_sim::{DEFAULT_SCENE, Progress, ResolvedScene, RunSummary, Scene, with_overrides};
 
 /// Arguments of `grainflow simulate`.
 #[derive(clap::Args, Debug)]
@@ -24,6 +24,11 @@ pub struct SimulateArgs {
     /// rewritten in place, complete). A scene file, if given, must match the recorded scene.
     #[arg(long, conflicts_with = "out")]
     pub resume: Option<PathBuf>,
+    /// Override a field of the scene, `KEY=VALUE` with a dotted key (`--set flow.restitution=0.5
+    /// --set grains.count=1000`); repeatable. The recording stores the scene as run, so
+    /// `--resume` needs no `--set`.
+    #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
+    pub sets: Vec<String>,
     /// Replace an existing recording at the output path (without it, an existing file is
     /// refused: a recording is never replaced silently).
     #[arg(long, conflicts_with = "resume")]
@@ -179,6 +184,8 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         (Some(t), Some(p)) => (t.as_str(), p.display().to_string()),
         _ => (DEFAULT_SCENE, "the default scene".to_string()),
     };
+    let overridden = with_overrides(text, &args.sets).with_context(|| format!("scene {name}"))?;
+    let text = overridden.as_str();
     let scene = Scene::from_toml(text)
         .and_then(|s| s.resolve())
         .with_context(|| format!("scene {name}"))?;
