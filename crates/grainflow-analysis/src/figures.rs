@@ -578,25 +578,60 @@ fn draw_network<DB: DrawingBackend>(
     Ok(plot)
 }
 
-/// Groups runs by restitution: (e, [(ν, value, run index)]).
+/// One run as the cross-run figures see it: its grid point and its summary values, from an
+/// [`AnalysisReport`] or from summary tables ([`crate::combine`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunPoint {
+    /// Packing fraction ν.
+    pub packing_fraction: f64,
+    /// Restitution e.
+    pub restitution: f64,
+    /// Summary values by name: (value, standard error).
+    pub values: std::collections::HashMap<String, (Option<f64>, Option<f64>)>,
+}
+
+impl RunPoint {
+    /// The value and error of `name`, if the run has a value.
+    fn estimate(&self, name: &str) -> Option<(f64, Option<f64>)> {
+        let (v, e) = self.values.get(name)?;
+        Some(((*v)?, *e))
+    }
+}
+
+/// The runs of a report as [`RunPoint`]s.
+pub fn points_of_report(report: &AnalysisReport) -> Vec<RunPoint> {
+    report
+        .runs
+        .iter()
+        .map(|r| RunPoint {
+            packing_fraction: r.scene.packing_fraction,
+            restitution: r.scene.restitution,
+            values: r
+                .estimates
+                .iter()
+                .map(|e| (e.name.clone(), (e.value, e.error)))
+                .collect(),
+        })
+        .collect()
+}
+
 /// The runs of one restitution e: (e, points (ν, value), their standard errors).
 type ByE = (f64, Vec<(f64, f64)>, Errors);
 
 /// Per restitution e, the points (ν, value of `name`) of the runs, sorted by ν, with their
 /// standard errors.
-fn by_e(report: &AnalysisReport, name: &str) -> Vec<ByE> {
-    let mut es: Vec<f64> = report.runs.iter().map(|r| r.scene.restitution).collect();
+fn by_e(runs: &[RunPoint], name: &str) -> Vec<ByE> {
+    let mut es: Vec<f64> = runs.iter().map(|r| r.restitution).collect();
     es.sort_by(f64::total_cmp);
     es.dedup();
     es.into_iter()
         .map(|e| {
-            let mut pts: Vec<(f64, f64, Option<f64>)> = report
-                .runs
+            let mut pts: Vec<(f64, f64, Option<f64>)> = runs
                 .iter()
-                .filter(|r| r.scene.restitution == e)
+                .filter(|r| r.restitution == e)
                 .filter_map(|r| {
-                    let est = r.estimate(name)?;
-                    Some((r.scene.packing_fraction, est.value?, est.error))
+                    let (v, err) = r.estimate(name)?;
+                    Some((r.packing_fraction, v, err))
                 })
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -609,6 +644,11 @@ fn by_e(report: &AnalysisReport, name: &str) -> Vec<ByE> {
 /// Cross-run figures: `fig3_ratios.png`, `fig4_pressures.png`, `fig4_vcorr.png`,
 /// `fig5_nc.png`, `fig1_nc_map.png`.
 pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<PathBuf>> {
+    figures_of_points(&points_of_report(report), dir)
+}
+
+/// [`cross_run_figures`] of runs given as [`RunPoint`]s (e.g. read back from summary tables).
+pub fn figures_of_points(report: &[RunPoint], dir: &Path) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     let (mut lines, mut errors): (Vec<Line>, Vec<Errors>) = (Vec::new(), Vec::new());
     for (e, pts, err) in by_e(report, names::P_S_OVER_P_BC) {
@@ -828,14 +868,13 @@ fn band_colour(k: usize, n: usize) -> RGBColor {
 /// weighting of log N_c (axes scaled to the data range) inside the convex hull of the runs,
 /// with band boundaries drawn as contour lines, the runs overlaid as labelled points and a
 /// colour bar. With a single run only the point is drawn.
-fn nc_map(path: &Path, report: &AnalysisReport) -> Result<bool> {
+fn nc_map(path: &Path, runs: &[RunPoint]) -> Result<bool> {
     register_font();
-    let pts: Vec<(f64, f64, f64)> = report
-        .runs
+    let pts: Vec<(f64, f64, f64)> = runs
         .iter()
         .filter_map(|r| {
-            let v = r.value(crate::report::N_C)?;
-            (v > 0.0).then_some((r.scene.packing_fraction, 1.0 - r.scene.restitution, v))
+            let (v, _) = r.estimate(crate::report::N_C)?;
+            (v > 0.0).then_some((r.packing_fraction, 1.0 - r.restitution, v))
         })
         .collect();
     if pts.is_empty() {

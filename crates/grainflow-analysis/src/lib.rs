@@ -23,6 +23,7 @@
 //! # Ok::<(), grainflow_analysis::AnalysisError>(())
 //! ```
 
+pub mod combine;
 pub mod episodes;
 pub mod error;
 pub mod export;

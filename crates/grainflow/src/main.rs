@@ -19,6 +19,7 @@ macro_rules! errln {
 }
 
 mod analyze;
+mod combine;
 mod console;
 mod export;
 mod inspect;
@@ -47,6 +48,8 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Analyse recordings: stresses, kinetic-theory tests, correlations, clusters, figures.
     Analyze(analyze::AnalyzeArgs),
+    /// Stack per-run summary tables into the cross-run table and figures (N_c across runs).
+    Combine(combine::CombineArgs),
     /// Write a recording's frames (grains, contacts) as Parquet.
     Export(export::ExportArgs),
     /// Watch a recording in the rerun viewer (or save it as .rrd).
@@ -62,6 +65,7 @@ fn main() -> std::process::ExitCode {
         Command::Simulate(args) => simulate::run(args),
         Command::Inspect(args) => inspect::run(args),
         Command::Analyze(args) => analyze::run(args),
+        Command::Combine(args) => combine::run(args),
         Command::Export(args) => export::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Bench(args) => grainflow_bench::run(args),

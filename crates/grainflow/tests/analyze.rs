@@ -442,3 +442,105 @@ fn export_writes_the_documented_frames() {
         &["no steps left"],
     );
 }
+
+/// `combine` stacks per-run summaries analysed one by one into the table a joint `analyze`
+/// writes, and computes N_c across them against a reference run.
+#[test]
+fn combine_builds_the_cross_run_table_from_per_run_summaries() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = recording(dir.path(), "ref.mcap", 0.92, 1.02);
+    let other = recording(dir.path(), "wide.mcap", 0.5, 1.52);
+    let mut summaries = Vec::new();
+    for (rec, name) in [(&reference, "a"), (&other, "b")] {
+        let out = dir.path().join(name);
+        let o = grainflow(&[
+            "analyze",
+            s(rec),
+            "--out",
+            s(&out),
+            "--no-figures",
+            "--force-corr-stride",
+            "1",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        summaries.push(out.join("summary.parquet"));
+    }
+    let out = dir.path().join("combined");
+    let o = grainflow(&[
+        "combine",
+        s(&summaries[0]),
+        s(&summaries[1]),
+        "--out",
+        s(&out),
+        "--nc-reference-run",
+        "ref",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("combined 2 run(s)"), "{}", stdout(&o));
+    let table = parquet(&out.join("summary.parquet"));
+    assert_eq!(table.height(), 2);
+    let col = |name: &str| -> Vec<f64> {
+        table
+            .column(name)
+            .unwrap()
+            .f64()
+            .unwrap()
+            .into_no_null_iter()
+            .collect()
+    };
+    let (nc, l) = (col("n_c"), col("mean_l"));
+    assert_eq!(nc[0], 2.0);
+    assert_eq!(nc[1], 2.0 * (l[1] / l[0]).powi(2));
+    // The same as the joint analysis against the same reference.
+    let joint = dir.path().join("joint");
+    let o = grainflow(&[
+        "analyze",
+        s(&reference),
+        s(&other),
+        "--out",
+        s(&joint),
+        "--no-figures",
+        "--force-corr-stride",
+        "1",
+        "--nc-reference",
+        s(&reference),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let joint = parquet(&joint.join("summary.parquet"));
+    let joint_nc: Vec<f64> = joint
+        .column("n_c")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    assert_eq!(joint_nc, nc);
+    for fig in ["fig3_ratios.png", "fig4_pressures.png", "fig5_nc.png"] {
+        assert!(out.join(fig).exists(), "{fig}");
+    }
+    // A reference that is not among the runs, and a table that is not a summary: named.
+    assert_clean_failure(
+        &grainflow(&[
+            "combine",
+            s(&summaries[0]),
+            "--out",
+            s(&out),
+            "--nc-reference-run",
+            "nope",
+        ]),
+        &["nope"],
+    );
+    let frames = dir.path().join("frames");
+    let o = grainflow(&["export", s(&reference), "--parquet", s(&frames)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_clean_failure(
+        &grainflow(&[
+            "combine",
+            s(&summaries[0]),
+            s(&frames.join("steps.parquet")),
+            "--out",
+            s(&out),
+        ]),
+        &["steps.parquet", "other columns"],
+    );
+}

@@ -1,0 +1,53 @@
+//! `grainflow combine SUMMARY.parquet... --out DIR`: the cross-run table and figures of a sweep
+//! from the per-run summary tables of `grainflow analyze` (the recordings are not needed), with
+//! N_c computed across the runs against a reference.
+
+use std::path::PathBuf;
+
+use grainflow_analysis::combine::{self, CombineReference};
+
+/// Arguments of `grainflow combine`.
+#[derive(clap::Args, Debug)]
+pub struct CombineArgs {
+    /// Summary tables (`summary.parquet` written by `grainflow analyze`), one or more runs each.
+    #[arg(required = true)]
+    pub summaries: Vec<PathBuf>,
+    /// Output directory for the stacked summary (Parquet, CSV, JSON) and the figures.
+    #[arg(long, short, default_value = "combined")]
+    pub out: PathBuf,
+    /// The run (its `run` column) whose ⟨ℓ⟩ is the reference of N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)².
+    #[arg(long, value_name = "RUN", conflicts_with = "nc_reference_length")]
+    pub nc_reference_run: Option<String>,
+    /// Reference length ⟨ℓ⟩_ref in σ instead of a reference run.
+    #[arg(long, value_name = "L")]
+    pub nc_reference_length: Option<f64>,
+    /// Do not draw the figures.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+/// Runs `grainflow combine`.
+pub fn run(args: &CombineArgs) -> anyhow::Result<()> {
+    let mut table = combine::stack(&args.summaries)?;
+    let reference = match (&args.nc_reference_run, args.nc_reference_length) {
+        (Some(r), _) => Some(CombineReference::Run(r.clone())),
+        (None, Some(l)) => Some(CombineReference::Length(l)),
+        (None, None) => None,
+    };
+    match &reference {
+        Some(r) => table = combine::with_nc(table, r)?,
+        None => errln!(
+            "warning: no N_c reference named (--nc-reference-run RUN or --nc-reference-length L): \
+             n_c is kept as the summaries have it"
+        ),
+    }
+    let files = combine::write(&mut table, &args.out, !args.no_figures)?;
+    outln!(
+        "combined {} run(s) from {} summary table(s); wrote {} files to {}",
+        table.height(),
+        args.summaries.len(),
+        files.len(),
+        args.out.display()
+    );
+    Ok(())
+}
