@@ -17,3 +17,5 @@ cargo run --quiet -p grainflow-format --example interop_fixture -- "$target/inte
     --frames 31 --series-points 301
 # Crash safety: SIGKILL at random moments and --resume each time ends byte-identical.
 tests/soak/kill_resume.sh
+# The sweep workflow: Slurm dry run of the paper's grid, a tiny grid end to end.
+tests/workflow/run.sh
