@@ -19,3 +19,5 @@ cargo run --quiet -p grainflow-format --example interop_fixture -- "$target/inte
 tests/soak/kill_resume.sh
 # The sweep workflow: Slurm dry run of the paper's grid, a tiny grid end to end.
 tests/workflow/run.sh
+# The notebooks, executed cell by cell (a cell that raises fails the suite).
+GRAINFLOW="$(cd "$target/debug" && pwd)/grainflow" .venv/bin/python tests/notebooks/execute.py notebooks/*.ipynb

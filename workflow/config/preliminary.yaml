@@ -1,0 +1,16 @@
+# A first pass over the paper's grid, one seed and 10 strain per point (2 of warm-up), N = 1000:
+# minutes on 2 cores (release build). Its tables and figures are in docs/reproduction/; the
+# errors are blocking errors within one run, not across seeds.
+out: results/preliminary
+grainflow: grainflow
+grains: 1000
+packing_fractions: [0.5, 0.6, 0.7, 0.75, 0.78, 0.8, 0.81, 0.82, 0.83]
+restitutions: [0.0, 0.3, 0.5, 0.7, 0.8, 0.92]
+seeds: [1]
+dt: 1.0e-3
+warmup_strain: 2.0
+strain: 10.0
+tolerance: 1.0e-4
+keep_recordings: false
+figures: false
+nc_reference: {packing_fraction: 0.5, restitution: 0.92, seed: 1}
