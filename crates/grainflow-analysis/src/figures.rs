@@ -666,7 +666,8 @@ pub fn figures_of_points(report: &[RunPoint], dir: &Path) -> Result<Vec<PathBuf>
             title: "Fig. 3: static over collisional stress",
             xlabel: "packing fraction ν",
             ylabel: "ratio",
-            log_y: false,
+            // From ≈ 1 in collisional flow to ≫ 100 near jamming.
+            log_y: true,
             points: true,
         },
         &lines,
