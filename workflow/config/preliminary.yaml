@@ -8,6 +8,10 @@ packing_fractions: [0.5, 0.6, 0.7, 0.75, 0.78, 0.8, 0.81, 0.82, 0.83]
 restitutions: [0.0, 0.3, 0.5, 0.7, 0.8, 0.92]
 seeds: [1]
 dt: 1.0e-3
+# Points that need a smaller step: at 1e-3 the solver hit max_sweeps on 4755 of 10 000 steps
+# here (overlap 1.17 σ); at 2.5e-4 every step converged (docs/reproduction.md).
+dt_overrides:
+  - {packing_fraction: 0.83, restitution: 0.92, dt: 2.5e-4}
 warmup_strain: 2.0
 strain: 10.0
 tolerance: 1.0e-4
