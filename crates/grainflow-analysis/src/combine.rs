@@ -14,7 +14,7 @@ use polars::prelude::*;
 use crate::error::{AnalysisError, Result};
 use crate::figures::{self, RunPoint};
 use crate::observables::forces::MEAN_L;
-use crate::report::{N_C, write_file};
+use crate::report::{N_C, f64_column, write_summary};
 
 /// The reference of the cross-run N_c.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,18 +52,6 @@ pub fn stack(paths: &[PathBuf]) -> Result<DataFrame> {
     }
     all.rechunk_mut();
     Ok(all)
-}
-
-fn f64_column(df: &DataFrame, name: &str) -> Result<Vec<Option<f64>>> {
-    let c = df
-        .column(name)
-        .map_err(AnalysisError::polars(format!("the summary column {name}")))?
-        .cast(&DataType::Float64)
-        .map_err(AnalysisError::polars(format!("the summary column {name}")))?;
-    Ok(c.f64()
-        .map_err(AnalysisError::polars(format!("the summary column {name}")))?
-        .iter()
-        .collect())
 }
 
 /// Recomputes `n_c` and `n_c_err` of a stacked summary against `reference`: N_c = 2
@@ -162,30 +150,7 @@ pub fn points(df: &DataFrame) -> Result<Vec<RunPoint>> {
 /// `out_dir` and, with `figures`, the cross-run figures; returns the files written.
 pub fn write(df: &mut DataFrame, out_dir: &Path, figures: bool) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out_dir).map_err(AnalysisError::io(out_dir))?;
-    let mut files = Vec::new();
-    let p = out_dir.join("summary.parquet");
-    write_file(&p, |f| {
-        ParquetWriter::new(f)
-            .finish(df)
-            .map(|_| ())
-            .map_err(AnalysisError::polars("writing summary.parquet"))
-    })?;
-    files.push(p);
-    let p = out_dir.join("summary.csv");
-    write_file(&p, |f| {
-        CsvWriter::new(f)
-            .finish(df)
-            .map_err(AnalysisError::polars("writing summary.csv"))
-    })?;
-    files.push(p);
-    let p = out_dir.join("summary.json");
-    write_file(&p, |f| {
-        JsonWriter::new(f)
-            .with_json_format(JsonFormat::Json)
-            .finish(df)
-            .map_err(AnalysisError::polars("writing summary.json"))
-    })?;
-    files.push(p);
+    let mut files = write_summary(df, out_dir)?;
     if figures {
         files.extend(figures::figures_of_points(&points(df)?, out_dir)?);
     }

@@ -400,12 +400,9 @@ pub fn png(
     Ok(true)
 }
 
+/// [`crate::report::f64_column`], empty for a missing column (nothing is drawn for it).
 fn column(df: &DataFrame, name: &str) -> Vec<Option<f64>> {
-    df.column(name)
-        .ok()
-        .and_then(|c| c.cast(&polars::prelude::DataType::Float64).ok())
-        .and_then(|c| c.f64().ok().map(|v| v.iter().collect()))
-        .unwrap_or_default()
+    crate::report::f64_column(df, name).unwrap_or_default()
 }
 
 fn xy(df: &DataFrame, x: &str, y: &str) -> Vec<(f64, f64)> {

@@ -198,6 +198,43 @@ pub(crate) fn write_file(path: &Path, write: impl FnOnce(File) -> Result<()>) ->
     partial.publish().map_err(AnalysisError::io(path))
 }
 
+/// Writes a summary table as `summary.parquet`, `summary.csv` and `summary.json` in `out_dir`
+/// (each atomically); the files written. Used by [`AnalysisReport::write`] and by
+/// [`crate::combine::write`].
+pub(crate) fn write_summary(summary: &mut DataFrame, out_dir: &Path) -> Result<Vec<PathBuf>> {
+    let p = out_dir.join("summary.parquet");
+    write_parquet(&p, summary)?;
+    let mut files = vec![p];
+    let p = out_dir.join("summary.csv");
+    write_file(&p, |f| {
+        CsvWriter::new(f)
+            .finish(summary)
+            .map_err(AnalysisError::polars("writing summary.csv"))
+    })?;
+    files.push(p);
+    let p = out_dir.join("summary.json");
+    write_file(&p, |f| {
+        JsonWriter::new(f)
+            .with_json_format(JsonFormat::Json)
+            .finish(summary)
+            .map_err(AnalysisError::polars("writing summary.json"))
+    })?;
+    files.push(p);
+    Ok(files)
+}
+
+/// The column `name` of `df` as f64 values (null where undefined), cast from any numeric type;
+/// an error naming the column if it is missing or not numeric.
+pub(crate) fn f64_column(df: &DataFrame, name: &str) -> Result<Vec<Option<f64>>> {
+    let what = || AnalysisError::polars(format!("the column {name}"));
+    let c = df
+        .column(name)
+        .map_err(what())?
+        .cast(&DataType::Float64)
+        .map_err(what())?;
+    Ok(c.f64().map_err(what())?.iter().collect())
+}
+
 fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<()> {
     write_file(path, |f| {
         ParquetWriter::new(f)
@@ -340,24 +377,7 @@ impl AnalysisReport {
         std::fs::create_dir_all(out_dir).map_err(AnalysisError::io(out_dir))?;
         let mut w = Written::default();
         let mut summary = self.summary()?;
-        let p = out_dir.join("summary.parquet");
-        write_parquet(&p, &mut summary)?;
-        w.files.push(p);
-        let p = out_dir.join("summary.csv");
-        write_file(&p, |f| {
-            CsvWriter::new(f)
-                .finish(&mut summary)
-                .map_err(AnalysisError::polars("writing summary.csv"))
-        })?;
-        w.files.push(p);
-        let p = out_dir.join("summary.json");
-        write_file(&p, |f| {
-            JsonWriter::new(f)
-                .with_json_format(JsonFormat::Json)
-                .finish(&mut summary)
-                .map_err(AnalysisError::polars("writing summary.json"))
-        })?;
-        w.files.push(p);
+        w.files.extend(write_summary(&mut summary, out_dir)?);
         let p = out_dir.join("columns.csv");
         // The columns, then what their unit symbols mean (docs/units.md), as rows named
         // `unit:SYMBOL` that match no column.
