@@ -862,6 +862,9 @@ fn band_colour(k: usize, n: usize) -> RGBColor {
     RGBColor(mix(c0.0, c1.0), mix(c0.1, c1.1), mix(c0.2, c1.2))
 }
 
+/// Pixels a value label of Fig. 1 takes horizontally (four characters of 14 px DejaVu Sans).
+const LABEL_WIDTH: i32 = 36;
+
 /// Fig. 1: filled contours of N_c over (ν, 1 − e), interpolated on a grid by inverse-distance
 /// weighting of log N_c (axes scaled to the data range) inside the convex hull of the runs,
 /// with band boundaries drawn as contour lines, the runs overlaid as labelled points and a
@@ -997,8 +1000,27 @@ fn draw_nc_map<DB: DrawingBackend>(
                     .map(|&(x, y, _)| Circle::new((x, y), 6, BLACK.stroke_width(2))),
             )
             .map_err(|x| e(&x))?;
+        // Value labels, largest N_c first, skipping a point whose label would overlap one
+        // already drawn (dense grids near jamming put runs a few pixels apart; the colour
+        // still tells the band).
+        let mut by_value: Vec<(f64, f64, f64)> = pts.to_vec();
+        by_value.sort_by(|a, b| b.2.total_cmp(&a.2));
+        let mut placed: Vec<(i32, i32)> = Vec::new();
+        let labelled: Vec<(f64, f64, f64)> = by_value
+            .into_iter()
+            .filter(|&(x, y, _)| {
+                let (px, py) = chart.backend_coord(&(x, y));
+                let clear = placed
+                    .iter()
+                    .all(|&(qx, qy)| (px - qx).abs() >= LABEL_WIDTH || (py - qy).abs() >= 16);
+                if clear {
+                    placed.push((px, py));
+                }
+                clear
+            })
+            .collect();
         chart
-            .draw_series(pts.iter().map(|&(x, y, c)| {
+            .draw_series(labelled.iter().map(|&(x, y, c)| {
                 EmptyElement::at((x, y))
                     + Text::new(sig3(c), (8, -18), ("sans-serif", 14).into_font())
             }))
