@@ -93,7 +93,8 @@ pub struct TimeScene {
     /// Warm-up as time ([`field::WARMUP_TIME`]).
     pub warmup_time: Option<f64>,
     /// "fixed": Δt = `dt` every step; "adaptive": Δt_n = min(dt, max_approach / v_max)
-    /// ([`field::STEPPING`]).
+    /// ([`field::STEPPING`]). Absent: fixed, except adaptive for elastic grains (e = 1) under
+    /// shear, which heat without bound ([`default_stepping`]).
     pub stepping: Option<String>,
     /// Adaptive stepping only: the largest distance, in σ, that any touching pair may approach
     /// in one step ([`field::MAX_APPROACH`]).
@@ -393,7 +394,7 @@ impl Scene {
         let seed = field::SEED.resolve(*seed)?;
         let grains = resolve_grains(grains)?;
         let flow = resolve_flow(flow, &grains.distribution)?;
-        let time = resolve_time(time, flow.shear_rate)?;
+        let time = resolve_time(time, flow.shear_rate, flow.restitution)?;
         let solver = resolve_solver(solver)?;
         let record = resolve_record(record)?;
 
@@ -556,7 +557,21 @@ struct Time {
     warmup_steps: u64,
 }
 
-fn resolve_time(t: &TimeScene, shear_rate: f64) -> Result<Time, SceneError> {
+/// The stepping a scene gets when it does not name one: elastic grains (e = 1) under shear
+/// have no steady state (no dissipation balances the shear work, δv² grows by orders of
+/// magnitude within a few strain), so a fixed Δt fails after a few strain (overlaps of 0.05 σ
+/// and unconverged steps at Δt·γ̇ = 10⁻³, `tests/adaptive.rs`); they step adaptively. Every
+/// other scene has a steady state inside the bound at the default Δt and steps fixed (see
+/// docs/simulator.md, "Time stepping").
+pub fn default_stepping(shear_rate: f64, restitution: f64) -> &'static str {
+    if shear_rate > 0.0 && restitution == 1.0 {
+        "adaptive"
+    } else {
+        field::STEPPING.default
+    }
+}
+
+fn resolve_time(t: &TimeScene, shear_rate: f64, restitution: f64) -> Result<Time, SceneError> {
     let TimeScene {
         dt,
         strain,
@@ -631,7 +646,12 @@ fn resolve_time(t: &TimeScene, shear_rate: f64) -> Result<Time, SceneError> {
         )?;
         (total, warm)
     };
-    let stepping = match field::STEPPING.resolve(stepping.as_deref())? {
+    let stepping_by_default = stepping.is_none();
+    let stepping = match field::STEPPING.resolve(Some(
+        stepping
+            .as_deref()
+            .unwrap_or(default_stepping(shear_rate, restitution)),
+    ))? {
         "fixed" => {
             if let Some(c) = max_approach {
                 return Err(invalid(
@@ -663,9 +683,17 @@ fn resolve_time(t: &TimeScene, shear_rate: f64) -> Result<Time, SceneError> {
                 return Err(invalid(
                     warmup_field,
                     warmup_given,
-                    "must be 0 with time.stepping = \"adaptive\" (the step index where the \
-                     warm-up ends is not known before the run; cut the analysis with \
-                     `grainflow analyze --strain G0..` instead)",
+                    format!(
+                        "must be 0 with time.stepping = \"adaptive\"{} (the step index where \
+                         the warm-up ends is not known before the run; cut the analysis with \
+                         `grainflow analyze --strain G0..` instead)",
+                        if stepping_by_default {
+                            ", the default for e = 1 under shear (set time.stepping = \"fixed\" \
+                             for fixed steps and a warm-up)"
+                        } else {
+                            ""
+                        }
+                    ),
                 ));
             }
             match (sheared, strain, duration) {
@@ -922,6 +950,33 @@ mod tests {
             }
         );
         assert_eq!((s.end_time, s.total_steps), (2.0, 0));
+    }
+
+    #[test]
+    fn elastic_shear_steps_adaptively_unless_told_otherwise() {
+        let elastic = base().replace("restitution = 0.5", "restitution = 1.0");
+        let s = Scene::from_toml(&elastic).unwrap().resolve().unwrap();
+        assert!(matches!(s.stepping, Stepping::Adaptive { .. }), "e = 1 sheared");
+        let fixed = elastic.replace("strain = 1.0", "strain = 1.0\nstepping = \"fixed\"");
+        let s = Scene::from_toml(&fixed).unwrap().resolve().unwrap();
+        assert_eq!(s.stepping, Stepping::Fixed, "named fixed stays fixed");
+        // A steady state exists: nearly elastic sheared grains and elastic grains at rest.
+        let nearly = base().replace("restitution = 0.5", "restitution = 0.99");
+        let s = Scene::from_toml(&nearly).unwrap().resolve().unwrap();
+        assert_eq!(s.stepping, Stepping::Fixed, "e = 0.99 sheared");
+        let at_rest = elastic.replace(
+            "[time]\nstrain = 1.0",
+            "shear_rate = 0.0\ninitial_temperature = 1.0\n[time]\nduration = 1.0",
+        );
+        let s = Scene::from_toml(&at_rest).unwrap().resolve().unwrap();
+        assert_eq!(s.stepping, Stepping::Fixed, "e = 1 without shear");
+        // A warm-up with the default adaptive steps: the error says where adaptive came from.
+        let warm = elastic.replace("strain = 1.0", "strain = 1.0\nwarmup_strain = 0.5");
+        let e = err_of(&warm);
+        assert!(
+            e.contains("time.warmup_strain") && e.contains("default for e = 1 under shear"),
+            "{e}"
+        );
     }
 
     /// The key, default and meaning cells of the docs table row naming `key`.

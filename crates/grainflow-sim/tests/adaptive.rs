@@ -91,7 +91,7 @@ fn adaptive_steps_keep_elastic_shear_converged_and_balance_the_work() {
 fn a_fixed_step_fails_where_the_adaptive_step_holds() {
     // The same scene with the fixed Δt γ̇ = 10⁻³ (what the adaptive test guards against): it
     // stops converging or overlaps grossly once δv² has grown.
-    let scene = common::scene(&elastic("", 3.0));
+    let scene = common::scene(&elastic("stepping = \"fixed\"", 3.0));
     let mut w = World::new(&scene).unwrap();
     let mut sink = MemorySink::with_stride(u64::MAX);
     let r = run_scene(&mut w, &scene, &mut sink, None);

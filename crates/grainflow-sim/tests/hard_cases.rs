@@ -73,7 +73,13 @@ fn elastic_dense_shear_runs() {
     // e = 1, ν = 0.8: no dissipation, the system heats steadily (to ≈ 25 γ̇σ rms velocity in
     // one strain); converged, finite, heated. Overlaps scale with Δt × the relative speed, so
     // the bound is 5 Δt v_rms(end) (measured ≈ 2 Δt v_rms).
-    let scene = common::sheared(150, 0.8, 1.0, 1.0, 1e-3, 9);
+    // Fixed steps named on purpose: this is the fixed-Δt solver on the hard case (a scene that
+    // names none steps adaptively at e = 1 under shear).
+    let scene = common::scene(
+        "seed = 9\n[grains]\ncount = 150\n[flow]\npacking_fraction = 0.8\nrestitution = 1.0\n\
+         [time]\ndt = 1e-3\nstrain = 1.0\nstepping = \"fixed\"\n[solver]\ntolerance = 1e-6\n\
+         max_sweeps = 20000\n",
+    );
     let mut w = World::new(&scene).unwrap();
     let e0 = w.fluctuating_kinetic_energy();
     let mut sink = MemorySink::with_stride(u64::MAX);

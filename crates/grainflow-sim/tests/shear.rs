@@ -105,7 +105,7 @@ fn elastic_shear_heating_balances_the_work_of_the_shear_stress() {
     let g = 1.0;
     let scene = common::scene(
         "seed = 4\n[grains]\ncount = 200\n[flow]\npacking_fraction = 0.7\nrestitution = 1.0\n\
-         initial_temperature = 0.5\n[time]\ndt = 1e-3\nstrain = 1.0\n[solver]\ntolerance = 1e-9\nmax_sweeps = 20000\n",
+         initial_temperature = 0.5\n[time]\ndt = 1e-3\nstrain = 1.0\nstepping = \"fixed\"\n[solver]\ntolerance = 1e-9\nmax_sweeps = 20000\n",
     );
     let mut w = World::new(&scene).unwrap();
     let area = scene.box_x * scene.box_y;
