@@ -1,10 +1,10 @@
-# A 2 × 2 grid of small, short runs: what tests/workflow/run.sh executes end to end (seconds).
+# A 2 × 2 grid × 2 seeds of small, short runs: what tests/workflow/run.sh executes end to end (seconds).
 out: results/tiny
 grainflow: grainflow          # the binary (tests pass target/debug/grainflow)
 grains: 100
 packing_fractions: [0.6, 0.75]
 restitutions: [0.5, 0.92]
-seeds: [1]
+seeds: [1, 2]                 # two replicas: combine averages them into one point
 dt: 1.0e-3                    # Δt·γ̇
 warmup_strain: 0.05
 strain: 0.25                  # total, warm-up included

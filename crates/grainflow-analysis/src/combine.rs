@@ -5,7 +5,8 @@
 //! The summaries are stacked into one table (they must have the same columns, i.e. come from
 //! the same grainflow version and options), N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)² is computed across them
 //! against a reference run or length (Eq. 7 and the text of Fig. 5; per-run analyses cannot,
-//! having no reference), and Figs. 1, 3, 4 and 5 are drawn from the table.
+//! having no reference), runs of the same scene that differ only in their seed are averaged
+//! into one point ([`point_means`]), and Figs. 1, 3, 4 and 5 are drawn from the points.
 
 use std::path::{Path, PathBuf};
 
@@ -14,7 +15,7 @@ use polars::prelude::*;
 use crate::error::{AnalysisError, Result};
 use crate::figures::{self, RunPoint};
 use crate::observables::forces::MEAN_L;
-use crate::report::{N_C, f64_column, write_summary};
+use crate::report::{N_C, f64_column, write_summary, write_table};
 
 /// The reference of the cross-run N_c.
 #[derive(Debug, Clone, PartialEq)]
@@ -146,13 +147,173 @@ pub fn points(df: &DataFrame) -> Result<Vec<RunPoint>> {
     Ok(runs)
 }
 
+/// The columns that make runs the same point of a study: runs equal in all of them differ only
+/// in their seed (the initial packing), i.e. are replicas.
+pub const POINT_KEYS: [&str; 5] = [
+    "grain_count",
+    "packing_fraction",
+    "restitution",
+    "shear_rate",
+    "dt",
+];
+
+/// One row per point (runs equal in every [`POINT_KEYS`] column, in order of first
+/// appearance): the key columns, `runs` (how many runs the point has), `run` (their names,
+/// space-separated) and, for every value column with an `_err` partner, the mean over the runs
+/// that have a value and its error: the larger of the runs' standard deviation / √k and their
+/// own errors combined, √(Σ err²/k) / √k. The first guards against slow fluctuations that one
+/// run's blocking misses (its error bar is a lower bound then), the second against a lucky
+/// small spread of few replicas. A point of one run keeps that run's value and error.
+pub fn point_means(df: &DataFrame) -> Result<DataFrame> {
+    let keys: Vec<Vec<Option<f64>>> = POINT_KEYS
+        .iter()
+        .map(|k| f64_column(df, k))
+        .collect::<Result<_>>()?;
+    let names: Vec<Option<String>> = df
+        .column("run")
+        .map_err(AnalysisError::polars("the summary column run"))?
+        .str()
+        .map_err(AnalysisError::polars("the summary column run"))?
+        .iter()
+        .map(|s| s.map(str::to_owned))
+        .collect();
+    let key_of = |row: usize| -> Vec<u64> {
+        keys.iter()
+            .map(|c| c[row].map_or(u64::MAX, f64::to_bits))
+            .collect()
+    };
+    // Groups in order of first appearance.
+    let mut groups: Vec<(Vec<u64>, Vec<usize>)> = Vec::new();
+    for row in 0..df.height() {
+        let k = key_of(row);
+        match groups.iter_mut().find(|g| g.0 == k) {
+            Some(g) => g.1.push(row),
+            None => groups.push((k, vec![row])),
+        }
+    }
+    let mut columns: Vec<Column> = Vec::new();
+    for (name, col) in POINT_KEYS.iter().zip(&keys) {
+        let v: Vec<Option<f64>> = groups.iter().map(|g| col[g.1[0]]).collect();
+        columns.push(Column::new((*name).into(), v));
+    }
+    let runs: Vec<u32> = groups.iter().map(|g| g.1.len() as u32).collect();
+    columns.push(Column::new("runs".into(), runs));
+    let run_names: Vec<String> = groups
+        .iter()
+        .map(|g| {
+            g.1.iter()
+                .map(|&r| names[r].as_deref().unwrap_or("?"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect();
+    columns.push(Column::new("run".into(), run_names));
+    let all: Vec<String> = df
+        .get_column_names()
+        .iter()
+        .map(ToString::to_string)
+        .collect();
+    for name in &all {
+        let err_name = format!("{name}_err");
+        if !all.contains(&err_name) || POINT_KEYS.contains(&name.as_str()) {
+            continue;
+        }
+        let (v, e) = (f64_column(df, name)?, f64_column(df, &err_name)?);
+        let (mut mean, mut error) = (Vec::new(), Vec::new());
+        for g in &groups {
+            let vals: Vec<(f64, Option<f64>)> =
+                g.1.iter()
+                    .filter_map(|&r| v[r].filter(|x| x.is_finite()).map(|x| (x, e[r])))
+                    .collect();
+            let (m, err) = seed_mean(&vals);
+            mean.push(m);
+            error.push(err);
+        }
+        columns.push(Column::new(name.as_str().into(), mean));
+        columns.push(Column::new(err_name.as_str().into(), error));
+    }
+    DataFrame::new(groups.len(), columns).map_err(AnalysisError::polars("building the point table"))
+}
+
+/// Mean and error of replicas (see [`point_means`]); (None, None) without a value. The error
+/// is None when a single run has none.
+fn seed_mean(vals: &[(f64, Option<f64>)]) -> (Option<f64>, Option<f64>) {
+    let k = vals.len();
+    if k == 0 {
+        return (None, None);
+    }
+    if k == 1 {
+        return (Some(vals[0].0), vals[0].1);
+    }
+    let kf = k as f64;
+    let mean = vals.iter().map(|v| v.0).sum::<f64>() / kf;
+    let sd = (vals.iter().map(|v| (v.0 - mean).powi(2)).sum::<f64>() / (kf - 1.0)).sqrt();
+    let own = (vals.iter().map(|v| v.1.unwrap_or(0.0).powi(2)).sum::<f64>() / kf).sqrt();
+    (Some(mean), Some(sd.max(own) / kf.sqrt()))
+}
+
 /// Writes the stacked summary as `summary.parquet`, `.csv` and `.json` (atomically) into
-/// `out_dir` and, with `figures`, the cross-run figures; returns the files written.
+/// `out_dir`, the seed means of its points ([`point_means`]) as `points.parquet`, `.csv` and
+/// `.json`, and, with `figures`, the cross-run figures drawn from the points; returns the
+/// files written.
 pub fn write(df: &mut DataFrame, out_dir: &Path, figures: bool) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out_dir).map_err(AnalysisError::io(out_dir))?;
     let mut files = write_summary(df, out_dir)?;
+    let mut means = point_means(df)?;
+    files.extend(write_table(&mut means, out_dir, "points")?);
     if figures {
-        files.extend(figures::figures_of_points(&points(df)?, out_dir)?);
+        files.extend(figures::figures_of_points(&points(&means)?, out_dir)?);
     }
     Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table() -> DataFrame {
+        let f = |v: &[Option<f64>]| v.to_vec();
+        df!(
+            "run" => ["a_s1", "b_s1", "a_s2", "a_s3"],
+            "grain_count" => [100u64, 100, 100, 100],
+            "packing_fraction" => [0.8, 0.7, 0.8, 0.8],
+            "restitution" => [0.5, 0.5, 0.5, 0.5],
+            "shear_rate" => [1.0, 1.0, 1.0, 1.0],
+            "dt" => [1e-3, 1e-3, 1e-3, 1e-3],
+            "p_s" => f(&[Some(1.0), Some(10.0), Some(3.0), Some(2.0)]),
+            "p_s_err" => f(&[Some(0.1), Some(0.5), Some(0.1), Some(0.1)]),
+            "n_c" => f(&[Some(4.0), None, None, Some(6.0)]),
+            "n_c_err" => f(&[Some(3.0), None, None, Some(3.0)]),
+            "steps_analysed" => [10u64, 10, 10, 10],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn replicas_become_one_point_with_the_larger_error() {
+        let m = point_means(&table()).unwrap();
+        assert_eq!(m.height(), 2, "ν = 0.8 (three seeds) and ν = 0.7");
+        let col = |n: &str| f64_column(&m, n).unwrap();
+        assert_eq!(col("packing_fraction"), [Some(0.8), Some(0.7)]);
+        assert_eq!(
+            m.column("runs").unwrap().u32().unwrap().get(0),
+            Some(3),
+            "three replicas"
+        );
+        assert_eq!(
+            m.column("run").unwrap().str().unwrap().get(0),
+            Some("a_s1 a_s2 a_s3")
+        );
+        // Mean 2, spread 1 (sd of 1, 3, 2) beats the own errors 0.1: error 1/√3.
+        assert_eq!(col("p_s")[0], Some(2.0));
+        assert!((col("p_s_err")[0].unwrap() - 1.0 / 3f64.sqrt()).abs() < 1e-15);
+        // A point of one run keeps its value and error.
+        assert_eq!((col("p_s")[1], col("p_s_err")[1]), (Some(10.0), Some(0.5)));
+        // Nulls are left out: n_c from two runs, whose own errors (3) beat their spread (√2).
+        assert_eq!(col("n_c")[0], Some(5.0));
+        assert!((col("n_c_err")[0].unwrap() - 3.0 / 2f64.sqrt()).abs() < 1e-15);
+        assert_eq!(col("n_c")[1], None);
+        // Columns without an error partner are not averaged.
+        assert!(m.column("steps_analysed").is_err());
+    }
 }

@@ -202,22 +202,32 @@ pub(crate) fn write_file(path: &Path, write: impl FnOnce(File) -> Result<()>) ->
 /// (each atomically); the files written. Used by [`AnalysisReport::write`] and by
 /// [`crate::combine::write`].
 pub(crate) fn write_summary(summary: &mut DataFrame, out_dir: &Path) -> Result<Vec<PathBuf>> {
-    let p = out_dir.join("summary.parquet");
-    write_parquet(&p, summary)?;
+    write_table(summary, out_dir, "summary")
+}
+
+/// Writes `table` as `<stem>.parquet`, `<stem>.csv` and `<stem>.json` in `out_dir` (each
+/// atomically); the files written.
+pub(crate) fn write_table(
+    table: &mut DataFrame,
+    out_dir: &Path,
+    stem: &str,
+) -> Result<Vec<PathBuf>> {
+    let p = out_dir.join(format!("{stem}.parquet"));
+    write_parquet(&p, table)?;
     let mut files = vec![p];
-    let p = out_dir.join("summary.csv");
+    let p = out_dir.join(format!("{stem}.csv"));
     write_file(&p, |f| {
         CsvWriter::new(f)
-            .finish(summary)
-            .map_err(AnalysisError::polars("writing summary.csv"))
+            .finish(table)
+            .map_err(AnalysisError::polars(format!("writing {stem}.csv")))
     })?;
     files.push(p);
-    let p = out_dir.join("summary.json");
+    let p = out_dir.join(format!("{stem}.json"));
     write_file(&p, |f| {
         JsonWriter::new(f)
             .with_json_format(JsonFormat::Json)
-            .finish(summary)
-            .map_err(AnalysisError::polars("writing summary.json"))
+            .finish(table)
+            .map_err(AnalysisError::polars(format!("writing {stem}.json")))
     })?;
     files.push(p);
     Ok(files)

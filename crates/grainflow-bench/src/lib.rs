@@ -10,7 +10,9 @@
 //! - `stability`: the hard cases of rigid-grain solvers;
 //! - `convergence`: every paper observable against Δt·γ̇, episode and per-step definitions side
 //!   by side (simulated, recorded, analysed from the recording);
-//! - `all`: the five in turn.
+//! - `accuracy`: at which Δt·γ̇ each scene of the paper's range (ν × e) reaches 2 % in T,
+//!   p^s, s^s and the episode ω, p^bc, s^bc, with errors from independent seeds;
+//! - `all`: the six in turn.
 //!
 //! A crate of its own so that the product CLI stays the product (the harness was three quarters
 //! of it), with a thin `grainflow bench` entry so that the one command the docs name keeps
@@ -27,6 +29,7 @@ macro_rules! errln {
     }};
 }
 
+mod accuracy;
 mod convergence;
 mod error;
 mod kernel;
@@ -54,7 +57,7 @@ pub struct BenchArgs {
     /// not for publication (the report says so).
     #[arg(long, global = true)]
     quick: bool,
-    /// `error` and `convergence`: re-draw the Markdown report and the PNG from the JSON data an
+    /// `error`, `convergence` and `accuracy`: re-draw the Markdown report and the PNG from the JSON data an
     /// earlier run wrote to `--out`, without simulating.
     #[arg(long, global = true)]
     from_data: bool,
@@ -77,6 +80,9 @@ enum What {
     /// Every paper observable against Δt·γ̇ at ν = 0.8, e ∈ {0, 0.9}: episode and per-step
     /// definitions side by side.
     Convergence,
+    /// At which Δt·γ̇ each scene (ν ∈ {0.7, 0.8, 0.82} × e ∈ {0, 0.5, 0.9}) reaches 2 % in
+    /// T, p^s, s^s and the episode ω, p^bc, s^bc, errors from independent seeds.
+    Accuracy,
     /// Everything above, in turn.
     All,
 }
@@ -149,6 +155,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             convergence::render_from_data(&ctx)?;
         } else {
             convergence::run(&ctx)?;
+        }
+    }
+    if all || args.what == What::Accuracy {
+        if args.from_data {
+            accuracy::render_from_data(&ctx)?;
+        } else {
+            accuracy::run(&ctx)?;
         }
     }
     Ok(())

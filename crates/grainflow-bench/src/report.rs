@@ -24,6 +24,8 @@ pub struct Spec {
     pub initial_temperature: f64,
     /// Extra lines of the `[grains]` table (size distribution).
     pub grains: String,
+    /// `solver.activation` (None: the scene default).
+    pub activation: Option<&'static str>,
 }
 
 impl Spec {
@@ -41,6 +43,7 @@ impl Spec {
             shear_rate: 1.0,
             initial_temperature: 0.0,
             grains: String::new(),
+            activation: None,
         }
     }
 
@@ -52,7 +55,7 @@ impl Spec {
             format!("duration = {:e}", self.length)
         };
         format!(
-            "seed = {}\n[grains]\ncount = {}\n{}\n[flow]\npacking_fraction = {}\nrestitution = {}\nshear_rate = {}\ninitial_temperature = {}\n[time]\ndt = {:e}\n{length}\n[solver]\ntolerance = {:e}\nmax_sweeps = {}\n",
+            "seed = {}\n[grains]\ncount = {}\n{}\n[flow]\npacking_fraction = {}\nrestitution = {}\nshear_rate = {}\ninitial_temperature = {}\n[time]\ndt = {:e}\n{length}\n[solver]\ntolerance = {:e}\nmax_sweeps = {}\n{}",
             self.seed,
             self.n,
             self.grains,
@@ -63,6 +66,8 @@ impl Spec {
             self.dt,
             self.tolerance,
             self.max_sweeps,
+            self.activation
+                .map_or(String::new(), |a| format!("activation = \"{a}\"\n")),
         )
     }
 

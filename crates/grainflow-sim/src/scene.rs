@@ -956,7 +956,10 @@ mod tests {
     fn elastic_shear_steps_adaptively_unless_told_otherwise() {
         let elastic = base().replace("restitution = 0.5", "restitution = 1.0");
         let s = Scene::from_toml(&elastic).unwrap().resolve().unwrap();
-        assert!(matches!(s.stepping, Stepping::Adaptive { .. }), "e = 1 sheared");
+        assert!(
+            matches!(s.stepping, Stepping::Adaptive { .. }),
+            "e = 1 sheared"
+        );
         let fixed = elastic.replace("strain = 1.0", "strain = 1.0\nstepping = \"fixed\"");
         let s = Scene::from_toml(&fixed).unwrap().resolve().unwrap();
         assert_eq!(s.stepping, Stepping::Fixed, "named fixed stays fixed");

@@ -1,6 +1,6 @@
 //! `grainflow combine SUMMARY.parquet... --out DIR`: the cross-run table and figures of a sweep
 //! from the per-run summary tables of `grainflow analyze` (the recordings are not needed), with
-//! N_c computed across the runs against a reference.
+//! N_c computed across the runs against a reference, and the seed means of each point.
 
 use std::path::PathBuf;
 
@@ -42,8 +42,10 @@ pub fn run(args: &CombineArgs) -> anyhow::Result<()> {
         ),
     }
     let files = combine::write(&mut table, &args.out, !args.no_figures)?;
+    let points = combine::point_means(&table)?.height();
     outln!(
-        "combined {} run(s) from {} summary table(s); wrote {} files to {}",
+        "combined {} run(s) from {} summary table(s) into {points} point(s) (runs of the same \
+         scene that differ only in their seed are averaged: points.parquet); wrote {} files to {}",
         table.height(),
         args.summaries.len(),
         files.len(),

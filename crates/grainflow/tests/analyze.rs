@@ -515,6 +515,17 @@ fn combine_builds_the_cross_run_table_from_per_run_summaries() {
         .into_no_null_iter()
         .collect();
     assert_eq!(joint_nc, nc);
+    // Two different scenes: two points of one run each, equal to the runs' values.
+    let points = parquet(&out.join("points.parquet"));
+    assert_eq!(points.height(), 2);
+    let point_nc: Vec<f64> = points
+        .column("n_c")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    assert_eq!(point_nc, nc);
     for fig in ["fig3_ratios.png", "fig4_pressures.png", "fig5_nc.png"] {
         assert!(out.join(fig).exists(), "{fig}");
     }

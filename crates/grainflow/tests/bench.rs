@@ -183,3 +183,52 @@ fn error_report_has_three_scenes_and_the_episode_observables() {
     }
     assert!(dir.path().join("error.png").exists());
 }
+
+#[test]
+fn accuracy_report_answers_per_scene_and_law_and_redraws_from_its_data() {
+    let dir = tempfile::tempdir().unwrap();
+    let md = bench("accuracy", dir.path());
+    assert!(md.contains("`--quick` run"), "quick reports say so");
+    assert!(
+        md.contains("## At which Δt·γ̇ each scene reaches 2 %"),
+        "{md}"
+    );
+    // The quick grid: ν = 0.8 × e ∈ {0, 0.9}, one answer row each, both laws.
+    let answer: Vec<&str> = md
+        .split("## At which")
+        .nth(1)
+        .unwrap()
+        .split("\n## ")
+        .next()
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with("| 0.8 |"))
+        .collect();
+    assert_eq!(answer.len(), 2, "one row per scene:\n{md}");
+    assert!(
+        md.contains("overlap: not shown beyond") && md.contains("predictive: not shown beyond")
+    );
+    for label in [
+        "## T = δv²",
+        "## p^s",
+        "## s^s",
+        "## ω\n",
+        "## p^bc",
+        "## s^bc",
+    ] {
+        assert!(md.contains(label), "{label} missing:\n{md}");
+    }
+    assert!(dir.path().join("accuracy.png").exists());
+    // --from-data redraws the same report from accuracy.json.
+    std::fs::remove_file(dir.path().join("accuracy.md")).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_grainflow"))
+        .args(["bench", "accuracy", "--from-data", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("accuracy.md")).unwrap(),
+        md
+    );
+}
