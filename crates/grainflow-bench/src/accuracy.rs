@@ -101,7 +101,8 @@ struct Study {
     runs: Vec<Run>,
 }
 
-/// The grid: (ν list, e list, Δt list, seeds, N, warm-up strain, measured strain).
+/// The grid: (ν list, e list, Δt list, seeds, N, warm-up strain, measured strain) and the
+/// refinement Δt.
 struct Grid {
     nus: Vec<f64>,
     es: Vec<f64>,
@@ -110,6 +111,10 @@ struct Grid {
     n: usize,
     warmup: f64,
     strain: f64,
+    /// Stage 2: the default law at this Δt for every scene whose deviation at the
+    /// next-to-smallest grid Δt is beyond the target in a goal observable (then the grid's
+    /// smallest Δt may not be the limit either); it becomes that scene's reference.
+    refine_dt: f64,
 }
 
 fn grid(quick: bool) -> Grid {
@@ -122,6 +127,7 @@ fn grid(quick: bool) -> Grid {
             n: 100,
             warmup: 0.05,
             strain: 0.1,
+            refine_dt: 1e-4,
         }
     } else {
         Grid {
@@ -132,28 +138,20 @@ fn grid(quick: bool) -> Grid {
             n: 400,
             warmup: 1.0,
             strain: 3.0,
+            refine_dt: 1e-5,
         }
     }
 }
 
-/// Runs the study and writes `accuracy.md`, `accuracy.json` and `accuracy.png`.
-pub fn run(ctx: &Ctx) -> Result<()> {
+/// A run to make: (law, ν, e, Δt·γ̇, seed).
+type Point = (&'static str, f64, f64, f64, u64);
+
+/// Runs the study and writes `accuracy.md`, `accuracy.json` and `accuracy.png`. With `reuse`,
+/// the runs of an `accuracy.json` already in `--out` whose settings equal a point's are taken
+/// from it instead of being simulated again.
+pub fn run(ctx: &Ctx, reuse: bool) -> Result<()> {
     let g = grid(ctx.quick);
     let tolerance = 1e-4;
-    let mut points: Vec<(f64, f64, f64, u64, &str)> = Vec::new();
-    for &nu in &g.nus {
-        for &e in &g.es {
-            for &dt in &g.dts {
-                for &seed in &g.seeds {
-                    for law in LAWS {
-                        points.push((nu, e, dt, seed, law));
-                    }
-                }
-            }
-        }
-    }
-    // Longest first (smallest Δt, densest), so that the workers finish together.
-    points.sort_by(|a, b| a.2.total_cmp(&b.2).then(b.0.total_cmp(&a.0)));
     let command = format!(
         "grainflow bench accuracy{}",
         if ctx.quick { " --quick" } else { "" }
@@ -163,9 +161,131 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         &format!("{command} --jobs {}", ctx.jobs),
         ctx.quick,
     );
-    let names: Vec<&str> = GOAL.iter().chain(EXTRA.iter()).map(|p| p.0).collect();
+    let mut earlier: Vec<Run> = if reuse {
+        let p = ctx.out.join("accuracy.json");
+        match std::fs::read_to_string(&p) {
+            Ok(text) => {
+                let s: Study = serde_json::from_str(&text)
+                    .with_context(|| format!("{} is not accuracy data", p.display()))?;
+                if s.n == g.n && s.tolerance == tolerance {
+                    s.runs
+                } else {
+                    Vec::new()
+                }
+            }
+            Err(_) => Vec::new(),
+        }
+    } else {
+        Vec::new()
+    };
     let t0 = Instant::now();
-    let runs = super::parallel_map(ctx.jobs, &points, |&(nu, e, dt, seed, law)| {
+    let mut points: Vec<Point> = Vec::new();
+    for &nu in &g.nus {
+        for &e in &g.es {
+            for &dt in &g.dts {
+                for &seed in &g.seeds {
+                    for law in LAWS {
+                        points.push((law, nu, e, dt, seed));
+                    }
+                }
+            }
+        }
+    }
+    let mut runs = make(ctx, &g, tolerance, &points, &mut earlier, t0)?;
+    // Stage 2: refine the reference where the grid's smallest Δt may not be the limit.
+    let stage1 = Study {
+        header: String::new(),
+        quick: ctx.quick,
+        n: g.n,
+        tolerance,
+        jobs: ctx.jobs,
+        wall: 0.0,
+        load_end: 0.0,
+        runs,
+    };
+    let mut refine: Vec<Point> = Vec::new();
+    for (nu, e) in scenes(&stage1) {
+        let dts = scene_dts(&stage1, LAWS[0], nu, e);
+        let Some(&next) = dts.iter().rev().nth(1) else {
+            continue;
+        };
+        let beyond = GOAL.iter().any(|(name, _)| {
+            scene_deviation(&stage1, LAWS[0], nu, e, next, name).map(|(r, u)| verdict(r, u))
+                == Some(Verdict::Beyond)
+        });
+        if beyond {
+            refine.extend(
+                g.seeds
+                    .iter()
+                    .map(|&seed| (LAWS[0], nu, e, g.refine_dt, seed)),
+            );
+        }
+    }
+    if !refine.is_empty() {
+        errln!(
+            "refining the reference of {} scene(s) at Δt·γ̇ = {:e}",
+            refine.len() / g.seeds.len(),
+            g.refine_dt
+        );
+    }
+    runs = stage1.runs;
+    runs.extend(make(ctx, &g, tolerance, &refine, &mut earlier, t0)?);
+    runs.sort_by(|a, b| {
+        a.law
+            .cmp(&b.law)
+            .then(a.nu.total_cmp(&b.nu))
+            .then(a.e.total_cmp(&b.e))
+            .then(b.dt.total_cmp(&a.dt))
+            .then(a.seed.cmp(&b.seed))
+    });
+    let study = Study {
+        header,
+        quick: ctx.quick,
+        n: g.n,
+        tolerance,
+        jobs: ctx.jobs,
+        wall: t0.elapsed().as_secs_f64(),
+        load_end: report::load_average(),
+        runs,
+    };
+    report::write(
+        &ctx.out,
+        "accuracy.json",
+        &serde_json::to_string_pretty(&study)?,
+    )?;
+    render(ctx, &study)
+}
+
+/// Simulates and analyses `points` on the worker threads (longest first), taking a run from
+/// `earlier` instead where one has the point's settings.
+fn make(
+    ctx: &Ctx,
+    g: &Grid,
+    tolerance: f64,
+    points: &[Point],
+    earlier: &mut Vec<Run>,
+    t0: Instant,
+) -> Result<Vec<Run>> {
+    let mut out = Vec::new();
+    let mut todo = Vec::new();
+    for &p in points {
+        let (law, nu, e, dt, seed) = p;
+        match earlier.iter().position(|r| {
+            r.law == law
+                && (r.nu, r.e, r.dt, r.seed) == (nu, e, dt, seed)
+                && (r.warmup, r.strain) == (g.warmup, g.strain)
+        }) {
+            Some(k) => out.push(earlier.swap_remove(k)),
+            None => todo.push(p),
+        }
+    }
+    if !out.is_empty() {
+        errln!("reused {} run(s) of the earlier accuracy.json", out.len());
+    }
+    // Longest first (smallest Δt, densest), so that the workers finish together.
+    todo.sort_by(|a, b| a.3.total_cmp(&b.3).then(b.1.total_cmp(&a.1)));
+    let names: Vec<&str> = GOAL.iter().chain(EXTRA.iter()).map(|p| p.0).collect();
+    let made = super::parallel_map(ctx.jobs, &todo, |&(law, nu, e, dt, seed)| {
         let mut spec = Spec::sheared(g.n, nu, e, dt, g.warmup + g.strain);
         spec.tolerance = tolerance;
         spec.seed = seed;
@@ -208,31 +328,10 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         );
         Ok::<_, anyhow::Error>(run)
     });
-    let mut runs = runs.into_iter().collect::<Result<Vec<Run>>>()?;
-    runs.sort_by(|a, b| {
-        a.law
-            .cmp(&b.law)
-            .then(a.nu.total_cmp(&b.nu))
-            .then(a.e.total_cmp(&b.e))
-            .then(b.dt.total_cmp(&a.dt))
-            .then(a.seed.cmp(&b.seed))
-    });
-    let study = Study {
-        header,
-        quick: ctx.quick,
-        n: g.n,
-        tolerance,
-        jobs: ctx.jobs,
-        wall: t0.elapsed().as_secs_f64(),
-        load_end: report::load_average(),
-        runs,
-    };
-    report::write(
-        &ctx.out,
-        "accuracy.json",
-        &serde_json::to_string_pretty(&study)?,
-    )?;
-    render(ctx, &study)
+    for r in made {
+        out.push(r?);
+    }
+    Ok(out)
 }
 
 /// Re-draws `accuracy.md` and `accuracy.png` from the `accuracy.json` of an earlier run.
@@ -374,17 +473,48 @@ fn runs_of<'a>(study: &'a Study, law: &str, nu: f64, e: f64, dt: f64) -> Vec<&'a
         .collect()
 }
 
-/// The Δt of `law` that are compared with the reference (the default law at the smallest
-/// Δt), largest first.
-fn compared_dts(study: &Study, law: &str) -> Vec<f64> {
-    let all = dts(study);
-    let reference = all.last().copied();
-    all.into_iter()
+/// The Δt of `law` with runs of the scene (ν, e), largest first.
+fn scene_dts(study: &Study, law: &str, nu: f64, e: f64) -> Vec<f64> {
+    let mut v: Vec<f64> = study
+        .runs
+        .iter()
+        .filter(|r| r.law == law && r.nu == nu && r.e == e)
+        .map(|r| r.dt)
+        .collect();
+    v.sort_by(|a, b| b.total_cmp(a));
+    v.dedup();
+    v
+}
+
+/// The reference Δt of a scene: the smallest Δt of the default law.
+fn reference_dt(study: &Study, nu: f64, e: f64) -> Option<f64> {
+    scene_dts(study, LAWS[0], nu, e).last().copied()
+}
+
+/// The Δt of `law` compared with the scene's reference, largest first.
+fn compared_dts(study: &Study, law: &str, nu: f64, e: f64) -> Vec<f64> {
+    let reference = reference_dt(study, nu, e);
+    scene_dts(study, law, nu, e)
+        .into_iter()
         .filter(|&dt| !(law == LAWS[0] && Some(dt) == reference))
         .collect()
 }
 
-/// Deviation of `name` of `law` at `dt` from the default law at the smallest Δt.
+/// The Δt columns of `law` in the tables: every Δt it has in the study, largest first.
+fn law_dts(study: &Study, law: &str) -> Vec<f64> {
+    let mut v: Vec<f64> = study
+        .runs
+        .iter()
+        .filter(|r| r.law == law)
+        .map(|r| r.dt)
+        .collect();
+    v.sort_by(|a, b| b.total_cmp(a));
+    v.dedup();
+    v
+}
+
+/// Deviation of `name` of `law` at `dt` from the scene's reference (the default law at its
+/// smallest Δt); None at the reference itself.
 fn scene_deviation(
     study: &Study,
     law: &str,
@@ -393,7 +523,7 @@ fn scene_deviation(
     dt: f64,
     name: &str,
 ) -> Option<(f64, f64)> {
-    let reference = *dts(study).last()?;
+    let reference = reference_dt(study, nu, e)?;
     if law == LAWS[0] && dt == reference {
         return None;
     }
@@ -408,7 +538,7 @@ fn scene_deviation(
 /// smallest compared Δt qualifies.
 fn dt_for_target(study: &Study, law: &str, nu: f64, e: f64, certified: bool) -> Option<f64> {
     let mut from = None;
-    for &dt in compared_dts(study, law).iter().rev() {
+    for &dt in compared_dts(study, law, nu, e).iter().rev() {
         let ok = GOAL.iter().all(|(name, _)| {
             match scene_deviation(study, law, nu, e, dt, name).map(|(r, u)| verdict(r, u)) {
                 Some(Verdict::Within) => true,
@@ -447,9 +577,19 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
     let dts = dts(study);
     let laws = laws(study);
     let scenes = scenes(study);
-    let reference = dts.last().copied().unwrap_or(f64::NAN);
-    let next = dts.iter().rev().nth(1).copied().unwrap_or(f64::NAN);
+    // The grid's smallest Δt (every scene's reference unless refined) and the one above it.
+    let grid_dts = law_dts(study, LAWS[1]);
+    let reference = grid_dts.last().copied().unwrap_or(f64::NAN);
+    let next = grid_dts.iter().rev().nth(1).copied().unwrap_or(f64::NAN);
     let largest = dts.first().copied().unwrap_or(f64::NAN);
+    let refined: Vec<String> = scenes
+        .iter()
+        .filter_map(|&(nu, e)| {
+            reference_dt(study, nu, e)
+                .filter(|&r| r < reference)
+                .map(|r| format!("ν = {nu}, e = {e} (at {r:e})"))
+        })
+        .collect();
     let warmup = study.runs.first().map_or(0.0, |r| r.warmup);
     let strain = study.runs.first().map_or(0.0, |r| r.strain);
     let seeds = {
@@ -468,12 +608,14 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
          threads; 1-minute load average {} at the end.\n\n\
          **Reading the tables.** A value is the mean over the seeds; its error is the larger of \
          the seeds' standard deviation / √k and the runs' own error bars / √k. Deviations are \
-         from the default law at the smallest Δt·γ̇ ({reference:e}), in %, ± their \
-         uncertainty: plain when **within** {pct:.0} % (|dev| + 2·unc ≤ {pct:.0} %), **bold** \
-         when beyond it (|dev| − 2·unc > {pct:.0} %), in parentheses when the statistics cannot \
-         tell. If the error is first order in Δt, the reference is itself off the Δt → 0 limit \
-         by about {:.2} × the deviation at {next:e}; the other law at {reference:e} shows how \
-         far two consistent discretisations still differ there.\n\n",
+         from the scene's reference, the default law at its smallest Δt·γ̇ ({reference:e}; \
+         {}), in %, ± their uncertainty: plain when **within** {pct:.0} % (|dev| + 2·unc ≤ \
+         {pct:.0} %), **bold** when beyond it (|dev| − 2·unc > {pct:.0} %), in parentheses \
+         when the statistics cannot tell. If the error is first order in Δt, a reference at \
+         {reference:e} is itself off the Δt → 0 limit by about {:.2} × the deviation at \
+         {next:e}; where that deviation is beyond {pct:.0} % the scene was refined (a second \
+         stage at a smaller Δt, which then is its reference). The other law at {reference:e} \
+         shows how far two consistent discretisations still differ there.\n\n",
         study.n,
         study.tolerance,
         LAWS[0],
@@ -481,6 +623,11 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
         study.wall,
         study.jobs,
         sig(study.load_end, 2),
+        if refined.is_empty() {
+            "no scene refined".to_string()
+        } else {
+            format!("refined: {}", refined.join(", "))
+        },
         reference / (next - reference),
     ));
 
@@ -507,7 +654,10 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
     for &(nu, e) in &scenes {
         let mut row = vec![format!("{nu}"), format!("{e}")];
         for law in &laws {
-            let smallest = compared_dts(study, law).last().copied().unwrap_or(f64::NAN);
+            let smallest = compared_dts(study, law, nu, e)
+                .last()
+                .copied()
+                .unwrap_or(f64::NAN);
             row.push(dt_label(dt_for_target(study, law, nu, e, false), smallest));
             certified_any |= dt_for_target(study, law, nu, e, true).is_some();
             let beyond: Vec<&str> = GOAL
@@ -526,7 +676,10 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
             row.push(cost(study, law, nu, e, largest));
         }
         let loose = dt_for_target(study, LAWS[0], nu, e, false);
-        row.push(cost(study, LAWS[0], nu, e, loose.unwrap_or(reference)));
+        row.push(match loose {
+            Some(dt) => cost(study, LAWS[0], nu, e, dt),
+            None => "—".into(),
+        });
         t.row(row);
     }
     md.push_str(&t.markdown());
@@ -553,25 +706,22 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
         let mut head: Vec<String> = vec![
             "ν".into(),
             "e".into(),
-            format!("value, {} at {reference:e}", LAWS[0]),
+            format!("reference value ({} at Δt·γ̇)", LAWS[0]),
         ];
         for law in &laws {
-            head.extend(
-                compared_dts(study, law)
-                    .iter()
-                    .map(|d| format!("{law} {d:e}")),
-            );
+            head.extend(law_dts(study, law).iter().map(|d| format!("{law} {d:e}")));
         }
         let head_refs: Vec<&str> = head.iter().map(String::as_str).collect();
         let mut t = Table::new(&head_refs);
         for &(nu, e) in &scenes {
-            let refv = seed_mean(&runs_of(study, LAWS[0], nu, e, reference), name);
+            let r = reference_dt(study, nu, e).unwrap_or(f64::NAN);
+            let refv = seed_mean(&runs_of(study, LAWS[0], nu, e, r), name);
             let mut row = vec![
                 format!("{nu}"),
                 format!("{e}"),
                 refv.map_or("—".into(), |m| {
                     format!(
-                        "{} ± {} ({} seeds)",
+                        "{} ± {} ({} seeds, {r:e})",
                         sig(m.mean, 3),
                         sig(m.error, 2),
                         m.seeds
@@ -579,8 +729,12 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
                 }),
             ];
             for law in &laws {
-                for &dt in &compared_dts(study, law) {
-                    row.push(dev_cell(scene_deviation(study, law, nu, e, dt, name)));
+                for dt in law_dts(study, law) {
+                    row.push(if *law == LAWS[0] && dt == r {
+                        "ref".into()
+                    } else {
+                        dev_cell(scene_deviation(study, law, nu, e, dt, name))
+                    });
                 }
             }
             t.row(row);
@@ -639,10 +793,13 @@ fn render(ctx: &Ctx, study: &Study) -> Result<()> {
     for (k, &(name, eps)) in OMEGAS.iter().enumerate() {
         let (mut resolved, mut unresolved) = (Vec::new(), Vec::new());
         for &(nu, e) in &scenes {
-            let Some(t_ref) = seed_mean(&runs_of(study, LAWS[0], nu, e, reference), "dv2") else {
+            let Some(r) = reference_dt(study, nu, e) else {
                 continue;
             };
-            for &dt in &compared_dts(study, LAWS[0]) {
+            let Some(t_ref) = seed_mean(&runs_of(study, LAWS[0], nu, e, r), "dv2") else {
+                continue;
+            };
+            for &dt in &compared_dts(study, LAWS[0], nu, e) {
                 if let Some((rel, unc)) = scene_deviation(study, LAWS[0], nu, e, dt, name) {
                     let x = (2.0 * t_ref.mean).sqrt() * dt / eps;
                     let y = rel.abs().max(1e-4);

@@ -61,6 +61,11 @@ pub struct BenchArgs {
     /// earlier run wrote to `--out`, without simulating.
     #[arg(long, global = true)]
     from_data: bool,
+    /// `accuracy`: take the runs of an `accuracy.json` already in `--out` whose settings match
+    /// instead of simulating them again (to extend a study or redo its second stage after a
+    /// change of the report; not after a change of the simulator or the analysis).
+    #[arg(long, global = true)]
+    reuse: bool,
     /// Threads running independent simulations at once (error study, stability suite,
     /// convergence study).
     #[arg(long, default_value_t = 2, global = true, value_parser = clap::value_parser!(u32).range(1..=64))]
@@ -161,7 +166,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         if args.from_data {
             accuracy::render_from_data(&ctx)?;
         } else {
-            accuracy::run(&ctx)?;
+            accuracy::run(&ctx, args.reuse)?;
         }
     }
     Ok(())
