@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use polars::prelude::*;
 
 use crate::error::{AnalysisError, Result};
-use crate::figures::{self, RunPoint};
+use crate::figures::{self, CorrCurve, RunPoint};
 use crate::observables::forces::MEAN_L;
 use crate::report::{N_C, f64_column, write_summary, write_table};
 
@@ -252,17 +252,73 @@ fn seed_mean(vals: &[(f64, Option<f64>)]) -> (Option<f64>, Option<f64>) {
     (Some(mean), Some(sd.max(own) / kf.sqrt()))
 }
 
+/// The force correlations C(ℓ) of the runs of `summaries`, from the per-run table
+/// `<run>/force_corr.parquet` that `grainflow analyze` writes beside each `summary.parquet`;
+/// runs without one are left out (the figure that uses them says what it shows).
+pub fn corr_curves(summaries: &[PathBuf]) -> Result<Vec<CorrCurve>> {
+    let mut out = Vec::new();
+    for p in summaries {
+        let f = std::fs::File::open(p).map_err(AnalysisError::io(p))?;
+        let df = ParquetReader::new(f)
+            .finish()
+            .map_err(AnalysisError::polars(format!("reading {}", p.display())))?;
+        let nu = f64_column(&df, "packing_fraction")?;
+        let e = f64_column(&df, "restitution")?;
+        let runs = df
+            .column("run")
+            .map_err(AnalysisError::polars("the summary column run"))?
+            .str()
+            .map_err(AnalysisError::polars("the summary column run"))?
+            .clone();
+        let dir = p.parent().unwrap_or(Path::new("."));
+        for (k, run) in runs.iter().enumerate() {
+            let (Some(run), Some(nu), Some(e)) = (run, nu[k], e[k]) else {
+                continue;
+            };
+            let table = dir.join(run).join("force_corr.parquet");
+            let Ok(f) = std::fs::File::open(&table) else {
+                continue;
+            };
+            let fc = ParquetReader::new(f)
+                .finish()
+                .map_err(AnalysisError::polars(format!(
+                    "reading {}",
+                    table.display()
+                )))?;
+            let (ell, c) = (f64_column(&fc, "ell")?, f64_column(&fc, "c")?);
+            let (ell, c): (Vec<f64>, Vec<f64>) = ell
+                .into_iter()
+                .zip(c)
+                .filter_map(|(l, c)| Some((l?, c?)))
+                .unzip();
+            out.push(CorrCurve {
+                packing_fraction: nu,
+                restitution: e,
+                ell,
+                c,
+            });
+        }
+    }
+    Ok(out)
+}
+
 /// Writes the stacked summary as `summary.parquet`, `.csv` and `.json` (atomically) into
 /// `out_dir`, the seed means of its points ([`point_means`]) as `points.parquet`, `.csv` and
-/// `.json`, and, with `figures`, the cross-run figures drawn from the points; returns the
-/// files written.
-pub fn write(df: &mut DataFrame, out_dir: &Path, figures: bool) -> Result<Vec<PathBuf>> {
+/// `.json`, and, with `figures`, the cross-run figures drawn from the points and the inset of
+/// Fig. 5 from `curves` ([`corr_curves`]); returns the files written.
+pub fn write(
+    df: &mut DataFrame,
+    out_dir: &Path,
+    figures: bool,
+    curves: &[CorrCurve],
+) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out_dir).map_err(AnalysisError::io(out_dir))?;
     let mut files = write_summary(df, out_dir)?;
     let mut means = point_means(df)?;
     files.extend(write_table(&mut means, out_dir, "points")?);
     if figures {
         files.extend(figures::figures_of_points(&points(&means)?, out_dir)?);
+        files.extend(figures::fig5_corr(curves, out_dir)?);
     }
     Ok(files)
 }

@@ -641,7 +641,111 @@ fn by_e(runs: &[RunPoint], name: &str) -> Vec<ByE> {
 /// Cross-run figures: `fig3_ratios.png`, `fig4_pressures.png`, `fig4_vcorr.png`,
 /// `fig5_nc.png`, `fig1_nc_map.png`.
 pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<PathBuf>> {
-    figures_of_points(&points_of_report(report), dir)
+    let mut out = figures_of_points(&points_of_report(report), dir)?;
+    let curves: Vec<CorrCurve> = report
+        .runs
+        .iter()
+        .filter_map(|r| {
+            let (ell, c) = xy(r.table("force_corr")?, "ell", "c").into_iter().unzip();
+            Some(CorrCurve {
+                packing_fraction: r.scene.packing_fraction,
+                restitution: r.scene.restitution,
+                ell,
+                c,
+            })
+        })
+        .collect();
+    out.extend(fig5_corr(&curves, dir)?);
+    Ok(out)
+}
+
+/// The force correlation C(ℓ) of one run (its `force_corr` table), for the inset of Fig. 5.
+#[derive(Clone, Debug)]
+pub struct CorrCurve {
+    /// Packing fraction ν of the run.
+    pub packing_fraction: f64,
+    /// Restitution e of the run.
+    pub restitution: f64,
+    /// Bin centres ℓ (σ).
+    pub ell: Vec<f64>,
+    /// C(ℓ), normalised by ⟨|F|²⟩ (docs/observables.md).
+    pub c: Vec<f64>,
+}
+
+/// The packing fractions of the inset of the paper's Fig. 5 (|C(ℓ)| at e = 0).
+pub const FIG5_INSET_PACKING_FRACTIONS: [f64; 3] = [0.7, 0.77, 0.81];
+
+/// How far (in ν) a run may lie from a packing fraction of the paper's inset to stand for it.
+const FIG5_INSET_SLACK: f64 = 0.03;
+
+/// `fig5_corr.png`, the inset of Fig. 5: |C(ℓ)| on a log scale at the smallest restitution of
+/// `curves` (the paper: e = 0) for the packing fractions nearest to
+/// [`FIG5_INSET_PACKING_FRACTIONS`] (each within 0.03, each used once). Replicas of one
+/// (ν, e) with the same bins are averaged (C, then |C|). Nothing is written without a curve.
+pub fn fig5_corr(curves: &[CorrCurve], dir: &Path) -> Result<Option<PathBuf>> {
+    let Some((e_min, lines)) = fig5_inset_lines(curves) else {
+        return Ok(None);
+    };
+    let p = dir.join("fig5_corr.png");
+    let title = format!("Fig. 5 inset: force correlation |C(ℓ)| at e = {e_min}");
+    Ok(line_chart(&p, &title, "ℓ (σ)", "|C(ℓ)| / ⟨|F|²⟩", &lines, true, false)?.then_some(p))
+}
+
+/// The restitution and the lines of [`fig5_corr`]; None without a curve.
+fn fig5_inset_lines(curves: &[CorrCurve]) -> Option<(f64, Vec<Line>)> {
+    let e_min = curves
+        .iter()
+        .map(|c| c.restitution)
+        .min_by(f64::total_cmp)?;
+    let mut nus: Vec<f64> = curves
+        .iter()
+        .filter(|c| c.restitution == e_min)
+        .map(|c| c.packing_fraction)
+        .collect();
+    nus.sort_by(f64::total_cmp);
+    nus.dedup();
+    let mut chosen: Vec<f64> = Vec::new();
+    for target in FIG5_INSET_PACKING_FRACTIONS {
+        let best = nus
+            .iter()
+            .copied()
+            .filter(|nu| !chosen.contains(nu) && (nu - target).abs() <= FIG5_INSET_SLACK)
+            .min_by(|a, b| (a - target).abs().total_cmp(&(b - target).abs()));
+        chosen.extend(best);
+    }
+    let mut lines: Vec<Line> = Vec::new();
+    for nu in chosen {
+        let reps: Vec<&CorrCurve> = curves
+            .iter()
+            .filter(|c| c.restitution == e_min && c.packing_fraction == nu)
+            .collect();
+        let first = reps[0];
+        let same: Vec<&CorrCurve> = reps
+            .iter()
+            .copied()
+            .filter(|c| c.ell == first.ell)
+            .collect();
+        let k = same.len() as f64;
+        let points: Vec<(f64, f64)> = first
+            .ell
+            .iter()
+            .enumerate()
+            .map(|(i, &l)| (l, (same.iter().map(|c| c.c[i]).sum::<f64>() / k).abs()))
+            .filter(|p| p.1 > 0.0 && p.1.is_finite())
+            .collect();
+        lines.push((
+            format!(
+                "ν = {nu}{}",
+                if same.len() > 1 {
+                    format!(" ({} runs)", same.len())
+                } else {
+                    String::new()
+                }
+            ),
+            points,
+        ));
+    }
+    (!lines.is_empty()).then_some((e_min, lines))
 }
 
 /// [`cross_run_figures`] of runs given as [`RunPoint`]s (e.g. read back from summary tables).
@@ -1370,5 +1474,35 @@ mod figure_checks {
         assert_eq!(log_tick_label(1.0), "10");
         assert_eq!(log_tick_label(0.5), "3.16");
         assert_eq!(log_tick_label(-1.0), "0.1");
+    }
+
+    #[test]
+    fn fig5_inset_takes_the_paper_packing_fractions_at_the_smallest_e() {
+        let curve = |nu: f64, e: f64, c: [f64; 3]| CorrCurve {
+            packing_fraction: nu,
+            restitution: e,
+            ell: vec![1.0, 2.0, 3.0],
+            c: c.to_vec(),
+        };
+        let curves = [
+            curve(0.6, 0.0, [1.0, 0.5, 0.2]),
+            curve(0.7, 0.0, [1.0, 0.5, 0.2]),
+            curve(0.78, 0.0, [1.0, -0.4, 0.3]),
+            curve(0.78, 0.0, [1.0, -0.6, 0.0]),
+            curve(0.81, 0.0, [1.0, 0.7, 0.6]),
+            curve(0.7, 0.5, [1.0, 0.1, 0.0]),
+        ];
+        let (e, lines) = fig5_inset_lines(&curves).unwrap();
+        assert_eq!(e, 0.0);
+        let labels: Vec<&str> = lines.iter().map(|l| l.0.as_str()).collect();
+        // 0.6 is not near any of 0.7, 0.77, 0.81; 0.78 stands for 0.77 (two replicas).
+        assert_eq!(labels, ["ν = 0.7", "ν = 0.78 (2 runs)", "ν = 0.81"]);
+        // Replicas averaged before |·|: C(2) = −0.5 → 0.5; C(3) = 0.15.
+        assert_eq!(lines[1].1, [(1.0, 1.0), (2.0, 0.5), (3.0, 0.15)]);
+        // No run near the paper's packing fractions: no inset.
+        assert!(fig5_inset_lines(&[curve(0.3, 0.0, [1.0, 0.5, 0.2])]).is_none());
+        let dir = tempfile::tempdir().unwrap();
+        let p = fig5_corr(&curves, dir.path()).unwrap().unwrap();
+        assert!(p.exists());
     }
 }

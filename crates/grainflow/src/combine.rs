@@ -41,7 +41,12 @@ pub fn run(args: &CombineArgs) -> anyhow::Result<()> {
              n_c is kept as the summaries have it"
         ),
     }
-    let files = combine::write(&mut table, &args.out, !args.no_figures)?;
+    let curves = if args.no_figures {
+        Vec::new()
+    } else {
+        combine::corr_curves(&args.summaries)?
+    };
+    let files = combine::write(&mut table, &args.out, !args.no_figures, &curves)?;
     let points = combine::point_means(&table)?.height();
     outln!(
         "combined {} run(s) from {} summary table(s) into {points} point(s) (runs of the same \

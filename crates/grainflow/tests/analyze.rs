@@ -526,6 +526,8 @@ fn combine_builds_the_cross_run_table_from_per_run_summaries() {
         .into_no_null_iter()
         .collect();
     assert_eq!(point_nc, nc);
+    // ν ≈ 0.29 is far from the packing fractions of the paper's Fig. 5 inset: none drawn.
+    assert!(!out.join("fig5_corr.png").exists());
     for fig in ["fig3_ratios.png", "fig4_pressures.png", "fig5_nc.png"] {
         assert!(out.join(fig).exists(), "{fig}");
     }
