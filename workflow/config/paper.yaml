@@ -7,9 +7,17 @@ grains: 1000
 packing_fractions: [0.5, 0.6, 0.7, 0.75, 0.78, 0.8, 0.81, 0.82, 0.83]
 restitutions: [0.0, 0.3, 0.5, 0.7, 0.8, 0.92]
 seeds: [1, 2]
-dt: 1.0e-3
-dt_overrides:                 # see docs/reproduction.md
-  - {packing_fraction: 0.83, restitution: 0.92, dt: 2.5e-4}
+dt: 1.0e-3                    # Δt·γ̇ where no rule below applies (ν < 0.75: 2 % at 1e-3)
+# The Δt·γ̇ at which T, p^s, s^s and the episode ω, p^bc, s^bc are not shown beyond 2 % of their
+# Δt → 0 limit (docs/bench/accuracy.md, N = 400, measured at ν = 0.7, 0.8, 0.82 and e = 0, 0.5,
+# 0.9; the other ν and e take the rule of the nearest measured scene, e = 0.3 … 0.8 that of 0.5).
+# ν = 0.8, e = 0.5 is not reached at 3e-5 (ω +6 % from 1e-5): those points stay at 3e-5 with
+# that error stated.
+dt_rules:
+  - {min_packing_fraction: 0.75, restitutions: [0.3, 0.5, 0.7, 0.8], dt: 3.0e-5}
+  - {min_packing_fraction: 0.81, restitutions: [0.92], dt: 3.0e-5}
+  - {min_packing_fraction: 0.75, restitutions: [0.92], dt: 3.0e-4}
+  - {min_packing_fraction: 0.75, restitutions: [0.0], dt: 1.0e-4}
 warmup_strain: 5.0
 strain: 25.0
 tolerance: 1.0e-4
