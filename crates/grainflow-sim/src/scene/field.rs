@@ -298,7 +298,8 @@ pub const ASPECT_RATIO: Real = Real {
     default: Some(1.0),
     bounds: closed(0.01, 100.0),
 };
-/// `time.dt`: Δt·γ̇ (sheared) or Δt.
+/// `time.dt`: Δt·γ̇ (sheared) or Δt. The default is within 2 % of the Δt → 0 limit in loose flow
+/// (ν ≤ 0.7); dense flow needs 10⁻⁴ … 3·10⁻⁵ (docs/bench/accuracy.md).
 pub const DT: Real = Real {
     key: "time.dt",
     default: Some(1e-3),
