@@ -7,7 +7,8 @@
 # Release CLI (built if missing). N = 1000 (scenes/paper_e0_nu080.toml), ν = 0.8, e = 0, two
 # seeds (independent packings) at Δt·γ̇ ∈ {1e-3, 3e-4, 1e-4}, 1 strain of warm-up; analysed
 # over 8 strain (and over 16 at 1e-3 and 3e-4) at W ∈ {0 (per-step forces, the paper's), 0.01,
-# 0.03, 0.1} against the reference e = 0.92, ν = 0.5 at each W. ≈ 30 min on 2 cores; the
+# 0.03, 0.1}, and at windows of a few steps (W = 3e-4, 1e-3, 3e-3 on the finer runs), against
+# the reference e = 0.92, ν = 0.5 at each W. ≈ 30 min on 2 cores; the
 # recordings (≈ 15 GB) stay in WORK_DIR (default /tmp/grainflow-nc) for re-analysis and are
 # not needed afterwards.
 set -euo pipefail
@@ -63,6 +64,14 @@ export g scene work
             for dt in 1e-3 3e-4 1e-4; do echo "d${dt}s$seed $w 1..9 ref"; done
             for dt in 1e-3 3e-4; do echo "d${dt}s$seed $w 1..17 ref"; done
         done
+    done
+    # Windows of a few steps of the finer runs: is the per-step N_c at Δt the windowed N_c at
+    # W = Δt (3 and 10 steps of 1e-4 against the per-step values at 3e-4 and 1e-3), and does
+    # a window of 3e-3 converge (10 steps of 3e-4, 30 of 1e-4)?
+    for w in 0.0003 0.001 0.003; do echo "ref $w 1..9"; done
+    for seed in 1 2; do
+        for w in 0.0003 0.001 0.003; do echo "d1e-4s$seed $w 1..9 ref"; done
+        echo "d3e-4s$seed 0.003 1..9 ref"
     done
 } | xargs -P 2 -L 1 bash -c 'analyse "$@"' _
 

@@ -127,7 +127,15 @@ pub fn analyze(paths: &[PathBuf], opts: &AnalysisOptions) -> Result<AnalysisRepo
         run.estimates.push(Estimate {
             name: N_C.into(),
             unit: "grains".into(),
-            description: "cluster size N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)², 2 on the reference run".into(),
+            description: format!(
+                "cluster size N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)², 2 on the reference run, of forces resolved \
+                 over {}: N_c depends on that time window (docs/observables.md)",
+                if opts.forces.window > 0.0 {
+                    format!("windows of W = {} strain", opts.forces.window)
+                } else {
+                    "one step (W = Δt)".to_owned()
+                }
+            ),
             value,
             error,
             kind: EstimateKind::CrossRun,
