@@ -26,20 +26,35 @@ pub enum CombineReference {
     Length(f64),
 }
 
+/// A Parquet table; errors name the file.
+fn read_parquet(p: &Path) -> Result<DataFrame> {
+    let f = std::fs::File::open(p).map_err(AnalysisError::io(p))?;
+    ParquetReader::new(f)
+        .finish()
+        .map_err(AnalysisError::polars(format!("reading {}", p.display())))
+}
+
+/// The `run` column of a summary (the runs' names).
+fn run_names(df: &DataFrame) -> Result<Vec<Option<String>>> {
+    let what = || AnalysisError::polars("the summary column run");
+    Ok(df
+        .column("run")
+        .map_err(what())?
+        .str()
+        .map_err(what())?
+        .iter()
+        .map(|s| s.map(str::to_owned))
+        .collect())
+}
+
 /// Reads and stacks summary tables (`summary.parquet` of `grainflow analyze`), in order.
 pub fn stack(paths: &[PathBuf]) -> Result<DataFrame> {
     let Some(first) = paths.first() else {
         return Err(AnalysisError::Option("no summary table given".into()));
     };
-    let read = |p: &Path| -> Result<DataFrame> {
-        let f = std::fs::File::open(p).map_err(AnalysisError::io(p))?;
-        ParquetReader::new(f)
-            .finish()
-            .map_err(AnalysisError::polars(format!("reading {}", p.display())))
-    };
-    let mut all = read(first)?;
+    let mut all = read_parquet(first)?;
     for p in &paths[1..] {
-        let df = read(p)?;
+        let df = read_parquet(p)?;
         if df.get_column_names() != all.get_column_names() {
             return Err(AnalysisError::Option(format!(
                 "{} has other columns than {} (summaries of different grainflow versions or \
@@ -64,15 +79,9 @@ pub fn with_nc(mut df: DataFrame, reference: &CombineReference) -> Result<DataFr
     let (lref, eref, ref_row) = match reference {
         CombineReference::Length(v) => (*v, None, None),
         CombineReference::Run(name) => {
-            let runs = df
-                .column("run")
-                .map_err(AnalysisError::polars("the summary column run"))?
-                .str()
-                .map_err(AnalysisError::polars("the summary column run"))?
-                .clone();
-            let row = runs
+            let row = run_names(&df)?
                 .iter()
-                .position(|r| r == Some(name.as_str()))
+                .position(|r| r.as_deref() == Some(name.as_str()))
                 .ok_or_else(|| {
                     AnalysisError::Reference(format!("no run named {name:?} in the summaries"))
                 })?;
@@ -169,14 +178,7 @@ pub fn point_means(df: &DataFrame) -> Result<DataFrame> {
         .iter()
         .map(|k| f64_column(df, k))
         .collect::<Result<_>>()?;
-    let names: Vec<Option<String>> = df
-        .column("run")
-        .map_err(AnalysisError::polars("the summary column run"))?
-        .str()
-        .map_err(AnalysisError::polars("the summary column run"))?
-        .iter()
-        .map(|s| s.map(str::to_owned))
-        .collect();
+    let names = run_names(df)?;
     let key_of = |row: usize| -> Vec<u64> {
         keys.iter()
             .map(|c| c[row].map_or(u64::MAX, f64::to_bits))
@@ -258,33 +260,19 @@ fn seed_mean(vals: &[(f64, Option<f64>)]) -> (Option<f64>, Option<f64>) {
 pub fn corr_curves(summaries: &[PathBuf]) -> Result<Vec<CorrCurve>> {
     let mut out = Vec::new();
     for p in summaries {
-        let f = std::fs::File::open(p).map_err(AnalysisError::io(p))?;
-        let df = ParquetReader::new(f)
-            .finish()
-            .map_err(AnalysisError::polars(format!("reading {}", p.display())))?;
+        let df = read_parquet(p)?;
         let nu = f64_column(&df, "packing_fraction")?;
         let e = f64_column(&df, "restitution")?;
-        let runs = df
-            .column("run")
-            .map_err(AnalysisError::polars("the summary column run"))?
-            .str()
-            .map_err(AnalysisError::polars("the summary column run"))?
-            .clone();
         let dir = p.parent().unwrap_or(Path::new("."));
-        for (k, run) in runs.iter().enumerate() {
+        for (k, run) in run_names(&df)?.iter().enumerate() {
             let (Some(run), Some(nu), Some(e)) = (run, nu[k], e[k]) else {
                 continue;
             };
             let table = dir.join(run).join("force_corr.parquet");
-            let Ok(f) = std::fs::File::open(&table) else {
+            if !table.exists() {
                 continue;
-            };
-            let fc = ParquetReader::new(f)
-                .finish()
-                .map_err(AnalysisError::polars(format!(
-                    "reading {}",
-                    table.display()
-                )))?;
+            }
+            let fc = read_parquet(&table)?;
             let (ell, c) = (f64_column(&fc, "ell")?, f64_column(&fc, "c")?);
             let (ell, c): (Vec<f64>, Vec<f64>) = ell
                 .into_iter()

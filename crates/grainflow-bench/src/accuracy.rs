@@ -24,12 +24,12 @@
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde::{Deserialize, Serialize};
 
 use super::Ctx;
 use super::plot::{self, Series};
-use super::recorded::{Val, simulate_and_analyse};
+use super::recorded::{Val, simulate_and_analyse, value_note};
 use super::report::{self, Spec, Table, sig};
 
 /// The accuracy target of issue 11 (relative deviation from the Δt → 0 limit).
@@ -161,19 +161,12 @@ pub fn run(ctx: &Ctx, reuse: bool) -> Result<()> {
         &format!("{command} --jobs {}", ctx.jobs),
         ctx.quick,
     );
-    let mut earlier: Vec<Run> = if reuse {
-        let p = ctx.out.join("accuracy.json");
-        match std::fs::read_to_string(&p) {
-            Ok(text) => {
-                let s: Study = serde_json::from_str(&text)
-                    .with_context(|| format!("{} is not accuracy data", p.display()))?;
-                if s.n == g.n && s.tolerance == tolerance {
-                    s.runs
-                } else {
-                    Vec::new()
-                }
-            }
-            Err(_) => Vec::new(),
+    let mut earlier: Vec<Run> = if reuse && ctx.out.join("accuracy.json").exists() {
+        let s: Study = report::read_data(&ctx.out, "accuracy.json", "accuracy")?;
+        if s.n == g.n && s.tolerance == tolerance {
+            s.runs
+        } else {
+            Vec::new()
         }
     } else {
         Vec::new()
@@ -301,8 +294,8 @@ fn make(
             strain: g.strain,
             seconds: m.seconds,
             analyse_seconds: m.analyse_seconds,
-            sweeps_per_step: m.probe.sweeps as f64 / m.probe.measured.max(1) as f64,
-            unconverged_fraction: m.probe.unconverged as f64 / m.probe.steps.max(1) as f64,
+            sweeps_per_step: m.sweeps_per_step(),
+            unconverged_fraction: m.unconverged_fraction(),
             max_overlap: m.probe.max_overlap,
             values: m.values,
             warnings: m.warnings,
@@ -313,18 +306,9 @@ fn make(
             t0.elapsed().as_secs_f64(),
             run.seconds,
             run.analyse_seconds,
-            run.values
-                .get("dv2")
-                .and_then(|v| v.value)
-                .map_or("—".into(), |v| sig(v, 3)),
-            run.values
-                .get("omega")
-                .and_then(|v| v.value)
-                .map_or("—".into(), |v| sig(v, 3)),
-            run.failure
-                .as_deref()
-                .map(|f| format!(" — FAILED: {f}"))
-                .unwrap_or_default()
+            value_note(&run.values, "dv2"),
+            value_note(&run.values, "omega"),
+            report::failure_note(run.failure.as_deref())
         );
         Ok::<_, anyhow::Error>(run)
     });
@@ -336,19 +320,7 @@ fn make(
 
 /// Re-draws `accuracy.md` and `accuracy.png` from the `accuracy.json` of an earlier run.
 pub fn render_from_data(ctx: &Ctx) -> Result<()> {
-    let p = ctx.out.join("accuracy.json");
-    let text = std::fs::read_to_string(&p).with_context(|| {
-        format!(
-            "cannot read {} (run `grainflow bench accuracy` first)",
-            p.display()
-        )
-    })?;
-    let study: Study = serde_json::from_str(&text).with_context(|| {
-        format!(
-            "{} is not the data of `grainflow bench accuracy`",
-            p.display()
-        )
-    })?;
+    let study: Study = report::read_data(&ctx.out, "accuracy.json", "accuracy")?;
     render(ctx, &study)
 }
 

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use super::Ctx;
 use super::plot::{self, Series};
-use super::recorded::{Val, deviation, deviation_cell, simulate_and_analyse};
+use super::recorded::{Val, deviation, deviation_cell, simulate_and_analyse, value_note};
 use super::report::{self, Spec, Table, sig};
 
 /// Collision-based observables: (episode definition, per-step definition, label).
@@ -202,8 +202,8 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             analyse_seconds: m.analyse_seconds,
             bytes: m.bytes,
             steps_analysed: m.steps_analysed,
-            sweeps_per_step: m.probe.sweeps as f64 / m.probe.measured.max(1) as f64,
-            unconverged_fraction: m.probe.unconverged as f64 / m.probe.steps.max(1) as f64,
+            sweeps_per_step: m.sweeps_per_step(),
+            unconverged_fraction: m.unconverged_fraction(),
             max_overlap: m.probe.max_overlap,
             values: m.values,
             warnings: m.warnings,
@@ -215,18 +215,9 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             t0.elapsed().as_secs_f64(),
             run.seconds,
             run.analyse_seconds,
-            run.values
-                .get("omega")
-                .and_then(|v| v.value)
-                .map_or("—".into(), |v| sig(v, 3)),
-            run.values
-                .get("omega_steps")
-                .and_then(|v| v.value)
-                .map_or("—".into(), |v| sig(v, 3)),
-            run.failure
-                .as_deref()
-                .map(|f| format!(" — FAILED: {f}"))
-                .unwrap_or_default()
+            value_note(&run.values, "omega"),
+            value_note(&run.values, "omega_steps"),
+            report::failure_note(run.failure.as_deref())
         );
         Ok::<_, anyhow::Error>(run)
     });
@@ -259,19 +250,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
 /// Re-draws `convergence.md` and `convergence.png` from the `convergence.json` of an earlier
 /// run in `--out`.
 pub fn render_from_data(ctx: &Ctx) -> Result<()> {
-    let p = ctx.out.join("convergence.json");
-    let text = std::fs::read_to_string(&p).with_context(|| {
-        format!(
-            "cannot read {} (run `grainflow bench convergence` first)",
-            p.display()
-        )
-    })?;
-    let study: Study = serde_json::from_str(&text).with_context(|| {
-        format!(
-            "{} is not the data of `grainflow bench convergence`",
-            p.display()
-        )
-    })?;
+    let study: Study = report::read_data(&ctx.out, "convergence.json", "convergence")?;
     render(ctx, &study)
 }
 

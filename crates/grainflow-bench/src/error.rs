@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use std::collections::BTreeMap;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde::{Deserialize, Serialize};
 
 use super::Ctx;
@@ -181,10 +181,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             o.scene,
             o.seconds_per_strain,
             o.sweeps_per_step,
-            o.failure
-                .as_deref()
-                .map(|f| format!(" — FAILED: {f}"))
-                .unwrap_or_default()
+            report::failure_note(o.failure.as_deref())
         );
         Ok::<_, anyhow::Error>(o)
     });
@@ -231,15 +228,7 @@ struct Study {
 
 /// Re-draws `error.md` and `error.png` from the `error.json` of an earlier run in `--out`.
 pub fn render_from_data(ctx: &Ctx) -> Result<()> {
-    let p = ctx.out.join("error.json");
-    let text = std::fs::read_to_string(&p).with_context(|| {
-        format!(
-            "cannot read {} (run `grainflow bench error` first)",
-            p.display()
-        )
-    })?;
-    let study: Study = serde_json::from_str(&text)
-        .with_context(|| format!("{} is not the data of `grainflow bench error`", p.display()))?;
+    let study: Study = report::read_data(&ctx.out, "error.json", "error")?;
     render(ctx, &study)
 }
 

@@ -48,6 +48,26 @@ pub struct Measured {
     pub steps_analysed: u64,
 }
 
+impl Measured {
+    /// Mean sweeps per measured step.
+    pub fn sweeps_per_step(&self) -> f64 {
+        self.probe.sweeps as f64 / self.probe.measured.max(1) as f64
+    }
+
+    /// Fraction of all steps (warm-up included) the solver did not converge.
+    pub fn unconverged_fraction(&self) -> f64 {
+        self.probe.unconverged as f64 / self.probe.steps.max(1) as f64
+    }
+}
+
+/// `name`'s value in 3 significant digits for a progress line, `—` when undefined.
+pub fn value_note(values: &BTreeMap<String, Val>, name: &str) -> String {
+    values
+        .get(name)
+        .and_then(|v| v.value)
+        .map_or("—".into(), |v| super::report::sig(v, 3))
+}
+
 /// A temporary recording path, removed on drop (also when the run fails).
 struct TempRecording(PathBuf);
 

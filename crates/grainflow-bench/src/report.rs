@@ -163,6 +163,31 @@ pub fn header(title: &str, command: &str, quick: bool) -> String {
     s
 }
 
+/// The JSON data `name` (`error.json`, …) an earlier `grainflow bench <what>` wrote to `dir`,
+/// for `--from-data` and `--reuse`; an error naming the file and the command that writes it.
+pub fn read_data<T: serde::de::DeserializeOwned>(dir: &Path, name: &str, what: &str) -> Result<T> {
+    let p = dir.join(name);
+    let text = std::fs::read_to_string(&p).with_context(|| {
+        format!(
+            "cannot read {} (run `grainflow bench {what}` first)",
+            p.display()
+        )
+    })?;
+    serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{} is not the data of `grainflow bench {what}`",
+            p.display()
+        )
+    })
+}
+
+/// ` — FAILED: why` for a progress line, empty without a failure.
+pub fn failure_note(failure: Option<&str>) -> String {
+    failure
+        .map(|f| format!(" — FAILED: {f}"))
+        .unwrap_or_default()
+}
+
 /// Writes `text` to `dir/name` and says so on stderr.
 pub fn write(dir: &Path, name: &str, text: &str) -> Result<()> {
     let p = dir.join(name);
