@@ -1353,3 +1353,61 @@ fn force_window_averages_the_impulses_over_its_duration() {
         );
     }
 }
+
+/// The step's own forces are the force window W = Δt: on a real recording (the committed
+/// sample, ν = 0.8, e = 0.5), `--force-window` of one step gives the per-step C(ℓ), ⟨|F|²⟩ and
+/// force-correlation lengths to rounding (Σ P n̂ / T with T = Δt against P n̂ / Δt). This is
+/// the identity behind docs/observables.md's reading of the per-step N_c as N_c(W = Δt); it
+/// fails if a window of one step drops or double-counts a step at the window edges.
+#[test]
+fn a_force_window_of_one_step_is_the_per_step_force() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../recordings/sample-nu080-e050.mcap");
+    let o = AnalysisOptions {
+        observables: vec!["forces".into()],
+        ..opts()
+    };
+    let per_step = analyze_run(&path, &o).unwrap();
+    let dt = per_step.scene.dt;
+    let windowed = analyze_run(
+        &path,
+        &AnalysisOptions {
+            forces: ForceOptions {
+                window: dt * per_step.scene.shear_rate,
+                ..o.forces.clone()
+            },
+            ..o.clone()
+        },
+    )
+    .unwrap();
+    let c = |r: &grainflow_analysis::RunResult| -> Vec<f64> {
+        r.table("force_corr")
+            .unwrap()
+            .column("c")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .iter()
+            .map(|v| v.unwrap_or(f64::NAN))
+            .collect()
+    };
+    let (a, b) = (c(&per_step), c(&windowed));
+    assert_eq!(a.len(), b.len());
+    assert!(
+        a.iter().any(|v| v.is_finite() && *v != 0.0),
+        "C(ℓ) measured"
+    );
+    for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert!(
+            (x.is_nan() && y.is_nan()) || rel(*x, *y) < 1e-12,
+            "bin {k}: {x} vs {y}"
+        );
+    }
+    for name in ["f2", "force_bearing", "mean_l_abs"] {
+        let (x, y) = (per_step.value(name), windowed.value(name));
+        assert!(
+            x.zip(y).is_some_and(|(x, y)| rel(x, y) < 1e-12) || (x.is_none() && y.is_none()),
+            "{name}: {x:?} vs {y:?}"
+        );
+    }
+}
