@@ -733,9 +733,12 @@ fn fig5_inset_lines(curves: &[CorrCurve]) -> Option<(f64, Vec<Line>)> {
             .map(|(i, &l)| (l, (same.iter().map(|c| c.c[i]).sum::<f64>() / k).abs()))
             .filter(|p| p.1 > 0.0 && p.1.is_finite())
             .collect();
+        // The realised ν of a run is the nominal one to rounding (0.6999999999999997).
+        let shown = format!("{nu:.3}");
+        let shown = shown.trim_end_matches('0').trim_end_matches('.');
         lines.push((
             format!(
-                "ν = {nu}{}",
+                "ν = {shown}{}",
                 if same.len() > 1 {
                     format!(" ({} runs)", same.len())
                 } else {
@@ -1486,7 +1489,7 @@ mod figure_checks {
         };
         let curves = [
             curve(0.6, 0.0, [1.0, 0.5, 0.2]),
-            curve(0.7, 0.0, [1.0, 0.5, 0.2]),
+            curve(0.6999999999999997, 0.0, [1.0, 0.5, 0.2]),
             curve(0.78, 0.0, [1.0, -0.4, 0.3]),
             curve(0.78, 0.0, [1.0, -0.6, 0.0]),
             curve(0.81, 0.0, [1.0, 0.7, 0.6]),
