@@ -1336,9 +1336,9 @@ fn force_window_averages_the_impulses_over_its_duration() {
         &AnalysisOptions {
             forces: ForceOptions {
                 window: 2.0 * dt,
-                ..o.forces
+                ..o.forces.clone()
             },
-            ..o
+            ..o.clone()
         },
     )
     .unwrap();
@@ -1352,6 +1352,24 @@ fn force_window_averages_the_impulses_over_its_duration() {
             "step {k}: {got} vs {want}"
         );
     }
+    // The stride counts steps, not windows: with C(ℓ) every 4 steps, windows of 2 steps are
+    // sampled at steps 1 and 5 (the first, then 4 steps later), as a per-step run samples
+    // every 4th step; counting windows would sample only the first of these four.
+    let strided = analyze_run(
+        &path,
+        &AnalysisOptions {
+            forces: ForceOptions {
+                window: 2.0 * dt,
+                stride: 4,
+                ..o.forces
+            },
+            ..o
+        },
+    )
+    .unwrap();
+    let f2 = series(&strided, "f2");
+    let sampled: Vec<usize> = (0..8).filter(|&k| f2[k].is_some()).collect();
+    assert_eq!(sampled, [1, 5]);
 }
 
 /// The step's own forces are the force window W = Δt: on a real recording (the committed

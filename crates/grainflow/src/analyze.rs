@@ -37,7 +37,8 @@ pub struct AnalyzeArgs {
     /// Bin width of C(ℓ), in σ.
     #[arg(long, default_value_t = ForceOptions::default().corr_bin)]
     pub corr_bin: f64,
-    /// Compute C(ℓ) every N steps (O(N²) per sampled step).
+    /// Compute C(ℓ) every N steps (O(N²) per sampled step); with --force-window, for every
+    /// window that ends at least N steps after the last sampled one.
     #[arg(long, default_value_t = ForceOptions::default().stride)]
     pub force_corr_stride: u64,
     /// C(ℓ) of forces averaged over windows of this strain (time units without shear) instead

@@ -440,8 +440,9 @@ pub struct ForceCorrelation {
     /// With a force window (`--force-window` > 0): impulses Σ P n̂ per grain and whether
     /// the grain carried one in the current window, and the windows' clock.
     window: Window,
-    /// Windows completed so far (every `force_corr_stride`-th is sampled).
-    sampled_windows: u64,
+    /// Steps since the end of the last sampled window (None before the first): a window is
+    /// sampled when it ends at least `force_corr_stride` steps after the last sampled one.
+    steps_since_sample: Option<u64>,
 }
 
 /// The running window of [`ForceCorrelation`] (see `AnalysisOptions::force_window`).
@@ -555,7 +556,11 @@ impl ForceCorrelation {
     /// at the step where the window spans `force_window` strain (time without shear) it yields
     /// the window-mean forces F̄ = Σ P n̂ / T (T the window's duration; force-bearing = any
     /// impulse in the window), and a new window starts. Windows follow each other without
-    /// gaps from the first analysed step; every `force_corr_stride`-th one is sampled.
+    /// gaps from the first analysed step. C(ℓ) is sampled about every `force_corr_stride`
+    /// steps, as without a window: the first window, then each one that ends at least that many
+    /// steps after the last sampled one (every window when windows are that long; windows of one
+    /// step are sampled at the steps a per-step run samples). Counting windows instead starved
+    /// long windows of samples (W = 0.03 at Δt·γ̇ = 10⁻³: 33 of 333 windows over 10 strain).
     fn windows(&mut self, batch: &Batch, ctx: &RunContext) -> Vec<(usize, Option<Forces>)> {
         let n = ctx.n;
         let stride = ctx.opts.forces.stride;
@@ -573,12 +578,14 @@ impl ForceCorrelation {
             }
             // Impulses: add_forces with Δt = 1.
             add_forces(&sd, 1.0, &mut w.jx, &mut w.jy, &mut w.bears);
+            if let Some(s) = &mut self.steps_since_sample {
+                *s += 1;
+            }
             let Some(t) = w.clock.tick(sd.dt) else {
                 continue;
             };
-            let index = self.sampled_windows;
-            self.sampled_windows += 1;
-            if index.is_multiple_of(stride) {
+            if self.steps_since_sample.is_none_or(|s| s >= stride) {
+                self.steps_since_sample = Some(0);
                 out.push((
                     k,
                     Some((
@@ -612,8 +619,9 @@ impl ForceCorrelation {
 pub struct ForceOptions {
     /// Bin width of C(ℓ), in σ.
     pub corr_bin: f64,
-    /// Compute C(ℓ) every this many steps (it costs O(N²) per step), or every this many force
-    /// windows when `window` > 0.
+    /// Compute C(ℓ) every this many steps (it costs O(N²) per step); with `window` > 0, for
+    /// the windows that end at least this many steps after the last sampled one (every window
+    /// when windows are that long).
     pub stride: u64,
     /// C(ℓ) of the forces averaged over consecutive windows of this strain (time units
     /// without shear), F̄ = Σ P n̂ / T, instead of the step's own forces P n̂/Δt (0, the
