@@ -1336,7 +1336,7 @@ fn force_window_averages_the_impulses_over_its_duration() {
         &AnalysisOptions {
             forces: ForceOptions {
                 window: 2.0 * dt,
-                ..o.forces.clone()
+                ..o.forces
             },
             ..o.clone()
         },
@@ -1392,7 +1392,7 @@ fn a_force_window_of_one_step_is_the_per_step_force() {
         &AnalysisOptions {
             forces: ForceOptions {
                 window: dt * per_step.scene.shear_rate,
-                ..o.forces.clone()
+                ..o.forces
             },
             ..o.clone()
         },
