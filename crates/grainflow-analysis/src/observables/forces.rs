@@ -626,9 +626,9 @@ pub struct ForceOptions {
     /// C(ℓ) of the forces averaged over consecutive windows of this strain (time units
     /// without shear), F̄ = Σ P n̂ / T, instead of the step's own forces P n̂/Δt (0, the
     /// paper's). C(ℓ), ⟨ℓ⟩ and N_c are those of forces resolved over a time W: the step's
-    /// own forces are the window W = Δt (measured: their tail length at Δt equals that of
-    /// W = Δt windows of a 10× finer run, `docs/bench/nc.md`), which is why they move with Δt
-    /// in dense flow; at a fixed window they converge as Δt → 0.
+    /// own forces are the window W = Δt (measured: their tail length at Δt is within ≈ 13 %
+    /// of that of W = Δt windows of a finer run, `docs/bench/nc.md`), which is most of why
+    /// they move with Δt in dense flow; at a fixed window W ≥ 0.01 they converge as Δt → 0.
     pub window: f64,
     /// C(ℓ) is tabulated up to min(this, half the smaller box side), in σ. Beyond a few tens
     /// of σ it is noise, and the pairs it skips make large boxes cheaper (the cost is
