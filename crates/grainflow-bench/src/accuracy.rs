@@ -152,13 +152,9 @@ type Point = (&'static str, f64, f64, f64, u64);
 pub fn run(ctx: &Ctx, reuse: bool) -> Result<()> {
     let g = grid(ctx.quick);
     let tolerance = 1e-4;
-    let command = format!(
-        "grainflow bench accuracy{}",
-        if ctx.quick { " --quick" } else { "" }
-    );
     let header = report::header(
         "Accuracy against Δt·γ̇ across the paper's range",
-        &format!("{command} --jobs {}", ctx.jobs),
+        &ctx.command("accuracy"),
         ctx.quick,
     );
     let mut earlier: Vec<Run> = if reuse && ctx.out.join("accuracy.json").exists() {

@@ -175,13 +175,9 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     // Longest first, so that the workers finish together.
     points
         .sort_by(|a, b| ((warmup + strain(b.1)) / b.1).total_cmp(&((warmup + strain(a.1)) / a.1)));
-    let command = format!(
-        "grainflow bench convergence{}",
-        if ctx.quick { " --quick" } else { "" }
-    );
     let header = report::header(
         "Convergence of the observables in Δt·γ̇",
-        &format!("{command} --jobs {}", ctx.jobs),
+        &ctx.command("convergence"),
         ctx.quick,
     );
     let names = names();

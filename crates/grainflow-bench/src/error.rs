@@ -163,15 +163,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         };
         cost(b).total_cmp(&cost(a))
     });
-    let started = report::header(
-        "Speed against error",
-        &format!(
-            "grainflow bench error{} --jobs {}",
-            if ctx.quick { " --quick" } else { "" },
-            ctx.jobs
-        ),
-        ctx.quick,
-    );
+    let started = report::header("Speed against error", &ctx.command("error"), ctx.quick);
     let t0 = Instant::now();
     let runs = super::parallel_map(ctx.jobs, &points, |&(s, dt, tol)| {
         let o = run_point(n, &scenes[s], dt, tol)?;

@@ -99,6 +99,18 @@ pub(crate) struct Ctx {
     pub jobs: usize,
 }
 
+impl Ctx {
+    /// The command that regenerates the report `what` with these settings, for its header:
+    /// `grainflow bench what [--quick] --jobs N`.
+    pub fn command(&self, what: &str) -> String {
+        format!(
+            "grainflow bench {what}{} --jobs {}",
+            if self.quick { " --quick" } else { "" },
+            self.jobs
+        )
+    }
+}
+
 /// `f` over `items` on `jobs` threads (each thread takes the next item when it is done), the
 /// results in item order. The runs are independent, so they are bitwise those of a sequential
 /// loop.

@@ -506,26 +506,20 @@ fn combine_builds_the_cross_run_table_from_per_run_summaries() {
         s(&reference),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let joint = parquet(&joint.join("summary.parquet"));
-    let joint_nc: Vec<f64> = joint
-        .column("n_c")
-        .unwrap()
-        .f64()
-        .unwrap()
-        .into_no_null_iter()
-        .collect();
-    assert_eq!(joint_nc, nc);
+    let n_c = |table: &DataFrame| -> Vec<f64> {
+        table
+            .column("n_c")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .into_no_null_iter()
+            .collect()
+    };
+    assert_eq!(n_c(&parquet(&joint.join("summary.parquet"))), nc);
     // Two different scenes: two points of one run each, equal to the runs' values.
     let points = parquet(&out.join("points.parquet"));
     assert_eq!(points.height(), 2);
-    let point_nc: Vec<f64> = points
-        .column("n_c")
-        .unwrap()
-        .f64()
-        .unwrap()
-        .into_no_null_iter()
-        .collect();
-    assert_eq!(point_nc, nc);
+    assert_eq!(n_c(&points), nc);
     // ν ≈ 0.29 is far from the packing fractions of the paper's Fig. 5 inset: none drawn.
     assert!(!out.join("fig5_corr.png").exists());
     for fig in ["fig3_ratios.png", "fig4_pressures.png", "fig5_nc.png"] {
