@@ -10,9 +10,11 @@ seeds: [1, 2]
 dt: 1.0e-3                    # Δt·γ̇ where no rule below applies (ν < 0.75: 2 % at 1e-3)
 # The Δt·γ̇ at which T, p^s, s^s and the episode ω, p^bc, s^bc are not shown beyond 2 % of their
 # Δt → 0 limit (docs/bench/accuracy.md, N = 400, measured at ν = 0.7, 0.8, 0.82 and e = 0, 0.5,
-# 0.9; the other ν and e take the rule of the nearest measured scene, e = 0.3 … 0.8 that of 0.5).
-# ν = 0.8, e = 0.5 is not reached at 3e-5 (ω +6 % from 1e-5): those points stay at 3e-5 with
-# that error stated.
+# 0.9; the other ν and e take the rule of the nearest measured scene, e = 0.3 … 0.8 that of 0.5,
+# and ν = 0.75, 0.78 that of 0.8, the stricter). ν = 0.8, e = 0.5 is not reached at 3e-5 (ω +6 %
+# from 1e-5): those points stay at 3e-5 with that error stated. ν = 0.7, e = 0.9 reads 1e-4 in
+# the table from one likely chance cell at 3e-4 (docs/performance.md); 1e-3 is within its errors
+# and is used.
 dt_rules:
   - {min_packing_fraction: 0.75, restitutions: [0.3, 0.5, 0.7, 0.8], dt: 3.0e-5}
   - {min_packing_fraction: 0.81, restitutions: [0.92], dt: 3.0e-5}
