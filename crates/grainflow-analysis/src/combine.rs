@@ -227,7 +227,7 @@ pub fn point_means(df: &DataFrame) -> Result<DataFrame> {
                 g.1.iter()
                     .filter_map(|&r| v[r].filter(|x| x.is_finite()).map(|x| (x, e[r])))
                     .collect();
-            let (m, err) = seed_mean(&vals);
+            let (m, err) = replica_mean(&vals);
             mean.push(m);
             error.push(err);
         }
@@ -237,9 +237,11 @@ pub fn point_means(df: &DataFrame) -> Result<DataFrame> {
     DataFrame::new(groups.len(), columns).map_err(AnalysisError::polars("building the point table"))
 }
 
-/// Mean and error of replicas (see [`point_means`]); (None, None) without a value. The error
-/// is None when a single run has none.
-fn seed_mean(vals: &[(f64, Option<f64>)]) -> (Option<f64>, Option<f64>) {
+/// Mean and error of replicas (value, own error) of one point: the larger of their standard
+/// deviation / √k and their own errors combined, √(Σ err²/k) / √k (see [`point_means`]);
+/// (None, None) without a value. The error is None when a single run has none. The rule of the
+/// point tables, and of `grainflow bench accuracy`.
+pub fn replica_mean(vals: &[(f64, Option<f64>)]) -> (Option<f64>, Option<f64>) {
     let k = vals.len();
     if k == 0 {
         return (None, None);
@@ -272,19 +274,7 @@ pub fn corr_curves(summaries: &[PathBuf]) -> Result<Vec<CorrCurve>> {
             if !table.exists() {
                 continue;
             }
-            let fc = read_parquet(&table)?;
-            let (ell, c) = (f64_column(&fc, "ell")?, f64_column(&fc, "c")?);
-            let (ell, c): (Vec<f64>, Vec<f64>) = ell
-                .into_iter()
-                .zip(c)
-                .filter_map(|(l, c)| Some((l?, c?)))
-                .unzip();
-            out.push(CorrCurve {
-                packing_fraction: nu,
-                restitution: e,
-                ell,
-                c,
-            });
+            out.push(CorrCurve::of_table(nu, e, &read_parquet(&table)?)?);
         }
     }
     Ok(out)

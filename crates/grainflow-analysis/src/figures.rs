@@ -646,15 +646,14 @@ pub fn cross_run_figures(report: &AnalysisReport, dir: &Path) -> Result<Vec<Path
         .runs
         .iter()
         .filter_map(|r| {
-            let (ell, c) = xy(r.table("force_corr")?, "ell", "c").into_iter().unzip();
-            Some(CorrCurve {
-                packing_fraction: r.scene.packing_fraction,
-                restitution: r.scene.restitution,
-                ell,
-                c,
-            })
+            let table = r.table("force_corr")?;
+            Some(CorrCurve::of_table(
+                r.scene.packing_fraction,
+                r.scene.restitution,
+                table,
+            ))
         })
-        .collect();
+        .collect::<Result<_>>()?;
     out.extend(fig5_corr(&curves, dir)?);
     Ok(out)
 }
@@ -670,6 +669,28 @@ pub struct CorrCurve {
     pub ell: Vec<f64>,
     /// C(ℓ), normalised by ⟨|F|²⟩ (docs/observables.md).
     pub c: Vec<f64>,
+}
+
+impl CorrCurve {
+    /// The curve of a run's `force_corr` table (columns `ell`, `c`; bins without a value left
+    /// out), for a run at (ν, e); an error naming a missing column.
+    pub fn of_table(packing_fraction: f64, restitution: f64, table: &DataFrame) -> Result<Self> {
+        let (ell, c) = (
+            crate::report::f64_column(table, "ell")?,
+            crate::report::f64_column(table, "c")?,
+        );
+        let (ell, c) = ell
+            .into_iter()
+            .zip(c)
+            .filter_map(|(l, c)| Some((l?, c?)))
+            .unzip();
+        Ok(CorrCurve {
+            packing_fraction,
+            restitution,
+            ell,
+            c,
+        })
+    }
 }
 
 /// The packing fractions of the inset of the paper's Fig. 5 (|C(ℓ)| at e = 0).

@@ -29,7 +29,9 @@ use serde::{Deserialize, Serialize};
 
 use super::Ctx;
 use super::plot::{self, Series};
-use super::recorded::{Val, simulate_and_analyse, value_note};
+use grainflow_analysis::combine::replica_mean;
+
+use super::recorded::{self, Val, simulate_and_analyse, value_note};
 use super::report::{self, Spec, Table, sig};
 
 /// The accuracy target of issue 11 (relative deviation from the Δt → 0 limit).
@@ -328,49 +330,33 @@ struct SeedMean {
     seeds: usize,
 }
 
-/// The seed mean of `name` over `runs` (the finished runs of one scene and Δt); None when no
+/// The seed mean of `name` over `runs` (the finished runs of one scene and Δt), by the
+/// replica rule of the point tables (`grainflow_analysis::combine::replica_mean`); None when no
 /// run has a value.
 fn seed_mean(runs: &[&Run], name: &str) -> Option<SeedMean> {
-    let vals: Vec<Val> = runs
+    let vals: Vec<(f64, Option<f64>)> = runs
         .iter()
         .filter(|r| r.failure.is_none())
         .filter_map(|r| r.values.get(name).copied())
-        .filter(|v| v.value.is_some())
+        .filter_map(|v| Some((v.value?, v.error)))
         .collect();
-    let k = vals.len();
-    if k == 0 {
-        return None;
-    }
-    let xs: Vec<f64> = vals.iter().filter_map(|v| v.value).collect();
-    let mean = xs.iter().sum::<f64>() / k as f64;
-    let spread = if k > 1 {
-        (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (k - 1) as f64).sqrt()
-    } else {
-        0.0
-    };
-    let own = (vals
-        .iter()
-        .map(|v| v.error.unwrap_or(0.0).powi(2))
-        .sum::<f64>()
-        / k as f64)
-        .sqrt();
+    let (mean, error) = replica_mean(&vals);
     Some(SeedMean {
-        mean,
-        error: spread.max(own) / (k as f64).sqrt(),
-        seeds: k,
+        mean: mean?,
+        // One run without an error bar: no error to add.
+        error: error.unwrap_or(0.0),
+        seeds: vals.len(),
     })
 }
 
-/// Relative deviation of `x` from `reference` and its uncertainty.
+/// Relative deviation of `x` from `reference` and its uncertainty ([`recorded::deviation`]).
 fn deviation(x: SeedMean, reference: SeedMean) -> Option<(f64, f64)> {
-    if reference.mean == 0.0 {
-        return None;
-    }
-    let r = reference.mean.abs();
-    Some((
-        (x.mean - reference.mean) / r,
-        x.error.hypot(reference.error) / r,
-    ))
+    let val = |m: SeedMean| Val {
+        value: Some(m.mean),
+        error: Some(m.error),
+    };
+    let (rel, unc) = recorded::deviation(val(x), val(reference))?;
+    Some((rel, unc.unwrap_or(0.0)))
 }
 
 /// How a deviation stands against the target.
@@ -417,12 +403,22 @@ fn scenes(study: &Study) -> Vec<(f64, f64)> {
     v
 }
 
-/// The Δt of the study, largest first.
-fn dts(study: &Study) -> Vec<f64> {
-    let mut v: Vec<f64> = study.runs.iter().map(|r| r.dt).collect();
+/// The Δt of the runs `keep` selects, largest first.
+fn dts_of(study: &Study, keep: impl Fn(&Run) -> bool) -> Vec<f64> {
+    let mut v: Vec<f64> = study
+        .runs
+        .iter()
+        .filter(|r| keep(r))
+        .map(|r| r.dt)
+        .collect();
     v.sort_by(|a, b| b.total_cmp(a));
     v.dedup();
     v
+}
+
+/// The Δt of the study, largest first.
+fn dts(study: &Study) -> Vec<f64> {
+    dts_of(study, |_| true)
 }
 
 /// The laws of the study, the default first.
@@ -443,15 +439,7 @@ fn runs_of<'a>(study: &'a Study, law: &str, nu: f64, e: f64, dt: f64) -> Vec<&'a
 
 /// The Δt of `law` with runs of the scene (ν, e), largest first.
 fn scene_dts(study: &Study, law: &str, nu: f64, e: f64) -> Vec<f64> {
-    let mut v: Vec<f64> = study
-        .runs
-        .iter()
-        .filter(|r| r.law == law && r.nu == nu && r.e == e)
-        .map(|r| r.dt)
-        .collect();
-    v.sort_by(|a, b| b.total_cmp(a));
-    v.dedup();
-    v
+    dts_of(study, |r| r.law == law && r.nu == nu && r.e == e)
 }
 
 /// The reference Δt of a scene: the smallest Δt of the default law.
@@ -470,15 +458,7 @@ fn compared_dts(study: &Study, law: &str, nu: f64, e: f64) -> Vec<f64> {
 
 /// The Δt columns of `law` in the tables: every Δt it has in the study, largest first.
 fn law_dts(study: &Study, law: &str) -> Vec<f64> {
-    let mut v: Vec<f64> = study
-        .runs
-        .iter()
-        .filter(|r| r.law == law)
-        .map(|r| r.dt)
-        .collect();
-    v.sort_by(|a, b| b.total_cmp(a));
-    v.dedup();
-    v
+    dts_of(study, |r| r.law == law)
 }
 
 /// Deviation of `name` of `law` at `dt` from the scene's reference (the default law at its
