@@ -257,6 +257,7 @@ const NO_GRAINS: &proto::Grains = &proto::Grains {
     y: Vec::new(),
     vx: Vec::new(),
     vy: Vec::new(),
+    derived_positions: None,
 };
 const NO_CONTACTS: &proto::Contacts = &proto::Contacts {
     i: Vec::new(),
@@ -268,6 +269,7 @@ const NO_CONTACTS: &proto::Contacts = &proto::Contacts {
     normal_velocity_pre: Vec::new(),
     image_x: Vec::new(),
     image_y: Vec::new(),
+    derived_geometry: false,
 };
 
 fn col<T>(name: &str, v: Vec<T::Native>) -> Column
@@ -318,7 +320,14 @@ impl Batch {
             // Δt_n with the header's dt filled in for fixed-step runs: `self.dt`.
             dt: _,
         } = &self.steps[k];
-        let proto::Grains { x, y, vx, vy } = grains.as_ref().unwrap_or(NO_GRAINS);
+        let proto::Grains {
+            x,
+            y,
+            vx,
+            vy,
+            // The reader restores compact steps: never set here.
+            derived_positions: _,
+        } = grains.as_ref().unwrap_or(NO_GRAINS);
         let proto::Contacts {
             i,
             j,
@@ -329,6 +338,7 @@ impl Batch {
             normal_velocity_pre,
             image_x,
             image_y,
+            derived_geometry: _,
         } = contacts.as_ref().unwrap_or(NO_CONTACTS);
         let (c0, c1) = (self.contact_off[k], self.contact_off[k + 1]);
         StepData {
@@ -502,13 +512,25 @@ impl Batch {
         // the schema is a compile error here until it is exported).
         let mut all = proto::Grains::default();
         for s in &self.steps {
-            let proto::Grains { x, y, vx, vy } = s.grains.as_ref().unwrap_or(NO_GRAINS);
+            let proto::Grains {
+                x,
+                y,
+                vx,
+                vy,
+                derived_positions: _,
+            } = s.grains.as_ref().unwrap_or(NO_GRAINS);
             all.x.extend_from_slice(x);
             all.y.extend_from_slice(y);
             all.vx.extend_from_slice(vx);
             all.vy.extend_from_slice(vy);
         }
-        let proto::Grains { x, y, vx, vy } = all;
+        let proto::Grains {
+            x,
+            y,
+            vx,
+            vy,
+            derived_positions: _,
+        } = all;
         let ids: Vec<u32> = (0..n as u32).collect();
         let mut g_id = Vec::with_capacity(rows);
         for _ in &self.steps {
@@ -553,6 +575,7 @@ impl Batch {
                 normal_velocity_pre,
                 image_x,
                 image_y,
+                derived_geometry: _,
             } = contacts(s);
             c_step.extend(std::iter::repeat_n(s.step, i.len()));
             all.i.extend_from_slice(i);
@@ -576,6 +599,7 @@ impl Batch {
             normal_velocity_pre,
             image_x,
             image_y,
+            derived_geometry: _,
         } = all;
         let was_prev = (0..self.len()).flat_map(|k| {
             let known = self.has_prev[k];

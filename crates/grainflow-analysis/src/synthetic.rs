@@ -145,13 +145,20 @@ pub fn step(
         normal_velocity_pre: contacts.iter().map(|c| c.normal_velocity_pre).collect(),
         image_x: contacts.iter().map(|c| c.image.0).collect(),
         image_y: contacts.iter().map(|c| c.image.1).collect(),
+        derived_geometry: false,
     };
     let mut st = proto::Step {
         step: n,
         time: t,
         strain: s.shear_rate * t,
         lees_edwards_offset: delta,
-        grains: Some(proto::Grains { x, y, vx, vy }),
+        grains: Some(proto::Grains {
+            x,
+            y,
+            vx,
+            vy,
+            derived_positions: None,
+        }),
         contacts: Some(c),
         solver: Some(proto::SolverStats {
             converged: true,

@@ -898,9 +898,11 @@ fn a_correlation_bin_too_fine_for_the_box_is_a_named_error() {
 #[test]
 fn other_schema_versions_are_refused_with_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("v2.mcap");
+    // Major 2 is the compact encoding (read); 3 is unknown. A release of 1 only refused 2 this
+    // way (the same test then wrote 2).
+    let path = dir.path().join("v3.mcap");
     let mut h = synthetic::header(vec![1.0; 2], 5.0, 5.0, 0.9, 1.0, 1e-3, 1, 0);
-    h.schema_major = 2;
+    h.schema_major = 3;
     let s = synthetic::step(
         &h,
         0,
@@ -913,7 +915,7 @@ fn other_schema_versions_are_refused_with_a_clear_error() {
     synthetic::write(&path, &h, [s], WriterOptions::default()).unwrap();
     let err = analyze_run(&path, &opts()).unwrap_err();
     assert!(matches!(err, AnalysisError::Format(_)), "{err}");
-    assert!(err.to_string().contains("2.0"), "{err}");
+    assert!(err.to_string().contains("3.0"), "{err}");
 }
 
 #[test]

@@ -12,7 +12,9 @@
 //!   by side (simulated, recorded, analysed from the recording);
 //! - `accuracy`: at which Δt·γ̇ each scene of the paper's range (ν × e) reaches 2 % in T,
 //!   p^s, s^s and the episode ω, p^bc, s^bc, with errors from independent seeds;
-//! - `all`: the six in turn.
+//! - `format`: full against compact recordings (bytes per step and per column, writer
+//!   overhead, analysis throughput, key-frame interval, bit-identity);
+//! - `all`: the seven in turn.
 //!
 //! A crate of its own so that the product CLI stays the product (the harness was three quarters
 //! of it), with a thin `grainflow bench` entry so that the one command the docs name keeps
@@ -32,6 +34,7 @@ macro_rules! errln {
 mod accuracy;
 mod convergence;
 mod error;
+mod format;
 mod kernel;
 mod plot;
 mod probe;
@@ -88,6 +91,9 @@ enum What {
     /// At which Δt·γ̇ each scene (ν ∈ {0.7, 0.8, 0.82} × e ∈ {0, 0.5, 0.9}) reaches 2 % in
     /// T, p^s, s^s and the episode ω, p^bc, s^bc, errors from independent seeds.
     Accuracy,
+    /// Full against compact recordings: bytes per step per column, writer overhead, analysis
+    /// throughput, key-frame interval, bit-identity (N = 1000 and 16 000, dense and dilute).
+    Format,
     /// Everything above, in turn.
     All,
 }
@@ -173,6 +179,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         } else {
             convergence::run(&ctx)?;
         }
+    }
+    if all || args.what == What::Format {
+        format::run(&ctx)?;
     }
     if all || args.what == What::Accuracy {
         if args.from_data {

@@ -57,6 +57,7 @@ fn steps() -> Vec<proto::Step> {
                     y: y.clone(),
                     vx,
                     vy,
+                    derived_positions: None,
                 }),
                 contacts: Some(proto::Contacts {
                     i: (0..C).map(|c| (c / 2) as u32).collect(),
@@ -68,6 +69,7 @@ fn steps() -> Vec<proto::Step> {
                     normal_velocity_pre: (0..C).map(|_| -(r.unit() * 0.2)).collect(),
                     image_x: vec![0; C],
                     image_y: (0..C).map(|c| i32::from(c % 40 == 0)).collect(),
+                    derived_geometry: false,
                 }),
                 solver: Some(proto::SolverStats {
                     sweeps: 40,
@@ -171,7 +173,7 @@ fn sweep(_: &mut Criterion) {
     for chunk in [1u64 << 20, 4 << 20, 16 << 20] {
         for level in [1, 3, 9] {
             let opts = WriterOptions {
-                chunk_size: chunk,
+                chunk_size: Some(chunk),
                 compression_level: level,
                 ..WriterOptions::default()
             };

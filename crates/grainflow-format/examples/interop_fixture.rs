@@ -70,7 +70,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = dir.join("interop.mcap");
     // Small chunks so the Python reader crosses chunk boundaries.
     let opts = WriterOptions {
-        chunk_size: 4096,
+        chunk_size: Some(4096),
         ..WriterOptions::default()
     };
     let mut w = RecordingWriter::create(&path, &header, opts)?;
@@ -88,6 +88,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 y: v(&mut s, n),
                 vx: v(&mut s, n),
                 vy: v(&mut s, n),
+                derived_positions: None,
             }),
             contacts: Some(proto::Contacts {
                 i: (0..c).map(|q| q as u32).collect(),
@@ -99,6 +100,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 normal_velocity_pre: v(&mut s, c),
                 image_x: (0..c).map(|q| (q % 3) as i32 - 1).collect(),
                 image_y: (0..c).map(|q| 1 - (q % 3) as i32).collect(),
+                derived_geometry: false,
             }),
             solver: Some(proto::SolverStats {
                 sweeps: k as u32 * 7,
@@ -134,7 +136,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             diagnostics,
             dt,
         } = &step;
-        let proto::Grains { x, y, vx, vy } = grains.as_ref().ok_or("grains")?;
+        let proto::Grains {
+            x,
+            y,
+            vx,
+            vy,
+            // A full recording (schema 1) has no compact markers: tests/interop/check_compact.py
+            // reads compact ones.
+            derived_positions: _,
+        } = grains.as_ref().ok_or("grains")?;
         let proto::Contacts {
             i,
             j,
@@ -145,6 +155,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             normal_velocity_pre,
             image_x,
             image_y,
+            derived_geometry: _,
         } = contacts.as_ref().ok_or("contacts")?;
         let proto::SolverStats {
             sweeps,

@@ -164,6 +164,7 @@ mod tests {
                 y: f(-1.5),
                 vx: f(f64::MIN_POSITIVE),
                 vy: f(1e300),
+                derived_positions: None,
             }),
             contacts: Some(proto::Contacts {
                 i: (0..k as u32).collect(),
@@ -175,6 +176,7 @@ mod tests {
                 normal_velocity_pre: g(-3.0),
                 image_x: (0..k as i32).map(|a| a % 3 - 1).collect(),
                 image_y: (0..k as i32).map(|a| -(a % 2)).collect(),
+                derived_geometry: false,
             }),
             solver: Some(proto::SolverStats {
                 sweeps: 12,

@@ -39,7 +39,7 @@ pub enum FormatError {
     },
     /// A recording written with a schema major version this build cannot read.
     #[error(
-        "{path}: recording uses schema {found}, this grainflow reads only major version {supported} \
+        "{path}: recording uses schema {found}, this grainflow reads major versions {supported} \
          (upgrade grainflow to read it)"
     )]
     UnsupportedVersion {
@@ -47,8 +47,8 @@ pub enum FormatError {
         path: PathBuf,
         /// The version found, e.g. `grainflow.v2` or `2.0`.
         found: String,
-        /// The major version this build supports.
-        supported: u32,
+        /// The major versions this build reads, e.g. `1 (full) and 2 (compact)`.
+        supported: &'static str,
     },
     /// A record or chunk that cannot be decoded.
     #[error("{path}: corrupt data at byte {offset}: {what}")]

@@ -61,15 +61,34 @@ impl LeesEdwardsBox {
     #[inline]
     pub fn min_image(&self, dx0: f64, dy0: f64, delta: f64) -> PairVector {
         let ky = nearest_image(dy0, self.ly);
+        let kx = nearest_image(dx0 + ky * delta, self.lx);
+        let (image_x, image_y) = (kx as i32, ky as i32);
+        let (dx, dy) = self.image_vector(dx0, dy0, delta, image_x, image_y);
+        PairVector {
+            dx,
+            dy,
+            image_x,
+            image_y,
+        }
+    }
+
+    /// r_j' − r_i for the raw difference (dx0, dy0) = r_j − r_i and j taken at the given image:
+    /// (dx0 + k_y δ + k_x L_x, dy0 + k_y L_y), in exactly this order of operations. With the
+    /// images of [`min_image`](Self::min_image) it is its vector bit for bit (it computes it
+    /// so), which lets a compact recording store a contact's images and derive its geometry.
+    #[inline]
+    pub fn image_vector(
+        &self,
+        dx0: f64,
+        dy0: f64,
+        delta: f64,
+        image_x: i32,
+        image_y: i32,
+    ) -> (f64, f64) {
+        let (kx, ky) = (f64::from(image_x), f64::from(image_y));
         let dy = dy0 + ky * self.ly;
         let dx1 = dx0 + ky * delta;
-        let kx = nearest_image(dx1, self.lx);
-        PairVector {
-            dx: dx1 + kx * self.lx,
-            dy,
-            image_x: kx as i32,
-            image_y: ky as i32,
-        }
+        (dx1 + kx * self.lx, dy)
     }
 
     /// Nearest image of (xj, yj) seen from (xi, yi) at offset `delta`

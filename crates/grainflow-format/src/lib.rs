@@ -18,6 +18,12 @@
 //! reader can decode the file from the file alone. The scene file is attached as
 //! [`SCENE_ATTACHMENT`].
 //!
+//! By default a recording is **compact** (schema major 2, [`compact`]): between key frames —
+//! the first step of every chunk — a step leaves out its positions and its contacts' normal,
+//! gap and pre-collision velocity, which the reader derives from the previous step with the
+//! simulator's own arithmetic ([`kinematics`]); every step the reader hands out is full, bit
+//! for bit the one the simulator wrote. `schema_major = 1` files store every column.
+//!
 //! Messages are grouped into zstd-compressed chunks ([`WriterOptions`]); a chunk is finished,
 //! and handed to the operating system, once it exceeds `chunk_size` bytes or holds
 //! `flush_every_steps` steps, so a killed writer loses at most the open chunk, and
@@ -29,6 +35,7 @@
 
 pub mod error;
 pub mod inspect;
+pub mod kinematics;
 pub mod lees_edwards;
 pub mod partial;
 pub mod reader;
@@ -37,6 +44,7 @@ pub mod view;
 pub mod writer;
 
 mod chunk;
+pub mod compact;
 mod decode;
 
 /// Generated protobuf types of package `grainflow.v1` (see `schemas/grainflow/v1/*.proto`
@@ -46,6 +54,7 @@ pub mod proto {
     include!(concat!(env!("OUT_DIR"), "/grainflow.v1.rs"));
 }
 
+pub use compact::{CompactStats, Encoding};
 pub use error::{FormatError, Result};
 pub use inspect::Inspection;
 pub use partial::{PartialFile, partial_path, write_atomically};
@@ -54,8 +63,13 @@ pub use verify::{DamagedChunk, DataCrc, Verification};
 pub use view::{ContactsView, GrainsView, StepView, bitwise_eq};
 pub use writer::{Flushed, Publish, PublishGate, RecordingWriter, WriterOptions};
 
-/// Major version of the schema this crate writes and the only one it reads.
+/// Major version of full recordings (every column of every step), and of the protobuf
+/// package (`grainflow.v1`) both encodings use.
 pub const SCHEMA_MAJOR: u32 = 1;
+/// Major version of compact recordings ([`compact`]): the same messages with the columns that
+/// follow from the previous step left out between key frames. A reader of major 1 only
+/// refuses such files instead of reading empty positions.
+pub const SCHEMA_MAJOR_COMPACT: u32 = 2;
 /// Highest minor version of the schema this crate writes (additions only). 1 added
 /// `Step.dt`, `ResolvedScene.stepping` and `SolverSettings.activation`. A writer puts the
 /// lowest minor version whose fields the file uses ([`SCHEMA_MINOR_BASE`] for a fixed-step run

@@ -13,6 +13,7 @@ use crate::chunk::{
     Catalog, ChannelKind, ChunkLoc, Cursor, DecodedChunk, MAX_RECORD, RECORD_PREFIX, decode_chunk,
     parse_chunk_head, parse_record_checked, read_at,
 };
+use crate::compact::{self, Encoding, Expander};
 use crate::error::{FormatError, Result};
 use crate::verify::DamagedChunk;
 use crate::{SCHEMA_MAJOR, proto};
@@ -115,7 +116,12 @@ pub struct Recording {
     skip_damaged: bool,
     /// Chunks skipped so far.
     skipped: std::sync::Mutex<Vec<DamagedChunk>>,
+    /// How the steps are stored.
+    encoding: Encoding,
 }
+
+/// The schema major versions this build reads, as error messages name them.
+const SUPPORTED_MAJORS: &str = "1 (full) and 2 (compact)";
 
 impl Recording {
     /// Opens a recording, reading its summary or, if it has none, scanning it.
@@ -150,6 +156,7 @@ impl Recording {
             data_end: None,
             skip_damaged: false,
             skipped: std::sync::Mutex::new(Vec::new()),
+            encoding: Encoding::Full,
         };
         if !rec.read_summary()? {
             rec.scan()?;
@@ -390,13 +397,14 @@ impl Recording {
                 },
             });
         };
-        if header.schema_major != SCHEMA_MAJOR {
+        let Some(encoding) = Encoding::of_schema_major(header.schema_major) else {
             return Err(FormatError::UnsupportedVersion {
                 path: self.path.clone(),
                 found: format!("{}.{}", header.schema_major, header.schema_minor),
-                supported: SCHEMA_MAJOR,
+                supported: SUPPORTED_MAJORS,
             });
-        }
+        };
+        self.encoding = encoding;
         self.header = header;
         Ok(())
     }
@@ -409,7 +417,7 @@ impl Recording {
                     return Err(FormatError::UnsupportedVersion {
                         path: self.path.clone(),
                         found: format!("grainflow.v{major}"),
-                        supported: SCHEMA_MAJOR,
+                        supported: SUPPORTED_MAJORS,
                     });
                 }
             }
@@ -501,15 +509,29 @@ impl Recording {
             .collect()
     }
 
+    /// Decodes the steps of `range` in one chunk; a compact chunk is decoded from its key
+    /// frame and its derived columns restored ([`crate::compact`]).
     pub(crate) fn decode(&self, loc: &ChunkLoc, range: StepRange) -> Result<DecodedChunk> {
-        decode_chunk(
-            &self.file,
-            &self.path,
-            loc,
-            &self.catalog,
-            range.start,
-            range.end,
-        )
+        let compact = self.encoding == Encoding::Compact;
+        let start = if compact { 0 } else { range.start };
+        let mut decoded =
+            decode_chunk(&self.file, &self.path, loc, &self.catalog, start, range.end)?;
+        if compact {
+            let scene = self.header.scene.clone().unwrap_or_default();
+            let mut expander = Expander::new(&scene);
+            for s in &mut decoded.steps {
+                expander
+                    .expand(s)
+                    .map_err(|what| compact::corrupt(&self.path, loc.offset, what))?;
+            }
+            decoded.steps.retain(|s| s.step >= range.start);
+        }
+        Ok(decoded)
+    }
+
+    /// How the file stores its steps (from the header's schema major version).
+    pub fn encoding(&self) -> Encoding {
+        self.encoding
     }
 
     /// Streams the steps of `range` in order, one chunk in memory at a time.

@@ -93,7 +93,15 @@ impl<'a> GrainsView<'a> {
     pub fn of(g: &'a proto::Grains) -> Self {
         // Destructured, as every site that lists a step's fields: a field added to the schema
         // is a compile error here until it is carried.
-        let proto::Grains { x, y, vx, vy } = g;
+        let proto::Grains {
+            x,
+            y,
+            vx,
+            vy,
+            // A view is of a full step: the reader derives a compact step's positions
+            // before handing it out, so this is `None` on every step a caller sees.
+            derived_positions: _,
+        } = g;
         Self { x, y, vx, vy }
     }
 }
@@ -133,6 +141,8 @@ impl<'a> ContactsView<'a> {
             normal_velocity_pre,
             image_x,
             image_y,
+            // As `GrainsView::of`: false on every step the reader hands out.
+            derived_geometry: _,
         } = c;
         Self {
             i,
@@ -147,7 +157,7 @@ impl<'a> ContactsView<'a> {
         }
     }
 
-    fn encoded_len(&self) -> usize {
+    fn encoded_len(&self, derived_geometry: bool) -> usize {
         let ContactsView {
             i,
             j,
@@ -159,18 +169,23 @@ impl<'a> ContactsView<'a> {
             image_x,
             image_y,
         } = *self;
+        let geometry = if derived_geometry {
+            encoding::bool::encoded_len(10, &true)
+        } else {
+            encoding::double::encoded_len_packed(3, nx)
+                + encoding::double::encoded_len_packed(4, ny)
+                + encoding::double::encoded_len_packed(5, gap)
+                + encoding::double::encoded_len_packed(7, normal_velocity_pre)
+        };
         encoding::uint32::encoded_len_packed(1, i)
             + encoding::uint32::encoded_len_packed(2, j)
-            + encoding::double::encoded_len_packed(3, nx)
-            + encoding::double::encoded_len_packed(4, ny)
-            + encoding::double::encoded_len_packed(5, gap)
             + encoding::double::encoded_len_packed(6, impulse)
-            + encoding::double::encoded_len_packed(7, normal_velocity_pre)
             + encoding::sint32::encoded_len_packed(8, image_x)
             + encoding::sint32::encoded_len_packed(9, image_y)
+            + geometry
     }
 
-    fn encode_raw(&self, buf: &mut Vec<u8>) {
+    fn encode_raw(&self, derived_geometry: bool, buf: &mut Vec<u8>) {
         let ContactsView {
             i,
             j,
@@ -182,34 +197,62 @@ impl<'a> ContactsView<'a> {
             image_x,
             image_y,
         } = *self;
+        // Field order as prost writes it (ascending tags), derived columns left out.
         encoding::uint32::encode_packed(1, i, buf);
         encoding::uint32::encode_packed(2, j, buf);
-        encoding::double::encode_packed(3, nx, buf);
-        encoding::double::encode_packed(4, ny, buf);
-        encoding::double::encode_packed(5, gap, buf);
+        if !derived_geometry {
+            encoding::double::encode_packed(3, nx, buf);
+            encoding::double::encode_packed(4, ny, buf);
+            encoding::double::encode_packed(5, gap, buf);
+        }
         encoding::double::encode_packed(6, impulse, buf);
-        encoding::double::encode_packed(7, normal_velocity_pre, buf);
+        if !derived_geometry {
+            encoding::double::encode_packed(7, normal_velocity_pre, buf);
+        }
         encoding::sint32::encode_packed(8, image_x, buf);
         encoding::sint32::encode_packed(9, image_y, buf);
+        if derived_geometry {
+            encoding::bool::encode(10, &true, buf);
+        }
     }
 }
 
 impl GrainsView<'_> {
-    fn encoded_len(&self) -> usize {
+    fn encoded_len(&self, derived: Option<&proto::DerivedPositions>) -> usize {
         let GrainsView { x, y, vx, vy } = *self;
-        encoding::double::encoded_len_packed(1, x)
-            + encoding::double::encoded_len_packed(2, y)
+        let positions = match derived {
+            Some(d) => encoding::message::encoded_len(5, d),
+            None => {
+                encoding::double::encoded_len_packed(1, x)
+                    + encoding::double::encoded_len_packed(2, y)
+            }
+        };
+        positions
             + encoding::double::encoded_len_packed(3, vx)
             + encoding::double::encoded_len_packed(4, vy)
     }
 
-    fn encode_raw(&self, buf: &mut Vec<u8>) {
+    fn encode_raw(&self, derived: Option<&proto::DerivedPositions>, buf: &mut Vec<u8>) {
         let GrainsView { x, y, vx, vy } = *self;
-        encoding::double::encode_packed(1, x, buf);
-        encoding::double::encode_packed(2, y, buf);
+        if derived.is_none() {
+            encoding::double::encode_packed(1, x, buf);
+            encoding::double::encode_packed(2, y, buf);
+        }
         encoding::double::encode_packed(3, vx, buf);
         encoding::double::encode_packed(4, vy, buf);
+        if let Some(d) = derived {
+            encoding::message::encode(5, d, buf);
+        }
     }
+}
+
+/// What a compact step leaves out for the reader to derive ([`StepView::encode_with`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Derived<'a> {
+    /// The positions are derived; these are the grains whose positions are stored instead.
+    pub positions: Option<&'a proto::DerivedPositions>,
+    /// The contact geometry (nx, ny, gap, normal_velocity_pre) is derived.
+    pub geometry: bool,
 }
 
 /// Writes a length-delimited sub-message header (key and length).
@@ -256,6 +299,13 @@ impl<'a> StepView<'a> {
     /// Appends the protobuf encoding of this step to `buf` (byte-identical to encoding the
     /// equivalent `proto::Step`). Checks the column lengths first.
     pub fn encode(&self, buf: &mut Vec<u8>) -> Result<()> {
+        self.encode_with(Derived::default(), buf)
+    }
+
+    /// [`encode`](Self::encode) leaving out what `derived` says the reader derives (a compact
+    /// step, schema 2): the positions, replaced by their stored exceptions, and the contact
+    /// geometry. The omitted columns must still be in the view (their lengths are checked).
+    pub(crate) fn encode_with(&self, derived: Derived<'_>, buf: &mut Vec<u8>) -> Result<()> {
         self.validate()?;
         let StepView {
             step,
@@ -268,8 +318,12 @@ impl<'a> StepView<'a> {
             diagnostics,
             dt,
         } = *self;
-        let grains_len = grains.encoded_len();
-        let contacts_len = contacts.encoded_len();
+        let Derived {
+            positions,
+            geometry,
+        } = derived;
+        let grains_len = grains.encoded_len(positions);
+        let contacts_len = contacts.encoded_len(geometry);
         buf.reserve(grains_len + contacts_len + 128);
         if step != 0 {
             encoding::uint64::encode(1, &step, buf);
@@ -280,9 +334,9 @@ impl<'a> StepView<'a> {
             }
         }
         sub_message(5, grains_len, buf);
-        grains.encode_raw(buf);
+        grains.encode_raw(positions, buf);
         sub_message(6, contacts_len, buf);
-        contacts.encode_raw(buf);
+        contacts.encode_raw(geometry, buf);
         encoding::message::encode(7, &solver, buf);
         encoding::message::encode(8, &diagnostics, buf);
         // Absent in fixed-step runs (0), so their bytes are those of schema 1.0.
@@ -290,6 +344,62 @@ impl<'a> StepView<'a> {
             encoding::double::encode(9, &dt, buf);
         }
         Ok(())
+    }
+
+    /// Copies the view into an owned message, reusing `dst`'s allocations (a sink handing
+    /// steps to another thread recycles its buffers this way).
+    pub fn copy_into(&self, dst: &mut proto::Step) {
+        let StepView {
+            step,
+            time,
+            strain,
+            lees_edwards_offset,
+            grains,
+            contacts,
+            solver,
+            diagnostics,
+            dt,
+        } = *self;
+        fn put<T: Copy>(dst: &mut Vec<T>, src: &[T]) {
+            dst.clear();
+            dst.extend_from_slice(src);
+        }
+        let g = dst.grains.get_or_insert_default();
+        let GrainsView { x, y, vx, vy } = grains;
+        put(&mut g.x, x);
+        put(&mut g.y, y);
+        put(&mut g.vx, vx);
+        put(&mut g.vy, vy);
+        g.derived_positions = None;
+        let c = dst.contacts.get_or_insert_default();
+        let ContactsView {
+            i,
+            j,
+            nx,
+            ny,
+            gap,
+            impulse,
+            normal_velocity_pre,
+            image_x,
+            image_y,
+        } = contacts;
+        put(&mut c.i, i);
+        put(&mut c.j, j);
+        put(&mut c.nx, nx);
+        put(&mut c.ny, ny);
+        put(&mut c.gap, gap);
+        put(&mut c.impulse, impulse);
+        put(&mut c.normal_velocity_pre, normal_velocity_pre);
+        put(&mut c.image_x, image_x);
+        put(&mut c.image_y, image_y);
+        c.derived_geometry = false;
+        dst.step = step;
+        dst.time = time;
+        dst.strain = strain;
+        dst.lees_edwards_offset = lees_edwards_offset;
+        dst.solver = Some(solver);
+        dst.diagnostics = Some(diagnostics);
+        dst.dt = dt;
     }
 
     /// Copies the view into an owned message.
@@ -306,6 +416,7 @@ impl<'a> StepView<'a> {
                 y: g.y.to_vec(),
                 vx: g.vx.to_vec(),
                 vy: g.vy.to_vec(),
+                derived_positions: None,
             }),
             contacts: Some(proto::Contacts {
                 i: c.i.to_vec(),
@@ -317,6 +428,7 @@ impl<'a> StepView<'a> {
                 normal_velocity_pre: c.normal_velocity_pre.to_vec(),
                 image_x: c.image_x.to_vec(),
                 image_y: c.image_y.to_vec(),
+                derived_geometry: false,
             }),
             solver: Some(self.solver),
             diagnostics: Some(self.diagnostics),
@@ -331,8 +443,23 @@ pub fn bitwise_eq(a: &proto::Step, b: &proto::Step) -> bool {
     fn f(a: &[f64], b: &[f64]) -> bool {
         a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
     }
+    // The compact-step markers, which views do not carry (a step the reader hands out has
+    // neither).
+    let derived = |s: &proto::Step| {
+        let positions = s
+            .grains
+            .as_ref()
+            .and_then(|g| g.derived_positions.as_ref())
+            .map(|proto::DerivedPositions { index, x, y }| {
+                let bits = |c: &[f64]| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                (index.clone(), bits(x), bits(y))
+            });
+        let geometry = s.contacts.as_ref().is_some_and(|c| c.derived_geometry);
+        (positions, geometry)
+    };
     let (p, q) = (fields(&StepView::of(a)), fields(&StepView::of(b)));
-    p.scalars == q.scalars
+    derived(a) == derived(b)
+        && p.scalars == q.scalars
         && p.floats.len() == q.floats.len()
         && p.floats.iter().zip(&q.floats).all(|(u, v)| f(u, v))
         && p.unsigned == q.unsigned
@@ -433,6 +560,7 @@ mod tests {
                 y: vec![3.0, 4.0],
                 vx: vec![0.1, 0.2],
                 vy: vec![0.3, 0.4],
+                derived_positions: None,
             }),
             contacts: Some(proto::Contacts {
                 i: vec![0],
@@ -444,6 +572,7 @@ mod tests {
                 normal_velocity_pre: vec![-0.7],
                 image_x: vec![1],
                 image_y: vec![-1],
+                derived_geometry: false,
             }),
             solver: Some(proto::SolverStats {
                 sweeps: 12,

@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 use mcap::records::MessageHeader;
 use prost::Message as _;
 
+use crate::compact::{CompactStats, Compactor, Encoding};
 use crate::error::{FormatError, Result};
 use crate::partial::PartialFile;
 use crate::view::StepView;
@@ -26,8 +27,10 @@ use crate::{
 #[derive(Debug, Clone, PartialEq)]
 pub struct WriterOptions {
     /// Target uncompressed size of one chunk in bytes; a chunk is finished (and handed to the
-    /// operating system) after the step that makes it exceed this.
-    pub chunk_size: u64,
+    /// operating system) after the step that makes it exceed this. `None`: the encoding's
+    /// default, [`default_chunk_size`] (a compact chunk opens with a key frame, so its chunks
+    /// are larger).
+    pub chunk_size: Option<u64>,
     /// zstd compression level (1 = fastest … 19 = smallest); 0 stores chunks uncompressed.
     pub compression_level: i32,
     /// zstd worker threads: 0 compresses on the calling thread, ≥ 1 in the background. The
@@ -35,6 +38,12 @@ pub struct WriterOptions {
     pub compression_threads: u32,
     /// Finish the current chunk after at most this many steps (crash-safety bound in steps).
     pub flush_every_steps: u64,
+    /// Compact recordings: also finish the chunk after this many steps, so that the next one
+    /// opens with a key frame. Fewer steps per chunk cost a key frame's bytes more often;
+    /// more make re-analysis slower, since a chunk's steps are derived one after the other and
+    /// chunks decode in parallel (measured in `docs/format.md`, "Compact recordings": 100
+    /// steps cost 3 % more bytes than 1000 at N = 1000, ν = 0.8, and analyse 1.3× faster).
+    pub key_frame_interval: u64,
     /// Also finish the current chunk when this much wall time passed since the last one
     /// (crash-safety bound in time). Off by default: it makes chunk boundaries, and so the file's
     /// bytes, depend on the machine's speed (the decoded content stays identical).
@@ -44,12 +53,26 @@ pub struct WriterOptions {
 impl Default for WriterOptions {
     fn default() -> Self {
         Self {
-            chunk_size: 4 << 20,
+            chunk_size: None,
             compression_level: 1,
             compression_threads: 1,
             flush_every_steps: 1000,
+            key_frame_interval: 100,
             flush_interval: None,
         }
+    }
+}
+
+/// The default chunk size (uncompressed bytes) of each encoding. Full: 4 MiB, a fraction of a
+/// second of simulation at any N (`docs/format.md`, "Chunks"). Compact: 32 MiB, because each
+/// chunk opens with a key frame that stores every column (about 3.4 compact steps' bytes at
+/// N = 16 000, ν = 0.8): with 4 MiB a chunk held 12 steps there and the file was 2.8× smaller
+/// than full, with 32 MiB 75 steps and 3.4× (`docs/bench/format.md`, "Key-frame interval").
+/// Below ≈ 1 300 grains the 1000-step bound closes compact chunks first.
+pub const fn default_chunk_size(encoding: Encoding) -> u64 {
+    match encoding {
+        Encoding::Full => 4 << 20,
+        Encoding::Compact => 32 << 20,
     }
 }
 
@@ -127,10 +150,14 @@ pub struct RecordingWriter<W: Write + Seek> {
     buf: Vec<u8>,
     opts: WriterOptions,
     steps_since_flush: u64,
+    /// The chunk size in force (the options' or the encoding's default).
+    chunk_size: u64,
     /// Uncompressed bytes of the open chunk's records, compared with `chunk_size`.
     chunk_bytes: u64,
     last_flush: Instant,
     file: Option<FileState>,
+    /// Compact recordings (schema 2): what each step leaves out.
+    compactor: Option<Compactor>,
 }
 
 /// Bytes of an MCAP message record besides its data: opcode (1), record length (8), channel id
@@ -254,7 +281,26 @@ impl<W: Write + Seek> RecordingWriter<W> {
                 data: header.scene_toml.as_bytes().into(),
             })
             .map_err(mcap_err)?;
+        let compactor = match Encoding::of_schema_major(header.schema_major) {
+            Some(Encoding::Full) => None,
+            Some(Encoding::Compact) => {
+                Some(Compactor::new(header.scene.as_ref().ok_or_else(|| {
+                    FormatError::InvalidStep {
+                        step: 0,
+                        what: "a compact recording needs the header's resolved scene".into(),
+                    }
+                })?))
+            }
+            // Files of another major version are only written by tests of the readers.
+            None => None,
+        };
+        let encoding = if compactor.is_some() {
+            Encoding::Compact
+        } else {
+            Encoding::Full
+        };
         Ok(Self {
+            chunk_size: opts.chunk_size.unwrap_or(default_chunk_size(encoding)),
             inner,
             path,
             step_channel,
@@ -265,6 +311,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             chunk_bytes: 0,
             last_flush: Instant::now(),
             file: None,
+            compactor,
         })
     }
 
@@ -275,21 +322,41 @@ impl<W: Write + Seek> RecordingWriter<W> {
         }
     }
 
-    /// Appends one step. The message's log_time is the step index.
+    /// Appends one step. The message's log_time is the step index. A compact recording
+    /// leaves out what follows from the previous step of the same chunk ([`crate::compact`]).
     pub fn write_step(&mut self, step: &StepView<'_>) -> Result<()> {
         let mut buf = std::mem::take(&mut self.buf);
         buf.clear();
-        let r = step
-            .encode(&mut buf)
-            .and_then(|()| self.write_encoded_step(step.step, &buf));
+        let encoded = match self.compactor.as_mut() {
+            Some(c) => c.encode(step, &mut buf),
+            None => step.encode(&mut buf),
+        };
+        let r = encoded.and_then(|()| self.write_message(step.step, &buf));
         self.buf = buf;
         r
     }
 
     /// Appends one step already encoded as a `grainflow.v1.Step` message (`StepView::encode`),
     /// with step index `step` as its log_time: lets a caller encode on one thread and write on
-    /// another, with the same bytes in the file as [`write_step`](Self::write_step).
+    /// another, with the same bytes in the file as [`write_step`](Self::write_step). Full
+    /// recordings only: a compact step depends on the chunk it lands in, which only the writer
+    /// knows.
     pub fn write_encoded_step(&mut self, step: u64, message: &[u8]) -> Result<()> {
+        if self.compactor.is_some() {
+            return Err(FormatError::InvalidStep {
+                step,
+                what: "a compact recording encodes its own steps (use write_step)".into(),
+            });
+        }
+        self.write_message(step, message)
+    }
+
+    /// What a compact recording left out and stored so far (`None` for a full recording).
+    pub fn compact_stats(&self) -> Option<CompactStats> {
+        self.compactor.as_ref().map(Compactor::stats)
+    }
+
+    fn write_message(&mut self, step: u64, message: &[u8]) -> Result<()> {
         let header = MessageHeader {
             channel_id: self.step_channel,
             sequence: self.sequence,
@@ -306,8 +373,15 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .opts
             .flush_interval
             .is_some_and(|t| self.last_flush.elapsed() >= t);
-        if self.steps_since_flush >= self.opts.flush_every_steps.max(1)
-            || self.chunk_bytes > self.opts.chunk_size
+        let steps_bound = match self.compactor {
+            Some(_) => self
+                .opts
+                .flush_every_steps
+                .min(self.opts.key_frame_interval),
+            None => self.opts.flush_every_steps,
+        };
+        if self.steps_since_flush >= steps_bound.max(1)
+            || self.chunk_bytes > self.chunk_size
             || due_by_time
         {
             self.flush()?;
@@ -331,6 +405,9 @@ impl<W: Write + Seek> RecordingWriter<W> {
     /// ([`Publish::FirstChunk`]).
     pub fn flush(&mut self) -> Result<()> {
         self.inner.flush().map_err(|e| self.mcap_err(e))?;
+        if let Some(c) = self.compactor.as_mut() {
+            c.chunk_boundary();
+        }
         self.steps_since_flush = 0;
         self.chunk_bytes = 0;
         let gap = self.last_flush.elapsed();

@@ -194,15 +194,18 @@ fn an_mcap_without_our_schemas_is_not_a_grainflow_recording() {
 #[test]
 fn a_newer_major_version_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("v2.mcap");
+    // 2 is the compact encoding, read since it exists; a reader of major 1 refused it with
+    // this error (this test wrote major 2 then).
+    let path = dir.path().join("v3.mcap");
     let mut h = header(1);
-    h.schema_major = 2;
+    h.schema_major = 3;
     h.schema_minor = 0;
     let w = RecordingWriter::create(&path, &h, WriterOptions::default()).unwrap();
     w.finish().unwrap();
     let e = open_err(&path);
     assert!(matches!(e, FormatError::UnsupportedVersion { .. }), "{e}");
-    assert!(e.to_string().contains("schema 2.0"), "{e}");
+    assert!(e.to_string().contains("schema 3.0"), "{e}");
+    assert!(e.to_string().contains("1 (full) and 2 (compact)"), "{e}");
 }
 
 #[test]

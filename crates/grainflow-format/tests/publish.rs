@@ -165,7 +165,7 @@ fn a_chunk_closed_by_size_is_readable_at_once() {
     let dest = dir.path().join("run.mcap");
     let s = steps(400);
     let o = WriterOptions {
-        chunk_size: 64 << 10,
+        chunk_size: Some(64 << 10),
         flush_every_steps: 1_000_000,
         ..WriterOptions::default()
     };

@@ -59,7 +59,7 @@ fn random_steps_round_trip_bit_for_bit() {
         .map(|k| step(&mut rng, k, 50, (k % 7) as usize * 13))
         .collect();
     let opts = WriterOptions {
-        chunk_size: 16 << 10,
+        chunk_size: Some(16 << 10),
         ..WriterOptions::default()
     };
     let path = write_file(&dir, &steps, opts);
@@ -140,7 +140,7 @@ fn step_ranges_select_through_the_index() {
         &dir,
         &steps,
         WriterOptions {
-            chunk_size: 8 << 10,
+            chunk_size: Some(8 << 10),
             ..WriterOptions::default()
         },
     );
@@ -174,7 +174,7 @@ fn same_input_gives_identical_bytes() {
     let write = |threads| {
         let opts = WriterOptions {
             compression_threads: threads,
-            chunk_size: 16 << 10,
+            chunk_size: Some(16 << 10),
             ..WriterOptions::default()
         };
         let mut w = RecordingWriter::new(Cursor::new(Vec::new()), &header(40), opts).unwrap();

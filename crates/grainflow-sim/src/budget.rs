@@ -14,6 +14,8 @@
 
 use std::path::Path;
 
+use grainflow_format::Encoding;
+
 use crate::scene::{ResolvedScene, Stepping};
 
 /// Estimated size of a run's recording.
@@ -128,6 +130,64 @@ fn zstd_window_log(level: i32) -> u32 {
     }
 }
 
+/// Bytes of a contact's derived columns (n̂, gap, u⁻: four doubles), left out of compact steps.
+const GEOMETRY_BYTES_PER_CONTACT: f64 = 32.0;
+/// Compressed / raw size of the velocities that changed since the previous message (their
+/// sign and exponent bytes repeat across grains).
+const CHANGED_VELOCITY_COMPRESSION: f64 = 0.8;
+/// Grains whose velocity changes in a step per active contact per grain, in
+/// 1 − exp(−k c): more than the 2 grains of each contact at the step's end because collisions
+/// between the recorded steps' contact lists touch others (fitted with the constant above on
+/// the example scenes' compact recordings, `docs/simulator.md`, "Disk space").
+const CHANGED_PER_CONTACT: f64 = 2.8;
+/// The least fraction of grains whose velocity changes in a step: the table's c is 0 below
+/// ν = 0.7, where gases still collide (the cooling gas at ν = 0.4 changes ≈ 2 % a step, the
+/// hard-disk equilibrium at ν = 0.5 less).
+const MIN_CHANGED_FRACTION: f64 = 0.01;
+
+/// Bytes per step of a compact recording (schema 2): the velocities an impulse changed (the
+/// others repeat one message back, which zstd finds), the stored contact columns (impulse,
+/// pair, images), and the key frame that opens each chunk (positions and contact geometry)
+/// shared by the chunk's steps.
+fn compact_bytes_per_step(scene: &ResolvedScene, n: f64, c: f64, level: i32) -> f64 {
+    let stored_contact =
+        (bytes_per_contact(scene.grain_count()) - GEOMETRY_BYTES_PER_CONTACT) * c * n;
+    let raw = FIXED_BYTES_PER_STEP + 16.0 * n + stored_contact;
+    let key_extra_raw = 16.0 * n + GEOMETRY_BYTES_PER_CONTACT * c * n;
+    let defaults = grainflow_format::WriterOptions::default();
+    let chunk_size =
+        scene
+            .record
+            .chunk_size
+            .unwrap_or(grainflow_format::writer::default_chunk_size(
+                Encoding::Compact,
+            )) as f64;
+    let flush = scene
+        .record
+        .flush_every_steps
+        .unwrap_or(defaults.flush_every_steps)
+        .min(
+            scene
+                .record
+                .key_frame_interval
+                .unwrap_or(defaults.key_frame_interval),
+        ) as f64;
+    let steps_per_chunk = (chunk_size / raw).ceil().clamp(1.0, flush.max(1.0));
+    if level <= 0 {
+        return raw + key_extra_raw / steps_per_chunk;
+    }
+    let in_window = raw < f64::from(1u32 << zstd_window_log(level));
+    let changed = if in_window {
+        (1.0 - (-CHANGED_PER_CONTACT * c).exp()).max(MIN_CHANGED_FRACTION)
+    } else {
+        1.0
+    };
+    FIXED_BYTES_PER_STEP
+        + 16.0 * n * changed * CHANGED_VELOCITY_COMPRESSION
+        + CONTACT_COMPRESSION * stored_contact
+        + (16.0 * n + CONTACT_COMPRESSION * GEOMETRY_BYTES_PER_CONTACT * c * n) / steps_per_chunk
+}
+
 /// Steps a recording of `scene` holds: `total_steps + 1` with fixed steps (the initial state
 /// included), `None` with adaptive steps (the count is known only at the end).
 pub fn recorded_steps(scene: &ResolvedScene) -> Option<u64> {
@@ -147,14 +207,19 @@ pub fn estimate(scene: &ResolvedScene) -> SizeEstimate {
         .record
         .compression_level
         .unwrap_or(grainflow_format::WriterOptions::default().compression_level);
-    let bytes_per_step = if level <= 0 {
-        raw
-    } else {
-        // Velocities repeat one message back unless an impulse changed them (2 grains per
-        // contact), and only if the previous message is within zstd's window.
-        let in_window = raw < f64::from(1u32 << zstd_window_log(level));
-        let changed = if in_window { (2.0 * c).min(1.0) } else { 1.0 };
-        FIXED_BYTES_PER_STEP + 16.0 * n + 16.0 * n * changed + CONTACT_COMPRESSION * contact_bytes
+    let bytes_per_step = match scene.record.encoding() {
+        Encoding::Full if level <= 0 => raw,
+        Encoding::Full => {
+            // Velocities repeat one message back unless an impulse changed them (2 grains per
+            // contact), and only if the previous message is within zstd's window.
+            let in_window = raw < f64::from(1u32 << zstd_window_log(level));
+            let changed = if in_window { (2.0 * c).min(1.0) } else { 1.0 };
+            FIXED_BYTES_PER_STEP
+                + 16.0 * n
+                + 16.0 * n * changed
+                + CONTACT_COMPRESSION * contact_bytes
+        }
+        Encoding::Compact => compact_bytes_per_step(scene, n, c, level),
     };
     let (steps, at_least) = match recorded_steps(scene) {
         Some(s) => (s, false),

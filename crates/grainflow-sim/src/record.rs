@@ -20,7 +20,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use grainflow_format::{
-    DamagedChunk, Flushed, FormatError, Publish, Recording, RecordingWriter, StepRange,
+    DamagedChunk, Encoding, Flushed, FormatError, Publish, Recording, RecordingWriter, StepRange,
     WriterOptions, proto,
 };
 
@@ -150,9 +150,12 @@ pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
 }
 
 /// The lowest schema minor version whose fields a recording of `scene` uses (1.0 files for
-/// fixed steps with overlap activation stay byte-identical to those written before 1.1).
+/// fixed steps with overlap activation stay byte-identical to those written before 1.1);
+/// 0 for compact recordings (schema 2.0 includes every field of 1.1).
 pub fn schema_minor(scene: &ResolvedScene) -> u32 {
-    if scene.stepping == Stepping::Fixed && scene.solver.activation == Activation::Overlap {
+    if scene.record.encoding() == Encoding::Compact
+        || (scene.stepping == Stepping::Fixed && scene.solver.activation == Activation::Overlap)
+    {
         grainflow_format::SCHEMA_MINOR_BASE
     } else {
         grainflow_format::SCHEMA_MINOR
@@ -162,7 +165,7 @@ pub fn schema_minor(scene: &ResolvedScene) -> u32 {
 /// The run header of a fresh recording of `scene` (`scene_toml` = the scene text as given).
 pub fn run_header(scene: &ResolvedScene, scene_toml: &str) -> proto::RunHeader {
     proto::RunHeader {
-        schema_major: grainflow_format::SCHEMA_MAJOR,
+        schema_major: scene.record.encoding().schema_major(),
         schema_minor: schema_minor(scene),
         software: grainflow_format::software_version(),
         scene_toml: scene_toml.to_string(),
@@ -181,9 +184,15 @@ pub fn writer_options(scene: &ResolvedScene) -> WriterOptions {
         compression_level,
         flush_every_steps,
         flush_interval_seconds,
+        // In the header (its schema major version), not in the writer's options.
+        encoding: _,
+        key_frame_interval,
     } = &scene.record;
+    if let Some(k) = *key_frame_interval {
+        o.key_frame_interval = k;
+    }
     if let Some(c) = *chunk_size {
-        o.chunk_size = c;
+        o.chunk_size = Some(c);
     }
     if let Some(l) = *compression_level {
         o.compression_level = l;
@@ -230,13 +239,14 @@ enum Closed<W> {
 
 /// A sink writing every step into a grainflow recording.
 ///
-/// Each step is encoded on the caller's thread (a copy into a protobuf buffer) and handed to a
-/// writer thread that does the MCAP framing, the zstd compression and the file I/O, so that
-/// recording overlaps simulation on a second core. The file holds exactly the bytes a direct
-/// [`RecordingWriter::write_step`] would write, in the same order.
+/// Each step is copied on the caller's thread (into recycled buffers) and handed to a writer
+/// thread that encodes it (deriving what a compact recording leaves out), does the MCAP
+/// framing, the zstd compression and the file I/O, so that recording overlaps simulation on a
+/// second core. The file holds exactly the bytes a direct [`RecordingWriter::write_step`]
+/// would write, in the same order.
 pub struct McapSink<W: Write + Seek + Send + 'static> {
-    tx: Option<SyncSender<(u64, Vec<u8>)>>,
-    spare: Receiver<Vec<u8>>,
+    tx: Option<SyncSender<proto::Step>>,
+    spare: Receiver<proto::Step>,
     writer: Option<JoinHandle<Result<Closed<W>, FormatError>>>,
     failed: Arc<AtomicBool>,
     flushed: Option<Arc<Flushed>>,
@@ -249,16 +259,16 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
     /// Starts the writer thread on an open writer.
     pub fn new(mut writer: RecordingWriter<W>) -> Result<Self, FormatError> {
         let path = writer.path().to_owned();
-        let (tx, rx) = sync_channel::<(u64, Vec<u8>)>(IN_FLIGHT);
-        let (back, spare) = sync_channel::<Vec<u8>>(IN_FLIGHT);
+        let (tx, rx) = sync_channel::<proto::Step>(IN_FLIGHT);
+        let (back, spare) = sync_channel::<proto::Step>(IN_FLIGHT);
         let failed = Arc::new(AtomicBool::new(false));
         let failed_thread = Arc::clone(&failed);
         let handle = std::thread::Builder::new()
             .name("grainflow-recorder".into())
             .spawn(move || {
-                for (step, buf) in rx {
-                    writer.write_encoded_step(step, &buf)?;
-                    let _ = back.try_send(buf);
+                for step in rx {
+                    writer.write_step(&StepView::of(&step))?;
+                    let _ = back.try_send(step);
                 }
                 if failed_thread.load(Ordering::Acquire) {
                     writer
@@ -323,13 +333,10 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
 impl<W: Write + Seek + Send + 'static> StepSink for McapSink<W> {
     type Error = FormatError;
     fn step(&mut self, s: &StepView<'_>) -> Result<ControlFlow<()>, FormatError> {
-        let mut buf = self.spare.try_recv().unwrap_or_default();
-        buf.clear();
-        s.encode(&mut buf)?;
-        let sent = self
-            .tx
-            .as_ref()
-            .is_some_and(|tx| tx.send((s.step, buf)).is_ok());
+        s.validate()?;
+        let mut owned = self.spare.try_recv().unwrap_or_default();
+        s.copy_into(&mut owned);
+        let sent = self.tx.as_ref().is_some_and(|tx| tx.send(owned).is_ok());
         if sent {
             Ok(ControlFlow::Continue(()))
         } else {

@@ -130,6 +130,20 @@ pub struct RecordScene {
     pub flush_every_steps: Option<u64>,
     /// Flush at least every this many wall-clock seconds.
     pub flush_interval_seconds: Option<f64>,
+    /// "compact" or "full" ([`field::ENCODING`]); resolved scenes always hold it.
+    pub encoding: Option<String>,
+    /// Compact recordings: a key frame (a new chunk) at least every this many steps.
+    pub key_frame_interval: Option<u64>,
+}
+
+impl RecordScene {
+    /// How the recording stores its steps (the format's default if unset).
+    pub fn encoding(&self) -> grainflow_format::Encoding {
+        grainflow_format::Encoding::ALL
+            .into_iter()
+            .find(|e| Some(e.name()) == self.encoding.as_deref())
+            .unwrap_or_default()
+    }
 }
 
 /// The grain size distribution.
@@ -758,8 +772,14 @@ fn resolve_record(r: &RecordScene) -> Result<RecordScene, SceneError> {
         compression_level,
         flush_every_steps,
         flush_interval_seconds,
+        encoding,
+        key_frame_interval,
     } = r;
     Ok(RecordScene {
+        key_frame_interval: key_frame_interval
+            .map(|k| field::KEY_FRAME_INTERVAL.check(k))
+            .transpose()?,
+        encoding: Some(field::ENCODING.resolve(encoding.as_deref())?.to_owned()),
         path: path.clone(),
         chunk_size: chunk_size.map(|c| field::CHUNK_SIZE.check(c)).transpose()?,
         compression_level: compression_level
@@ -1060,7 +1080,13 @@ mod tests {
         let fmt_default = |f: &str| docs_row(&docs, f)[1].to_owned();
         assert_eq!(
             fmt_default(field::CHUNK_SIZE.key),
-            format!("the format's ({} MiB)", w.chunk_size >> 20)
+            format!(
+                "the format's ({} MiB compact, {} MiB full)",
+                grainflow_format::writer::default_chunk_size(grainflow_format::Encoding::Compact)
+                    >> 20,
+                grainflow_format::writer::default_chunk_size(grainflow_format::Encoding::Full)
+                    >> 20
+            )
         );
         assert_eq!(
             fmt_default(field::COMPRESSION_LEVEL.key),
@@ -1069,6 +1095,10 @@ mod tests {
         assert_eq!(
             fmt_default(field::FLUSH_EVERY_STEPS.key),
             format!("the format's ({})", w.flush_every_steps)
+        );
+        assert_eq!(
+            fmt_default(field::KEY_FRAME_INTERVAL.key),
+            format!("the format's ({})", w.key_frame_interval)
         );
         assert!(w.flush_interval.is_none());
         assert_eq!(

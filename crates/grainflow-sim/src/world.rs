@@ -25,6 +25,8 @@
 //! contacts), t_n being n·dt with fixed stepping: everything else is rebuilt from it, so a
 //! recording is its own checkpoint.
 
+use grainflow_format::kinematics::{self, ContactGeometry};
+
 use crate::contact::ContactSet;
 use crate::lees_edwards::{CellList, LeesEdwardsBox};
 use crate::packing::{self, PackingError};
@@ -389,11 +391,10 @@ impl World {
         let g = self.bx.shear_rate;
         let (dt, t_mid, t_end) = match self.stepping {
             // Fixed: from the index, never accumulated (the bits of every older recording).
-            Stepping::Fixed => (
-                self.dt,
-                (step as f64 + 0.5) * self.dt,
-                (step + 1) as f64 * self.dt,
-            ),
+            Stepping::Fixed => {
+                let (t_mid, t_end) = kinematics::fixed_step_times(step, self.dt);
+                (self.dt, t_mid, t_end)
+            }
             Stepping::Adaptive { max_approach } => {
                 let v_max = 2.0 * v_fluct + g * self.dmax;
                 let mut h = self.dt;
@@ -425,8 +426,8 @@ impl World {
 
         // 1. Mid-step configuration.
         for k in 0..n {
-            self.xm[k] = self.x[k] + half * self.vx[k];
-            self.ym[k] = self.y[k] + half * self.vy[k];
+            self.xm[k] = kinematics::mid_step(self.x[k], half, self.vx[k]);
+            self.ym[k] = kinematics::mid_step(self.y[k], half, self.vy[k]);
         }
 
         // 2. Contact detection at q_m.
@@ -462,14 +463,13 @@ impl World {
         let e = self.restitution;
         for c in &self.candidates {
             let (i, j) = (c.i as usize, c.j as usize);
-            let r = (c.dx * c.dx + c.dy * c.dy).sqrt();
-            let (nx, ny) = if r > 0.0 {
-                (c.dx / r, c.dy / r)
-            } else {
-                (1.0, 0.0)
-            };
+            // The recording's contact geometry (compact recordings derive it with the same
+            // function from the recorded images).
+            let geometry = ContactGeometry::of(c.dx, c.dy, self.diameter[i], self.diameter[j]);
+            let ContactGeometry { nx, ny, gap } = geometry;
             let svx = f64::from(c.image_y) * u_image;
-            let u = (self.vx[j] + svx - self.vx[i]) * nx + (self.vy[j] - self.vy[i]) * ny;
+            let u =
+                geometry.normal_velocity((self.vx[i], self.vy[i]), (self.vx[j], self.vy[j]), svx);
             while k_prev < prev.len() && (prev.i[k_prev], prev.j[k_prev]) < (c.i, c.j) {
                 k_prev += 1;
             }
@@ -478,7 +478,6 @@ impl World {
             } else {
                 0.0
             };
-            let gap = r - 0.5 * (self.diameter[i] + self.diameter[j]);
             // Overlapping pairs (every pair of the overlap law): u⁺ ≥ −e min(u⁻, 0).
             // Predictive, g_m > 0: a pair whose free flight reaches contact within the step
             // collides, u⁺ ≥ −e u⁻ (the collision placed at the mid-step nearest to its
@@ -572,8 +571,8 @@ impl World {
         }
         // 5. Positions, then end-of-step overlaps of the active contacts, then wrap.
         for k in 0..n {
-            self.x[k] = self.xm[k] + half * self.vx[k];
-            self.y[k] = self.ym[k] + half * self.vy[k];
+            self.x[k] = kinematics::end_of_step(self.xm[k], half, self.vx[k]);
+            self.y[k] = kinematics::end_of_step(self.ym[k], half, self.vy[k]);
         }
         let act = &mut self.active;
         act.clear();

@@ -180,7 +180,12 @@ fn adaptive_kill_and_resume_equals_uninterrupted() {
     let full = dir.path().join("full.mcap");
     record_to_file(&scene, &text, &full, None).unwrap();
     let rec = Recording::open(&full).unwrap();
-    assert_eq!(rec.header().schema_minor, grainflow_format::SCHEMA_MINOR);
+    // Compact by default: major 2, whose minor 0 includes the adaptive fields of 1.1.
+    let h = rec.header();
+    assert_eq!(
+        (h.schema_major, h.schema_minor),
+        (grainflow_format::SCHEMA_MAJOR_COMPACT, 0)
+    );
     let st = rec.header().scene.clone().unwrap().stepping.unwrap();
     assert_eq!((st.max_approach, st.end_time), (0.005, 1.0));
     let reference: Vec<Vec<u8>> = rec

@@ -26,6 +26,7 @@ fn the_size_estimate_is_within_a_factor_1_5_of_the_file_on_the_example_scenes() 
     names.sort();
     let mut checked = 0;
     let mut worst: f64 = 1.0;
+    let mut failed = Vec::new();
     for path in names {
         let text = std::fs::read_to_string(&path).unwrap();
         let mut scene = Scene::from_toml(&text).unwrap();
@@ -63,15 +64,17 @@ fn the_size_estimate_is_within_a_factor_1_5_of_the_file_on_the_example_scenes() 
             real,
             est.contacts_per_grain,
         );
-        assert!(
-            (1.0 / FACTOR..=FACTOR).contains(&ratio),
-            "{}: estimate {:.0} B vs file {real:.0} B (ratio {ratio:.3})",
-            path.display(),
-            est.total_bytes()
-        );
+        if !(1.0 / FACTOR..=FACTOR).contains(&ratio) {
+            failed.push(format!(
+                "{}: estimate {:.0} B vs file {real:.0} B (ratio {ratio:.3})",
+                path.display(),
+                est.total_bytes()
+            ));
+        }
         worst = worst.max(ratio.max(1.0 / ratio));
         checked += 1;
     }
     assert!(checked >= 5, "only {checked} example scenes found");
     eprintln!("worst ratio {worst:.3}");
+    assert!(failed.is_empty(), "{}", failed.join("\n"));
 }

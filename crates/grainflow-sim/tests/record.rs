@@ -164,17 +164,24 @@ fn the_recorder_thread_writes_the_bytes_of_a_direct_write() {
 
 #[test]
 fn the_committed_sample_regenerates_byte_for_byte() {
-    // recordings/README.md: `grainflow simulate recordings/sample-nu080-e050.toml --out ...`
-    // is `record_to_file` on the file's text. A fixed-step run with the default (overlap)
-    // activation writes no field added after schema 1.0 (Step.dt = 0 is not encoded, the
-    // header's minor version stays 0), so every message of the committed file must come out
-    // byte-identical. The file as a whole also embeds the schema's descriptors, which change
-    // with any schema addition.
+    // recordings/README.md: the sample is a full (schema 1) recording written by an earlier
+    // grainflow, kept as the proof that older files stay readable. Its scene text run by
+    // `record_to_file` with `record.encoding = "full"` writes no field added after schema 1.0
+    // (Step.dt = 0 is not encoded, the header's minor version stays 0, the compact markers are
+    // absent), so every message of the committed file must come out byte-identical. The file
+    // as a whole differs only in the embedded schema descriptors (those of the schema it was
+    // written with). And the default, compact, recording of the same scene decodes to the
+    // committed file's steps bit for bit.
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let toml = std::fs::read_to_string(root.join("recordings/sample-nu080-e050.toml")).unwrap();
-    let committed = std::fs::read(root.join("recordings/sample-nu080-e050.mcap")).unwrap();
-    let scene = Scene::from_toml(&toml).unwrap().resolve().unwrap();
+    let committed_path = root.join("recordings/sample-nu080-e050.mcap");
+    let committed = std::fs::read(&committed_path).unwrap();
+    let mut scene = Scene::from_toml(&toml).unwrap().resolve().unwrap();
+    assert_eq!(scene.record.encoding(), grainflow_format::Encoding::Compact);
     let dir = tempfile::tempdir().unwrap();
+    let compact_path = dir.path().join("compact.mcap");
+    record_to_file(&scene, &toml, &compact_path, None).unwrap();
+    scene.record.encoding = Some("full".into());
     let path = dir.path().join("sample.mcap");
     record_to_file(&scene, &toml, &path, None).unwrap();
     let fresh = std::fs::read(&path).unwrap();
@@ -201,29 +208,24 @@ fn the_committed_sample_regenerates_byte_for_byte() {
     for (x, y) in a.iter().zip(&b) {
         assert!(x == y, "message {} at log time {} differs", x.0, x.1);
     }
-    let schema = |b: &[u8]| {
-        mcap::MessageStream::new(b)
-            .unwrap()
-            .next()
-            .unwrap()
-            .unwrap()
-            .channel
-            .schema
-            .as_ref()
-            .unwrap()
-            .data
-            .to_vec()
-    };
-    // The committed file was regenerated with the 1.1 schema (its messages unchanged since
-    // 1.0, as checked above), so the whole file must match too; if only this fails, the
-    // schema descriptors changed: regenerate the sample with the command in
-    // recordings/README.md.
+    let old = Recording::open(&committed_path).unwrap();
+    assert_eq!(old.encoding(), grainflow_format::Encoding::Full);
+    let compact = Recording::open(&compact_path).unwrap();
+    assert_eq!(compact.encoding(), grainflow_format::Encoding::Compact);
+    let steps =
+        |r: &Recording| -> Vec<_> { r.steps(StepRange::all()).map(|s| s.unwrap()).collect() };
+    let (old_steps, compact_steps) = (steps(&old), steps(&compact));
+    assert_eq!(old_steps.len(), 301);
+    assert_eq!(old_steps.len(), compact_steps.len());
+    for (o, c) in old_steps.iter().zip(&compact_steps) {
+        assert!(
+            grainflow_format::bitwise_eq(o, c),
+            "step {} differs",
+            o.step
+        );
+    }
     assert!(
-        schema(&fresh) == schema(&committed),
-        "the embedded schema changed: regenerate the sample"
-    );
-    assert!(
-        fresh == committed,
-        "the files differ outside the messages and schema"
+        compact.file_bytes() * 3 < old.file_bytes(),
+        "compact is ≥ 3× smaller"
     );
 }

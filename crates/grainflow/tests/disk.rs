@@ -62,7 +62,7 @@ fn a_recording_that_cannot_fit_is_refused_up_front_and_a_full_disk_keeps_the_old
             return;
         }
     };
-    // The default scene: 3001 steps of 500 grains, ~60 MB.
+    // The default scene: 3001 steps of 500 grains, ~17 MB compact (~60 MB full).
     let rec = fs.dir.join("big.mcap");
     let out = grainflow(&["simulate", "--out", rec.to_str().unwrap(), "--quiet"]);
     assert!(!out.status.success(), "{out:?}");
@@ -73,8 +73,9 @@ fn a_recording_that_cannot_fit_is_refused_up_front_and_a_full_disk_keeps_the_old
     );
     assert!(entries(&fs.dir).is_empty(), "{:?}", entries(&fs.dir));
 
-    // --force over an existing recording: the disk fills during the first chunk; the old file
-    // stays byte-identical and no temporary file is left behind.
+    // --force over an existing recording: the disk fills during the first chunk (2000 grains:
+    // a compact chunk of 100 steps is ≈ 2 MB, more than the 1 MiB disk); the old file stays
+    // byte-identical and no temporary file is left behind.
     let keep = fs.dir.join("keep.mcap");
     std::fs::write(&keep, b"an earlier recording").unwrap();
     let out = grainflow(&[
@@ -84,6 +85,8 @@ fn a_recording_that_cannot_fit_is_refused_up_front_and_a_full_disk_keeps_the_old
         "--quiet",
         "--overwrite",
         "--force",
+        "--set",
+        "grains.count=2000",
     ]);
     assert!(!out.status.success(), "{out:?}");
     let err = String::from_utf8_lossy(&out.stderr);

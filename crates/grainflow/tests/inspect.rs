@@ -91,7 +91,9 @@ fn inspect_flags_a_truncated_recording() {
     let path = write_recording(dir.path(), 101);
     let bytes = std::fs::read(&path).unwrap();
     let cut = dir.path().join("cut.mcap");
-    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    // Inside the chunks (the summary at the end repeats the schemas and indexes, so the middle
+    // of the file can already lie past the last chunk).
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 5]).unwrap();
     let out = grainflow(&["inspect", cut.to_str().unwrap()]);
     assert!(
         out.status.success(),

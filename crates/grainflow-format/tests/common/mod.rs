@@ -78,6 +78,7 @@ pub fn step(rng: &mut Rng, index: u64, n: usize, c: usize) -> proto::Step {
             y: rng.vec(n),
             vx: rng.vec(n),
             vy: rng.vec(n),
+            derived_positions: None,
         }),
         contacts: Some(proto::Contacts {
             i: (0..c).map(|_| rng.next_u64() as u32).collect(),
@@ -89,6 +90,7 @@ pub fn step(rng: &mut Rng, index: u64, n: usize, c: usize) -> proto::Step {
             normal_velocity_pre: rng.vec(c),
             image_x: (0..c).map(|_| (rng.next_u64() % 3) as i32 - 1).collect(),
             image_y: (0..c).map(|_| rng.next_u64() as i32).collect(),
+            derived_geometry: false,
         }),
         solver: Some(proto::SolverStats {
             sweeps: rng.next_u64() as u32,

@@ -366,6 +366,15 @@ pub const ACTIVATION: Choice = Choice {
     default: "overlap",
     values: &["overlap", "predictive"],
 };
+/// `record.encoding`: "compact" (schema 2, derived columns left out) or "full" (schema 1).
+pub const ENCODING: Choice = Choice {
+    key: "record.encoding",
+    default: grainflow_format::Encoding::DEFAULT.name(),
+    values: &[
+        grainflow_format::Encoding::ALL[0].name(),
+        grainflow_format::Encoding::ALL[1].name(),
+    ],
+};
 /// `record.chunk_size` in bytes (default: the format's).
 pub const CHUNK_SIZE: Integer = Integer {
     key: "record.chunk_size",
@@ -384,6 +393,13 @@ pub const COMPRESSION_LEVEL: Integer = Integer {
 /// `record.flush_every_steps` (default: the format's).
 pub const FLUSH_EVERY_STEPS: Integer = Integer {
     key: "record.flush_every_steps",
+    default: None,
+    lo: 1,
+    hi: u64::MAX,
+};
+/// `record.key_frame_interval` (compact recordings; default: the format's).
+pub const KEY_FRAME_INTERVAL: Integer = Integer {
+    key: "record.key_frame_interval",
     default: None,
     lo: 1,
     hi: u64::MAX,
@@ -424,6 +440,7 @@ pub const INTEGERS: &[Integer] = &[
     CHUNK_SIZE,
     COMPRESSION_LEVEL,
     FLUSH_EVERY_STEPS,
+    KEY_FRAME_INTERVAL,
 ];
 /// Every choice field, for the docs check.
-pub const CHOICES: &[Choice] = &[DISTRIBUTION, STEPPING, ACTIVATION];
+pub const CHOICES: &[Choice] = &[DISTRIBUTION, STEPPING, ACTIVATION, ENCODING];
