@@ -15,6 +15,8 @@ pub struct Inspection {
     pub software: String,
     /// Schema version `major.minor`.
     pub schema: String,
+    /// How the steps are stored (from the major version).
+    pub encoding: crate::Encoding,
     /// The resolved scene.
     pub scene: proto::ResolvedScene,
     /// Topics as (topic, schema name).
@@ -52,6 +54,7 @@ impl Inspection {
             truncation: rec.truncation().cloned(),
             software: h.software.clone(),
             schema: format!("{}.{}", h.schema_major, h.schema_minor),
+            encoding: rec.encoding(),
             topics: rec.topics().to_vec(),
             attachments: rec.attachments().to_vec(),
             step_count: rec.step_count(),

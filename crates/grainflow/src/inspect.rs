@@ -111,6 +111,7 @@ fn to_json(path: &std::path::Path, i: &Inspection) -> serde_json::Value {
         })),
         "software": i.software,
         "schema": i.schema,
+        "encoding": i.encoding.name(),
         "scene": {
             "grain_count": s.grain_count,
             "size_distribution": s.size_distribution,
@@ -166,7 +167,15 @@ fn print_table(path: &std::path::Path, i: &Inspection) {
             ),
         },
     );
-    row("software", format!("{}, schema {}", i.software, i.schema));
+    row(
+        "software",
+        format!(
+            "{}, schema {} ({})",
+            i.software,
+            i.schema,
+            i.encoding.name()
+        ),
+    );
     row(
         "scene",
         format!(
