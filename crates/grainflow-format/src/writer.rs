@@ -39,10 +39,11 @@ pub struct WriterOptions {
     /// Finish the current chunk after at most this many steps (crash-safety bound in steps).
     pub flush_every_steps: u64,
     /// Compact recordings: also finish the chunk after this many steps, so that the next one
-    /// opens with a key frame. Fewer steps per chunk cost a key frame's bytes more often;
-    /// more make re-analysis slower, since a chunk's steps are derived one after the other and
-    /// chunks decode in parallel (measured in `docs/format.md`, "Compact recordings": 100
-    /// steps cost 3 % more bytes than 1000 at N = 1000, ν = 0.8, and analyse 1.3× faster).
+    /// opens with a key frame. Fewer steps per chunk cost a key frame's bytes more often (100
+    /// steps cost 3.4 % more bytes than 1000 at N = 1000, ν = 0.8); more bound the crash loss
+    /// less tightly and can slow re-analysis, since a chunk's steps are derived one after the
+    /// other and chunks decode in parallel (`docs/format.md`, "Compact recordings": 1000 was
+    /// up to 1.34× slower than 100, within the machine's noise in another run).
     pub key_frame_interval: u64,
     /// Also finish the current chunk when this much wall time passed since the last one
     /// (crash-safety bound in time). Off by default: it makes chunk boundaries, and so the file's

@@ -206,9 +206,16 @@ pub fn writer_options(scene: &ResolvedScene) -> WriterOptions {
     o
 }
 
-/// Steps in flight between the simulation and the writer thread (bounds the memory a slow
-/// disk can make the sink hold: 64 × one step's message).
-const IN_FLIGHT: usize = 64;
+/// Steps handed to the writer thread at once. A channel round trip per step to a thread that
+/// did nothing else slowed an N = 1000 run by × 1.14–1.18 (ν = 0.8, e = 0.5) and × 1.44–1.46
+/// (ν = 0.7, e = 0.92: 0.17 ms steps) on this 2-core machine (`cargo run --release -p
+/// grainflow-bench --example recorder_cost`, docs/format.md "Compact recordings"); batches of 8
+/// wake the writer an eighth as often. The steps of an unsent batch are in no complete chunk
+/// yet, so a kill loses nothing more than before.
+const BATCH: usize = 8;
+/// Batches in flight between the simulation and the writer thread (bounds the memory a slow
+/// disk can make the sink hold: 8 × 8 steps).
+const IN_FLIGHT: usize = 8;
 
 /// A file recording's sink.
 pub type FileSink = McapSink<BufWriter<File>>;
@@ -245,8 +252,12 @@ enum Closed<W> {
 /// second core. The file holds exactly the bytes a direct [`RecordingWriter::write_step`]
 /// would write, in the same order.
 pub struct McapSink<W: Write + Seek + Send + 'static> {
-    tx: Option<SyncSender<proto::Step>>,
-    spare: Receiver<proto::Step>,
+    tx: Option<SyncSender<Vec<proto::Step>>>,
+    spare: Receiver<Vec<proto::Step>>,
+    /// The batch being filled (its first `filled` steps are current; the rest are recycled
+    /// buffers).
+    batch: Vec<proto::Step>,
+    filled: usize,
     writer: Option<JoinHandle<Result<Closed<W>, FormatError>>>,
     failed: Arc<AtomicBool>,
     flushed: Option<Arc<Flushed>>,
@@ -259,16 +270,18 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
     /// Starts the writer thread on an open writer.
     pub fn new(mut writer: RecordingWriter<W>) -> Result<Self, FormatError> {
         let path = writer.path().to_owned();
-        let (tx, rx) = sync_channel::<proto::Step>(IN_FLIGHT);
-        let (back, spare) = sync_channel::<proto::Step>(IN_FLIGHT);
+        let (tx, rx) = sync_channel::<Vec<proto::Step>>(IN_FLIGHT);
+        let (back, spare) = sync_channel::<Vec<proto::Step>>(IN_FLIGHT);
         let failed = Arc::new(AtomicBool::new(false));
         let failed_thread = Arc::clone(&failed);
         let handle = std::thread::Builder::new()
             .name("grainflow-recorder".into())
             .spawn(move || {
-                for step in rx {
-                    writer.write_step(&StepView::of(&step))?;
-                    let _ = back.try_send(step);
+                for batch in rx {
+                    for step in &batch {
+                        writer.write_step(&StepView::of(step))?;
+                    }
+                    let _ = back.try_send(batch);
                 }
                 if failed_thread.load(Ordering::Acquire) {
                     writer
@@ -285,6 +298,8 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
         Ok(McapSink {
             tx: Some(tx),
             spare,
+            batch: Vec::with_capacity(BATCH),
+            filled: 0,
             writer: Some(handle),
             failed,
             flushed: None,
@@ -313,7 +328,25 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
         matches!(self.closed, Some(Closed::Failed { published: false }))
     }
 
+    /// Hands the filled part of the current batch to the writer thread; false if it stopped.
+    fn send_batch(&mut self) -> bool {
+        if self.filled == 0 {
+            return true;
+        }
+        let mut batch = std::mem::replace(
+            &mut self.batch,
+            self.spare
+                .try_recv()
+                .unwrap_or_else(|_| Vec::with_capacity(BATCH)),
+        );
+        batch.truncate(self.filled);
+        self.filled = 0;
+        self.tx.as_ref().is_some_and(|tx| tx.send(batch).is_ok())
+    }
+
     fn join(&mut self) -> Result<Closed<W>, FormatError> {
+        // The steps not yet handed over belong to the file (also after a failed run).
+        self.send_batch();
         self.tx = None;
         match self.writer.take().map(JoinHandle::join) {
             Some(Ok(r)) => r,
@@ -334,9 +367,12 @@ impl<W: Write + Seek + Send + 'static> StepSink for McapSink<W> {
     type Error = FormatError;
     fn step(&mut self, s: &StepView<'_>) -> Result<ControlFlow<()>, FormatError> {
         s.validate()?;
-        let mut owned = self.spare.try_recv().unwrap_or_default();
-        s.copy_into(&mut owned);
-        let sent = self.tx.as_ref().is_some_and(|tx| tx.send(owned).is_ok());
+        if self.batch.len() == self.filled {
+            self.batch.push(proto::Step::default());
+        }
+        s.copy_into(&mut self.batch[self.filled]);
+        self.filled += 1;
+        let sent = self.filled < BATCH || self.send_batch();
         if sent {
             Ok(ControlFlow::Continue(()))
         } else {
