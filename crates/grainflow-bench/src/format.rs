@@ -68,6 +68,34 @@ fn timed_run(
     Ok(t0.elapsed().as_secs_f64())
 }
 
+/// A scene of N grains at (ν, e, Δt·γ̇) warmed up unrecorded over `warm` strain, to be run
+/// over `meas` more.
+struct Warmed {
+    text: String,
+    scene: ResolvedScene,
+    world: World,
+    /// Steps a recording of the measured stretch holds (its first state included).
+    steps_recorded: u64,
+}
+
+impl Warmed {
+    fn new(n: usize, nu: f64, e: f64, dt: f64, warm: f64, meas: f64) -> Result<Warmed> {
+        let spec = Spec::sheared(n, nu, e, dt, warm + meas);
+        let text = spec.toml();
+        let scene = spec.resolve()?;
+        let warm_steps = (warm / dt).round() as u64;
+        let mut world = World::new(&scene)?;
+        run_until(&mut world, warm_steps, 0, &mut NullSink, None)?;
+        let steps_recorded = scene.total_steps - warm_steps + 1;
+        Ok(Warmed {
+            text,
+            scene,
+            world,
+            steps_recorded,
+        })
+    }
+}
+
 /// zstd level 1 of `bytes`, in bytes.
 fn zstd1(bytes: &[u8]) -> Result<usize> {
     Ok(zstd::bulk::compress(bytes, 1)
@@ -247,13 +275,13 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     let dir = std::env::temp_dir();
     let pid = std::process::id();
     for &(n, nu, e, warm, meas) in &scenes {
-        let spec = Spec::sheared(n, nu, e, dt, warm + meas);
-        let text = spec.toml();
-        let scene = spec.resolve()?;
-        let warm_steps = (warm / dt).round() as u64;
-        errln!("format: N = {n}, ν = {nu}, e = {e}: warm-up {warm_steps} steps");
-        let mut world = World::new(&scene)?;
-        run_until(&mut world, warm_steps, 0, &mut NullSink, None)?;
+        errln!("format: N = {n}, ν = {nu}, e = {e}: warm-up {warm} strain");
+        let Warmed {
+            text,
+            scene,
+            world,
+            steps_recorded,
+        } = Warmed::new(n, nu, e, dt, warm, meas)?;
         let full = Temp(dir.join(format!("grainflow-format-{pid}-full.mcap")));
         let compact = Temp(dir.join(format!("grainflow-format-{pid}-compact.mcap")));
         let compact_inline = Temp(dir.join(format!("grainflow-format-{pid}-inline.mcap")));
@@ -277,7 +305,6 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             }
         }
         let inline_bytes = std::fs::metadata(&compact_inline.0)?.len();
-        let steps_recorded = scene.total_steps - warm_steps + 1;
         let bytes_full = std::fs::metadata(&full.0)?.len();
         let bytes_compact = std::fs::metadata(&compact.0)?.len();
         // Same steps, bit for bit.
@@ -419,13 +446,13 @@ fn chunk_size_section(ctx: &Ctx, data: &mut Vec<serde_json::Value>) -> Result<St
         (16000, 0.3, 0.3)
     };
     let (nu, e, dt) = (0.8, 0.5, 1e-3);
-    let spec = Spec::sheared(n, nu, e, dt, warm + meas);
-    let text = spec.toml();
-    let scene = spec.resolve()?;
-    let warm_steps = (warm / dt).round() as u64;
-    let mut world = World::new(&scene)?;
-    run_until(&mut world, warm_steps, 0, &mut NullSink, None)?;
-    let steps_recorded = scene.total_steps - warm_steps + 1;
+    let Warmed {
+        text,
+        scene,
+        world,
+        steps_recorded,
+        ..
+    } = Warmed::new(n, nu, e, dt, warm, meas)?;
     let path = Temp(std::env::temp_dir().join(format!(
         "grainflow-format-{}-chunks.mcap",
         std::process::id()
@@ -484,13 +511,13 @@ fn chunk_size_section(ctx: &Ctx, data: &mut Vec<serde_json::Value>) -> Result<St
     } else {
         (1000, 0.5, 1.0)
     };
-    let spec = Spec::sheared(n, nu, e, dt, warm + meas);
-    let text = spec.toml();
-    let scene = spec.resolve()?;
-    let warm_steps = (warm / dt).round() as u64;
-    let mut world = World::new(&scene)?;
-    run_until(&mut world, warm_steps, 0, &mut NullSink, None)?;
-    let steps_n1000 = scene.total_steps - warm_steps + 1;
+    let Warmed {
+        text,
+        scene,
+        world,
+        steps_recorded: steps_n1000,
+        ..
+    } = Warmed::new(n, nu, e, dt, warm, meas)?;
     let mut t = Table::new(&[
         "key_frame_interval (steps)",
         "B/step",
