@@ -1,5 +1,6 @@
 # The paper's study (Lois, Lemaître & Carlson): ν up to jamming × a range of restitutions,
-# two seeds for error bars across realisations. A dense N = 1000 run is ≈ 37 MB per unit strain;
+# two seeds for error bars across realisations. A dense N = 1000 run is ≈ 10 MB per unit strain
+# (compact recordings, the default; ≈ 37 MB full, docs/format.md);
 # recordings are deleted once analysed unless keep_recordings is true.
 out: results/paper
 grainflow: grainflow
