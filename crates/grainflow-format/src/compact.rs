@@ -11,7 +11,7 @@
 //! The writer ([`Compactor`]) derives each column exactly as the reader will ([`Expander`])
 //! and compares the result with the simulator's values bit for bit: a column it cannot
 //! reproduce is stored, so a compact recording decodes to the very steps the simulator handed
-//! over whatever the derivation's corner cases (`tests/compact.rs`).
+//! over whatever the derivation's corner cases (`crates/grainflow-sim/tests/compact.rs`).
 
 use crate::error::FormatError;
 use crate::kinematics::{PreviousState, StepKinematics};
