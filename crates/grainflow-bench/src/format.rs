@@ -8,7 +8,7 @@
 //! (best wall time kept), so that ratios come from one run on one machine.
 
 use std::io::Cursor;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result, ensure};
@@ -16,57 +16,13 @@ use grainflow_analysis::{AnalysisOptions, analyze_run};
 use grainflow_format::{
     Encoding, Recording, RecordingWriter, StepRange, StepView, WriterOptions, bitwise_eq, proto,
 };
-use grainflow_sim::record::{McapSink, run_header, writer_options};
-use grainflow_sim::{NullSink, ResolvedScene, World, emit_current, run_until};
+use grainflow_sim::record::{run_header, writer_options};
+use grainflow_sim::{NullSink, ResolvedScene, World, run_until};
 use serde_json::json;
 
 use super::Ctx;
+use super::recorded::{TempPath, timed_run, with_encoding};
 use super::report::{self, Spec, Table, sig};
-
-/// A temporary recording removed on drop.
-struct Temp(PathBuf);
-impl Drop for Temp {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
-/// `scene` recorded with `encoding` (the header and the writer options follow it).
-fn with_encoding(scene: &ResolvedScene, encoding: Encoding) -> ResolvedScene {
-    let mut s = scene.clone();
-    s.record.encoding = Some(encoding.name().to_owned());
-    s
-}
-
-/// Runs a copy of `world` to step `until` into `encoding` (None: no recording) at `path`;
-/// returns the wall time.
-fn timed_run(
-    world: &World,
-    scene: &ResolvedScene,
-    text: &str,
-    until: u64,
-    encoding: Option<Encoding>,
-    opts: Option<&WriterOptions>,
-    path: &Path,
-) -> Result<f64> {
-    let mut w = world.clone();
-    let t0 = Instant::now();
-    match encoding {
-        None => {
-            run_until(&mut w, until, 0, &mut NullSink, None)?;
-        }
-        Some(enc) => {
-            let scene = with_encoding(scene, enc);
-            let o = opts.cloned().unwrap_or_else(|| writer_options(&scene));
-            let writer = RecordingWriter::create(path, &run_header(&scene, text), o)?;
-            let mut sink = McapSink::new(writer)?;
-            emit_current(&w, &mut sink)?;
-            run_until(&mut w, until, 0, &mut sink, None)?;
-            sink.close()?;
-        }
-    }
-    Ok(t0.elapsed().as_secs_f64())
-}
 
 /// A scene of N grains at (ν, e, Δt·γ̇) warmed up unrecorded over `warm` strain, to be run
 /// over `meas` more.
@@ -107,7 +63,7 @@ fn zstd1(bytes: &[u8]) -> Result<usize> {
 /// concatenated over the steps and compressed as one stream (an estimate of its share: the
 /// file compresses the columns interleaved within chunks).
 fn column_bytes(steps: &[proto::Step]) -> Result<Vec<(&'static str, bool, f64, f64)>> {
-    type Take = fn(&proto::Step, &mut Vec<u8>);
+    type Take = fn(&proto::Grains, &proto::Contacts, &mut Vec<u8>);
     fn doubles(out: &mut Vec<u8>, cols: &[&[f64]]) {
         for c in cols {
             for v in *c {
@@ -123,32 +79,25 @@ fn column_bytes(steps: &[proto::Step]) -> Result<Vec<(&'static str, bool, f64, f
         }
     }
     let groups: [(&'static str, bool, Take); 7] = [
-        ("grains x, y", true, |s, o| {
-            let g = s.grains.clone().unwrap_or_default();
+        ("grains x, y", true, |g, _, o| {
             doubles(o, &[&g.x, &g.y]);
         }),
-        ("grains vx, vy", false, |s, o| {
-            let g = s.grains.clone().unwrap_or_default();
+        ("grains vx, vy", false, |g, _, o| {
             doubles(o, &[&g.vx, &g.vy]);
         }),
-        ("contacts nx, ny", true, |s, o| {
-            let c = s.contacts.clone().unwrap_or_default();
+        ("contacts nx, ny", true, |_, c, o| {
             doubles(o, &[&c.nx, &c.ny]);
         }),
-        ("contacts gap", true, |s, o| {
-            let c = s.contacts.clone().unwrap_or_default();
+        ("contacts gap", true, |_, c, o| {
             doubles(o, &[&c.gap]);
         }),
-        ("contacts normal_velocity_pre", true, |s, o| {
-            let c = s.contacts.clone().unwrap_or_default();
+        ("contacts normal_velocity_pre", true, |_, c, o| {
             doubles(o, &[&c.normal_velocity_pre]);
         }),
-        ("contacts impulse", false, |s, o| {
-            let c = s.contacts.clone().unwrap_or_default();
+        ("contacts impulse", false, |_, c, o| {
             doubles(o, &[&c.impulse]);
         }),
-        ("contacts i, j, image_x, image_y", false, |s, o| {
-            let c = s.contacts.clone().unwrap_or_default();
+        ("contacts i, j, image_x, image_y", false, |_, c, o| {
             let zig = |v: &[i32]| -> Vec<u64> {
                 v.iter()
                     .map(|&k| u64::from(((k << 1) ^ (k >> 31)) as u32))
@@ -170,7 +119,10 @@ fn column_bytes(steps: &[proto::Step]) -> Result<Vec<(&'static str, bool, f64, f
     for (name, derived, take) in groups {
         let mut bytes = Vec::new();
         for s in steps {
-            take(s, &mut bytes);
+            let (no_grains, no_contacts) = (proto::Grains::default(), proto::Contacts::default());
+            let g = s.grains.as_ref().unwrap_or(&no_grains);
+            let c = s.contacts.as_ref().unwrap_or(&no_contacts);
+            take(g, c, &mut bytes);
         }
         out.push((
             name,
@@ -272,8 +224,6 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     ]);
     let mut columns_md = String::new();
     let mut data = Vec::new();
-    let dir = std::env::temp_dir();
-    let pid = std::process::id();
     for &(n, nu, e, warm, meas) in &scenes {
         errln!("format: N = {n}, ν = {nu}, e = {e}: warm-up {warm} strain");
         let Warmed {
@@ -282,9 +232,9 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             world,
             steps_recorded,
         } = Warmed::new(n, nu, e, dt, warm, meas)?;
-        let full = Temp(dir.join(format!("grainflow-format-{pid}-full.mcap")));
-        let compact = Temp(dir.join(format!("grainflow-format-{pid}-compact.mcap")));
-        let compact_inline = Temp(dir.join(format!("grainflow-format-{pid}-inline.mcap")));
+        let full = TempPath::recording();
+        let compact = TempPath::recording();
+        let compact_inline = TempPath::recording();
         // zstd on the recorder thread itself instead of a worker of its own (two threads on
         // two cores instead of three).
         let inline = WriterOptions {
@@ -451,12 +401,8 @@ fn chunk_size_section(ctx: &Ctx, data: &mut Vec<serde_json::Value>) -> Result<St
         scene,
         world,
         steps_recorded,
-        ..
     } = Warmed::new(n, nu, e, dt, warm, meas)?;
-    let path = Temp(std::env::temp_dir().join(format!(
-        "grainflow-format-{}-chunks.mcap",
-        std::process::id()
-    )));
+    let path = TempPath::recording();
     let mut t = Table::new(&[
         "encoding",
         "chunk size (MiB)",
@@ -516,7 +462,6 @@ fn chunk_size_section(ctx: &Ctx, data: &mut Vec<serde_json::Value>) -> Result<St
         scene,
         world,
         steps_recorded: steps_n1000,
-        ..
     } = Warmed::new(n, nu, e, dt, warm, meas)?;
     let mut t = Table::new(&[
         "key_frame_interval (steps)",

@@ -4,16 +4,17 @@
 //! as well, for the solver statistics (sweeps, convergence, overlaps).
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use anyhow::Result;
 use grainflow_analysis::{AnalysisOptions, analyze_run};
-use grainflow_format::RecordingWriter;
+use grainflow_format::{Encoding, RecordingWriter, WriterOptions};
 use grainflow_sim::record::{McapSink, run_header, writer_options};
 use grainflow_sim::{
-    ControlFlow, FnSink, RunEnd, StepSink, StepView, World, emit_current, run_until,
+    ControlFlow, FnSink, NullSink, ResolvedScene, RunEnd, StepSink, StepView, World, emit_current,
+    run_until,
 };
 use serde::{Deserialize, Serialize};
 
@@ -68,23 +69,62 @@ pub fn value_note(values: &BTreeMap<String, Val>, name: &str) -> String {
         .map_or("—".into(), |v| super::report::sig(v, 3))
 }
 
-/// A temporary recording path, removed on drop (also when the run fails).
-struct TempRecording(PathBuf);
+/// A temporary file path, removed on drop (also when the run fails). The benches' one.
+pub(crate) struct TempPath(pub PathBuf);
 
-impl TempRecording {
-    fn new() -> Self {
+impl TempPath {
+    /// A fresh recording path in the temporary directory, unique within this process.
+    pub fn recording() -> Self {
         static NEXT: AtomicU64 = AtomicU64::new(0);
         let k = NEXT.fetch_add(1, Ordering::Relaxed);
-        TempRecording(
+        TempPath(
             std::env::temp_dir().join(format!("grainflow-bench-{}-{k}.mcap", std::process::id())),
         )
     }
 }
 
-impl Drop for TempRecording {
+impl Drop for TempPath {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.0);
     }
+}
+
+/// `scene` recorded with `encoding` (the header and the writer options follow it).
+pub(crate) fn with_encoding(scene: &ResolvedScene, encoding: Encoding) -> ResolvedScene {
+    let mut s = scene.clone();
+    s.record.encoding = Some(encoding.name().to_owned());
+    s
+}
+
+/// Runs a copy of `world` to step `until` into a recording at `path` with `encoding` and the
+/// writer options `opts` (the scene's if `None`), or without a recording (`encoding` `None`);
+/// returns the wall time.
+pub(crate) fn timed_run(
+    world: &World,
+    scene: &ResolvedScene,
+    text: &str,
+    until: u64,
+    encoding: Option<Encoding>,
+    opts: Option<&WriterOptions>,
+    path: &Path,
+) -> Result<f64> {
+    let mut w = world.clone();
+    let t0 = Instant::now();
+    match encoding {
+        None => {
+            run_until(&mut w, until, 0, &mut NullSink, None)?;
+        }
+        Some(enc) => {
+            let scene = with_encoding(scene, enc);
+            let o = opts.cloned().unwrap_or_else(|| writer_options(&scene));
+            let writer = RecordingWriter::create(path, &run_header(&scene, text), o)?;
+            let mut sink = McapSink::new(writer)?;
+            emit_current(&w, &mut sink)?;
+            run_until(&mut w, until, 0, &mut sink, None)?;
+            sink.close()?;
+        }
+    }
+    Ok(t0.elapsed().as_secs_f64())
 }
 
 /// Hands every step to the probe and to the recording.
@@ -123,7 +163,7 @@ pub fn simulate_and_analyse(spec: &Spec, warmup: f64, names: &[&str]) -> Result<
             failure = Some(format!("warm-up: {e}"));
         }
     }
-    let path = TempRecording::new();
+    let path = TempPath::recording();
     let mut seconds = 0.0;
     if failure.is_none() {
         let writer =

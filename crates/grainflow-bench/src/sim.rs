@@ -5,16 +5,16 @@
 //! timed over a measured strain. Contact updates are counted exactly (Σ over steps of
 //! sweeps × contacts in the system).
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use grainflow_format::RecordingWriter;
-use grainflow_sim::record::{McapSink, run_header, writer_options};
-use grainflow_sim::{FnSink, NullSink, ResolvedScene, StepView, World, emit_current, run_until};
+use grainflow_format::WriterOptions;
+use grainflow_sim::record::writer_options;
+use grainflow_sim::{FnSink, NullSink, ResolvedScene, StepView, World, run_until};
 
 use super::Ctx;
 use super::plot::{self, Series};
+use super::recorded::{TempPath, timed_run};
 use super::report::{self, Spec, Table, sig};
 
 /// Timed part of one run.
@@ -201,14 +201,8 @@ fn slope(p: &[(f64, f64)]) -> f64 {
     sxy / sxx
 }
 
-/// A temporary file path removed on drop.
-struct TempPath(PathBuf);
-impl Drop for TempPath {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
+/// Runs a copy of `world` to step `until`, unrecorded (`level` `None`) or recorded at zstd
+/// `level` into `path`; returns the wall time and the file's bytes.
 fn record_run(
     world: &World,
     scene: &ResolvedScene,
@@ -217,23 +211,12 @@ fn record_run(
     level: Option<i32>,
     path: &TempPath,
 ) -> Result<(f64, u64)> {
-    let mut w = world.clone();
-    let start = Instant::now();
-    match level {
-        None => {
-            run_until(&mut w, until, 0, &mut NullSink, None)?;
-        }
-        Some(l) => {
-            let mut o = writer_options(scene);
-            o.compression_level = l;
-            let writer = RecordingWriter::create(&path.0, &run_header(scene, text), o)?;
-            let mut sink = McapSink::new(writer)?;
-            emit_current(&w, &mut sink)?;
-            run_until(&mut w, until, 0, &mut sink, None)?;
-            sink.close()?;
-        }
-    }
-    let wall = start.elapsed().as_secs_f64();
+    let opts = level.map(|l| WriterOptions {
+        compression_level: l,
+        ..writer_options(scene)
+    });
+    let encoding = level.map(|_| scene.record.encoding());
+    let wall = timed_run(world, scene, text, until, encoding, opts.as_ref(), &path.0)?;
     let bytes = if level.is_some() {
         std::fs::metadata(&path.0)
             .with_context(|| format!("{}", path.0.display()))?

@@ -13,7 +13,6 @@
 //! reproduce is stored, so a compact recording decodes to the very steps the simulator handed
 //! over whatever the derivation's corner cases (`crates/grainflow-sim/tests/compact.rs`).
 
-use crate::error::FormatError;
 use crate::kinematics::{PreviousState, StepKinematics};
 use crate::lees_edwards::LeesEdwardsBox;
 use crate::proto;
@@ -344,14 +343,5 @@ impl Expander {
         self.prev.set(s.step, s.time, &g.x, &g.y, &g.vx, &g.vy);
         self.has_prev = true;
         Ok(())
-    }
-}
-
-/// The error of a chunk whose compact steps cannot be expanded.
-pub(crate) fn corrupt(path: &std::path::Path, offset: u64, what: String) -> FormatError {
-    FormatError::Corrupt {
-        path: path.to_owned(),
-        offset,
-        what,
     }
 }

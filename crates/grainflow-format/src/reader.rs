@@ -13,7 +13,7 @@ use crate::chunk::{
     Catalog, ChannelKind, ChunkLoc, Cursor, DecodedChunk, MAX_RECORD, RECORD_PREFIX, decode_chunk,
     parse_chunk_head, parse_record_checked, read_at,
 };
-use crate::compact::{self, Encoding, Expander};
+use crate::compact::{Encoding, Expander};
 use crate::error::{FormatError, Result};
 use crate::verify::DamagedChunk;
 use crate::{SCHEMA_MAJOR, proto};
@@ -517,12 +517,12 @@ impl Recording {
         let mut decoded =
             decode_chunk(&self.file, &self.path, loc, &self.catalog, start, range.end)?;
         if compact {
-            let scene = self.header.scene.clone().unwrap_or_default();
-            let mut expander = Expander::new(&scene);
+            let no_scene = proto::ResolvedScene::default();
+            let mut expander = Expander::new(self.header.scene.as_ref().unwrap_or(&no_scene));
             for s in &mut decoded.steps {
                 expander
                     .expand(s)
-                    .map_err(|what| compact::corrupt(&self.path, loc.offset, what))?;
+                    .map_err(|what| self.corrupt(loc.offset, what))?;
             }
             decoded.steps.retain(|s| s.step >= range.start);
         }

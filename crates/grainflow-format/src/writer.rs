@@ -282,23 +282,16 @@ impl<W: Write + Seek> RecordingWriter<W> {
                 data: header.scene_toml.as_bytes().into(),
             })
             .map_err(mcap_err)?;
-        let compactor = match Encoding::of_schema_major(header.schema_major) {
-            Some(Encoding::Full) => None,
-            Some(Encoding::Compact) => {
-                Some(Compactor::new(header.scene.as_ref().ok_or_else(|| {
-                    FormatError::InvalidStep {
-                        step: 0,
-                        what: "a compact recording needs the header's resolved scene".into(),
-                    }
-                })?))
-            }
-            // Files of another major version are only written by tests of the readers.
-            None => None,
-        };
-        let encoding = if compactor.is_some() {
-            Encoding::Compact
-        } else {
-            Encoding::Full
+        // Files of another major version are only written by tests of the readers: as full.
+        let encoding = Encoding::of_schema_major(header.schema_major).unwrap_or(Encoding::Full);
+        let compactor = match encoding {
+            Encoding::Full => None,
+            Encoding::Compact => Some(Compactor::new(header.scene.as_ref().ok_or_else(|| {
+                FormatError::InvalidStep {
+                    step: 0,
+                    what: "a compact recording needs the header's resolved scene".into(),
+                }
+            })?)),
         };
         Ok(Self {
             chunk_size: opts.chunk_size.unwrap_or(default_chunk_size(encoding)),
