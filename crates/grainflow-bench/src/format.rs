@@ -3,9 +3,10 @@
 //! throughput on each, the key-frame interval (chunk size) trade, and the check that both
 //! recordings hold the same steps bit for bit and analyse to the same tables.
 //!
-//! Every scene is warmed up unrecorded, then the same stretch is run from the same state
-//! without a recording, into a full and into a compact recording, interleaved three times
-//! (best wall time kept), so that ratios come from one run on one machine.
+//! Every scene is warmed up unrecorded, then the same stretch is run from the same state into a
+//! full and into a compact recording; the writer's overhead comes from adjacent pairs of
+//! recorded and unrecorded blocks ([`paired_overhead`]), so that ratios come from one run on
+//! one machine and the machine's drifts cancel.
 
 use std::io::Cursor;
 use std::path::Path;
@@ -21,7 +22,7 @@ use grainflow_sim::{NullSink, ResolvedScene, World, run_until};
 use serde_json::json;
 
 use super::Ctx;
-use super::recorded::{TempPath, timed_run, with_encoding};
+use super::recorded::{PairedOverhead, TempPath, paired_overhead, timed_run, with_encoding};
 use super::report::{self, Spec, Table, sig};
 
 /// A scene of N grains at (ν, e, Δt·γ̇) warmed up unrecorded over `warm` strain, to be run
@@ -142,6 +143,15 @@ fn read_all(path: &Path) -> Result<Vec<proto::Step>> {
 }
 
 /// Best of `reps` wall times of `f`.
+/// Blocks × steps per block of the paired overhead measurement (quick: [`QUICK_BLOCKS`]).
+const BLOCKS: (usize, u64) = (16, 200);
+const QUICK_BLOCKS: (usize, u64) = (4, 50);
+
+/// A paired overhead as "ratio ± error".
+fn pm(o: &PairedOverhead) -> String {
+    format!("{} ± {}", sig(o.ratio, 3), sig(o.error, 1))
+}
+
 fn best_of<T>(reps: usize, mut f: impl FnMut() -> Result<T>) -> Result<(f64, T)> {
     let mut best = f64::INFINITY;
     let mut last = None;
@@ -181,6 +191,7 @@ fn same_analysis(a: &grainflow_analysis::RunResult, b: &grainflow_analysis::RunR
 /// Runs the benchmark and writes `format.md` and `format.json`.
 pub fn run(ctx: &Ctx) -> Result<()> {
     let dt = 1e-3;
+    let (blocks, block_steps) = if ctx.quick { QUICK_BLOCKS } else { BLOCKS };
     // (N, ν, e, warm-up strain, measured strain)
     let scenes: Vec<(usize, f64, f64, f64, f64)> = if ctx.quick {
         vec![(200, 0.8, 0.5, 0.05, 0.1), (200, 0.7, 0.92, 0.05, 0.1)]
@@ -201,11 +212,18 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         "Each scene (bidisperse 1:1.4, γ̇ = 1, Δt·γ̇ = {dt:e}, tolerance 10⁻⁴, the format's default \
          writer options: chunks of {} MiB (full) and {} MiB (compact) or 1000 steps, zstd 1 on one \
          background thread) is warmed up unrecorded, \
-         then the same stretch is run from the same state without a recording, into a full \
-         recording (schema 1) and into a compact one (schema 2), interleaved three times, best \
-         wall time kept. The simulator runs on one thread, the recorder on a second.\n\n",
+         then the same stretch is run from the same state into a full recording (schema 1) and \
+         into a compact one (schema 2). The simulator runs on one thread, the recorder on a \
+         second.\n\nThe writer's overhead is measured so that the machine's drifts cancel (whole \
+         runs timed a minute apart varied by ± 25 % here): one continuous recording of {} blocks \
+         of {} steps, and beside each block the same block run again from the same state without \
+         a recording, the two adjacent in time (which goes first alternates; 20 ms pause before \
+         each, so the writer thread drains the previous block's steps). Opening and closing the \
+         file are left out.\n\n",
         grainflow_format::writer::default_chunk_size(Encoding::Full) >> 20,
         grainflow_format::writer::default_chunk_size(Encoding::Compact) >> 20,
+        blocks,
+        block_steps,
     ));
     let mut totals = Table::new(&[
         "scene",
@@ -213,7 +231,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         "full B/step",
         "compact B/step",
         "full / compact",
-        "no recording (s)",
+        "no recording (ms/step)",
         "× full",
         "× compact",
         "× compact, zstd inline",
@@ -241,19 +259,39 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             compression_threads: 0,
             ..writer_options(&with_encoding(&scene, Encoding::Compact))
         };
-        let mut best = [f64::INFINITY; 4];
-        for _ in 0..3 {
-            let configs = [
-                (None, None, &full.0),
-                (Some(Encoding::Full), None, &full.0),
-                (Some(Encoding::Compact), None, &compact.0),
-                (Some(Encoding::Compact), Some(&inline), &compact_inline.0),
-            ];
-            for (k, (enc, opts, path)) in configs.into_iter().enumerate() {
-                let t = timed_run(&world, &scene, &text, scene.total_steps, enc, opts, path)?;
-                best[k] = best[k].min(t);
-            }
+        // One run of each encoding makes the recordings measured below.
+        for (enc, path) in [(Encoding::Full, &full.0), (Encoding::Compact, &compact.0)] {
+            timed_run(
+                &world,
+                &scene,
+                &text,
+                scene.total_steps,
+                Some(enc),
+                None,
+                path,
+            )?;
         }
+        timed_run(
+            &world,
+            &scene,
+            &text,
+            scene.total_steps,
+            Some(Encoding::Compact),
+            Some(&inline),
+            &compact_inline.0,
+        )?;
+        // The writer's overhead, in adjacent pairs of blocks (recorded / not).
+        let overhead = |enc: Encoding, opts: Option<&WriterOptions>| -> Result<PairedOverhead> {
+            let sc = with_encoding(&scene, enc);
+            let o = opts.cloned().unwrap_or_else(|| writer_options(&sc));
+            let tmp = TempPath::recording();
+            paired_overhead(&world, &sc, &text, &o, &tmp.0, blocks, block_steps)
+        };
+        let over = [
+            overhead(Encoding::Full, None)?,
+            overhead(Encoding::Compact, None)?,
+            overhead(Encoding::Compact, Some(&inline))?,
+        ];
         let inline_bytes = std::fs::metadata(&compact_inline.0)?.len();
         let bytes_full = std::fs::metadata(&full.0)?.len();
         let bytes_compact = std::fs::metadata(&compact.0)?.len();
@@ -297,10 +335,10 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             sig(bytes_full as f64 / steps_recorded as f64, 3),
             sig(bytes_compact as f64 / steps_recorded as f64, 3),
             format!("{:.2}×", bytes_full as f64 / bytes_compact as f64),
-            sig(best[0], 3),
-            sig(best[1] / best[0], 3),
-            sig(best[2] / best[0], 3),
-            sig(best[3] / best[0], 3),
+            sig(over[1].seconds_per_step * 1e3, 3),
+            pm(&over[0]),
+            pm(&over[1]),
+            pm(&over[2]),
             sig(t_an_full, 3),
             sig(t_an_compact, 3),
             sig(t_an_compact / t_an_full, 3),
@@ -338,7 +376,10 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         data.push(json!({
             "n": n, "nu": nu, "e": e, "dt": dt, "warmup_strain": warm, "strain": meas,
             "steps": steps_recorded, "bytes_full": bytes_full, "bytes_compact": bytes_compact,
-            "seconds_none": best[0], "seconds_full": best[1], "seconds_compact": best[2], "seconds_compact_zstd_inline": best[3],
+            "overhead": over.iter().zip(["full", "compact", "compact_zstd_inline"]).map(|(o, name)| json!({
+                "writer": name, "ratio": o.ratio, "error": o.error, "median": o.median,
+                "blocks": o.blocks, "block_steps": block_steps,
+                "seconds_per_step_unrecorded": o.seconds_per_step})).collect::<Vec<_>>(),
             "bytes_compact_zstd_inline": inline_bytes,
             "analyse_seconds_full": t_an_full, "analyse_seconds_compact": t_an_compact,
             "decode_seconds_full": an_full.timings.decode,
@@ -353,8 +394,8 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         errln!(
             "format: {label}: {:.2}× fewer bytes, writer × {:.3} / × {:.3}, analysis × {:.3}, identical {identical}",
             bytes_full as f64 / bytes_compact as f64,
-            best[1] / best[0],
-            best[2] / best[0],
+            over[0].ratio,
+            over[1].ratio,
             t_an_compact / t_an_full
         );
     }
@@ -362,7 +403,8 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     md.push_str(&totals.markdown());
     md.push_str(
         "\nB/step: file bytes / steps recorded (header and summary included). × full, × compact: \
-         wall time of the recorded run over the unrecorded one; \
+         the writer's overhead, Σ wall time of recorded blocks / Σ of the same blocks unrecorded, \
+         measured in adjacent pairs (± the standard error from the blocks' spread; see above); \
          \"zstd inline\": compact with `compression_threads = 0` (zstd on the recorder thread, \
          not on a worker of its own: two threads on the two cores instead of three). Analyse: `analyze_run` with every \
          observable, warm-up included, best of two (two analysis threads). Bit-identical: every \

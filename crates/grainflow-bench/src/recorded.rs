@@ -127,6 +127,97 @@ pub(crate) fn timed_run(
     Ok(t0.elapsed().as_secs_f64())
 }
 
+/// The recording's cost against no recording, measured in adjacent pairs of blocks: see
+/// [`paired_overhead`].
+#[derive(Clone, Debug)]
+pub(crate) struct PairedOverhead {
+    /// Σ recorded block time / Σ unrecorded block time.
+    pub ratio: f64,
+    /// Standard error of `ratio` from the spread of the per-block ratios (/ √blocks).
+    pub error: f64,
+    /// Median of the per-block ratios.
+    pub median: f64,
+    /// Blocks measured (pairs).
+    pub blocks: usize,
+    /// Unrecorded seconds per step (Σ / steps).
+    pub seconds_per_step: f64,
+    /// Bytes of the recording per step it holds (header and summary included).
+    pub bytes_per_step: f64,
+}
+
+/// Forwards the steps only: the recording stays open across the blocks of
+/// [`paired_overhead`] (each `run_until` would otherwise close it at its end).
+struct StepsOnly<'a, S>(&'a mut S);
+
+impl<S: StepSink> StepSink for StepsOnly<'_, S> {
+    type Error = S::Error;
+    fn step(&mut self, s: &StepView<'_>) -> Result<ControlFlow<()>, S::Error> {
+        self.0.step(s)
+    }
+}
+
+/// The writer's overhead measured so that the machine's drifts cancel: one continuous
+/// recording of `blocks × block_steps` steps from `world`, and, beside each block, the same
+/// block run again without a recording from a copy of the state at its start. The two runs of
+/// a pair are adjacent in time (which goes first alternates), so a change of the machine's
+/// speed slower than a block (≈ 0.1 s) moves both alike; on this shared 2-core machine whole
+/// runs timed a minute apart varied by ± 25 %. A pause of 20 ms before every timed block lets
+/// the writer thread drain what the previous block gave it (it holds at most 64 steps), so
+/// neither block is charged with the other's writing. The cost of opening and closing the file
+/// is left out (it is paid once per run, not per step).
+pub(crate) fn paired_overhead(
+    world: &World,
+    scene: &ResolvedScene,
+    text: &str,
+    opts: &WriterOptions,
+    path: &Path,
+    blocks: usize,
+    block_steps: u64,
+) -> Result<PairedOverhead> {
+    let pause = || std::thread::sleep(std::time::Duration::from_millis(20));
+    let mut rec = world.clone();
+    let writer = RecordingWriter::create(path, &run_header(scene, text), opts.clone())?;
+    let mut sink = McapSink::new(writer)?;
+    emit_current(&rec, &mut sink)?;
+    let (mut with, mut without) = (Vec::new(), Vec::new());
+    for b in 0..blocks {
+        let until = rec.step_index() + block_steps;
+        let mut bare = rec.clone();
+        let mut time_bare = || -> Result<f64> {
+            pause();
+            let t0 = Instant::now();
+            run_until(&mut bare, until, 0, &mut NullSink, None)?;
+            Ok(t0.elapsed().as_secs_f64())
+        };
+        let t_bare_first = if b % 2 == 1 { Some(time_bare()?) } else { None };
+        pause();
+        let t0 = Instant::now();
+        run_until(&mut rec, until, 0, &mut StepsOnly(&mut sink), None)?;
+        with.push(t0.elapsed().as_secs_f64());
+        without.push(match t_bare_first {
+            Some(t) => t,
+            None => time_bare()?,
+        });
+    }
+    sink.close()?;
+    let bytes = std::fs::metadata(path)?.len();
+    let ratios: Vec<f64> = with.iter().zip(&without).map(|(a, b)| a / b).collect();
+    let n = ratios.len() as f64;
+    let mean = ratios.iter().sum::<f64>() / n;
+    let var = ratios.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    let mut sorted = ratios.clone();
+    sorted.sort_by(f64::total_cmp);
+    let sum_without = without.iter().sum::<f64>();
+    Ok(PairedOverhead {
+        ratio: with.iter().sum::<f64>() / sum_without,
+        error: (var / n).sqrt(),
+        median: sorted[sorted.len() / 2],
+        blocks,
+        seconds_per_step: sum_without / (blocks as f64 * block_steps as f64),
+        bytes_per_step: bytes as f64 / (blocks as f64 * block_steps as f64 + 1.0),
+    })
+}
+
 /// Hands every step to the probe and to the recording.
 struct Tee<'a, S> {
     probe: &'a mut Probe,

@@ -14,7 +14,7 @@ use grainflow_sim::{FnSink, NullSink, ResolvedScene, StepView, World, run_until}
 
 use super::Ctx;
 use super::plot::{self, Series};
-use super::recorded::{TempPath, timed_run};
+use super::recorded::{TempPath, paired_overhead, timed_run};
 use super::report::{self, Spec, Table, sig};
 
 /// Timed part of one run.
@@ -228,57 +228,49 @@ fn record_run(
 }
 
 fn recording_overhead(ctx: &Ctx) -> Result<String> {
-    let (n, warm, meas) = if ctx.quick {
-        (200, 0.02, 0.05)
+    let (n, warm, blocks, block_steps) = if ctx.quick {
+        (200, 0.02, 4, 50)
     } else {
-        (1000, 0.3, 0.5)
+        (1000, 0.3, 16, 200)
     };
     let dt = 1e-3;
     let mut md = format!(
-        "\n## Recording overhead\n\nSame state (N = {n}, after {warm} strain), the same {meas} \
-         strain run without a sink and into an MCAP recording (every step, the format's default \
-         4 MiB chunks, zstd on one background thread) at three compression levels; each \
-         configuration run three times interleaved, best time kept.\n\n"
+        "\n## Recording overhead\n\nFrom the same state (N = {n}, after {warm} strain), one \
+         recording of every step (the default compact encoding and chunks, zstd on one \
+         background thread) of {blocks} blocks of {block_steps} steps, and beside each block the \
+         same block again without a sink, the two adjacent in time (which goes first \
+         alternates; the method of `grainflow bench format`, docs/format.md \"Writer \
+         overhead\"), at three compression levels. × = Σ recorded / Σ unrecorded block time, ± \
+         the standard error from the blocks' spread.\n\n"
     );
-    let mut t = Table::new(&["scene", "sink", "wall (s)", "× no recording", "bytes/step"]);
+    let mut t = Table::new(&[
+        "scene",
+        "writer",
+        "unrecorded (ms/step)",
+        "× no recording",
+        "median block ×",
+        "bytes/step",
+    ]);
     for (nu, e) in [(0.8, 0.5), (0.7, 0.92)] {
-        let spec = Spec::sheared(n, nu, e, dt, warm + meas);
+        let spec = Spec::sheared(n, nu, e, dt, warm);
         let text = spec.toml();
         let scene = spec.resolve()?;
         let mut world = World::new(&scene)?;
         run_until(&mut world, steps(warm, dt), 0, &mut NullSink, None)?;
-        let path = TempPath(std::env::temp_dir().join(format!(
-            "grainflow-bench-{}-{nu}-{e}.mcap",
-            std::process::id()
-        )));
-        let configs: [(&str, Option<i32>); 4] = [
-            ("none", None),
-            ("zstd 1 (default)", Some(1)),
-            ("zstd 3", Some(3)),
-            ("uncompressed", Some(0)),
-        ];
-        let mut best = [(f64::INFINITY, 0u64); 4];
-        for _ in 0..3 {
-            for (k, (_, level)) in configs.iter().enumerate() {
-                let (wall, bytes) =
-                    record_run(&world, &scene, &text, scene.total_steps, *level, &path)?;
-                if wall < best[k].0 {
-                    best[k] = (wall, bytes);
-                }
-            }
-        }
-        let nsteps = scene.total_steps - steps(warm, dt) + 1;
-        for (k, (name, level)) in configs.iter().enumerate() {
+        let path = TempPath::recording();
+        for (name, level) in [("zstd 1 (default)", 1), ("zstd 3", 3), ("uncompressed", 0)] {
+            let opts = WriterOptions {
+                compression_level: level,
+                ..writer_options(&scene)
+            };
+            let o = paired_overhead(&world, &scene, &text, &opts, &path.0, blocks, block_steps)?;
             t.row(vec![
                 format!("ν = {nu}, e = {e}"),
-                (*name).into(),
-                sig(best[k].0, 3),
-                sig(best[k].0 / best[0].0, 3),
-                if level.is_some() {
-                    sig(best[k].1 as f64 / nsteps as f64, 3)
-                } else {
-                    "—".into()
-                },
+                name.into(),
+                sig(o.seconds_per_step * 1e3, 3),
+                format!("{} ± {}", sig(o.ratio, 3), sig(o.error, 1)),
+                sig(o.median, 3),
+                sig(o.bytes_per_step, 3),
             ]);
         }
     }
