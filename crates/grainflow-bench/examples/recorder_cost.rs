@@ -29,6 +29,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scene = Scene::from_toml(&text)?.resolve()?;
     let mut world = World::new(&scene)?;
     run_until(&mut world, 500, 0, &mut NullSink, None)?;
+    // What the simulating thread does per step for the recorder, timed alone on one step.
+    {
+        let v = world.view();
+        let mut owned = proto::Step::default();
+        let reps = 200;
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            v.validate()?;
+        }
+        let t_validate = t0.elapsed().as_secs_f64() / reps as f64;
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            v.copy_into(&mut owned);
+        }
+        let t_copy = t0.elapsed().as_secs_f64() / reps as f64;
+        println!(
+            "per step on the simulating thread: validate {:.1} µs, copy {:.1} µs",
+            t_validate * 1e6,
+            t_copy * 1e6
+        );
+    }
     let path = std::env::temp_dir().join(format!("recorder-cost-{}.mcap", std::process::id()));
     let names = [
         "no sink",
