@@ -1,0 +1,25 @@
+# The full grid of docs/reproduction.md: the paper's ν range × six restitutions, N = 1000, two
+# seeds, 10 strain after 2 of warm-up, each point at the Δt·γ̇ of docs/bench/accuracy.md (the
+# rules of paper.yaml), N_c from forces averaged over windows of 0.03 strain (Δt-converged:
+# docs/bench/nc.md). The runs at e ∈ {0, 0.92} are exactly those of second_pass.yaml (same
+# scene fields, so the same recordings bit for bit). The shorter runs of the paper config
+# (25 strain) would take 4–7 h here; this one takes the time stated in docs/reproduction.md.
+out: results/full_grid
+grainflow: grainflow
+grains: 1000
+packing_fractions: [0.5, 0.6, 0.7, 0.75, 0.78, 0.8, 0.81, 0.82, 0.83]
+restitutions: [0.0, 0.3, 0.5, 0.7, 0.8, 0.92]
+seeds: [1, 2]
+dt: 1.0e-3
+dt_rules:
+  - {min_packing_fraction: 0.75, restitutions: [0.3, 0.5, 0.7, 0.8], dt: 3.0e-5}
+  - {min_packing_fraction: 0.81, restitutions: [0.92], dt: 3.0e-5}
+  - {min_packing_fraction: 0.75, restitutions: [0.92], dt: 3.0e-4}
+  - {min_packing_fraction: 0.75, restitutions: [0.0], dt: 1.0e-4}
+warmup_strain: 2.0
+strain: 12.0                  # total, warm-up included
+tolerance: 1.0e-4
+analyze_options: "--force-window 0.03"
+keep_recordings: false
+figures: false
+nc_reference: {packing_fraction: 0.5, restitution: 0.92, seed: 1}
