@@ -33,17 +33,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     {
         let v = world.view();
         let mut owned = proto::Step::default();
-        let reps = 200;
+        let reps: u32 = 200;
         let t0 = Instant::now();
         for _ in 0..reps {
             v.validate()?;
         }
-        let t_validate = t0.elapsed().as_secs_f64() / reps as f64;
+        let t_validate = t0.elapsed().as_secs_f64() / f64::from(reps);
         let t0 = Instant::now();
         for _ in 0..reps {
             v.copy_into(&mut owned);
         }
-        let t_copy = t0.elapsed().as_secs_f64() / reps as f64;
+        let t_copy = t0.elapsed().as_secs_f64() / f64::from(reps);
         println!(
             "per step on the simulating thread: validate {:.1} µs, copy {:.1} µs",
             t_validate * 1e6,
