@@ -1,7 +1,7 @@
 //! Where the recording overhead goes: the same stretch of a warmed-up run timed with no sink,
 //! with a sink that only copies each step (what the simulator thread does for the recorder),
 //! and with the recorder writing compact and full recordings to a file, compressed or not,
-//! interleaved, best of `REPS`. Beside each wall time: the CPU time of the whole process and the
+//! interleaved, best of REPS repetitions. Beside each wall time: the CPU time of the whole process and the
 //! time the simulating thread spent waiting for a core (its run-queue wait, from
 //! `/proc/thread-self/schedstat`), which tells sharing the cores from work on the simulating
 //! thread itself.
