@@ -259,27 +259,23 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             compression_threads: 0,
             ..writer_options(&with_encoding(&scene, Encoding::Compact))
         };
-        // One run of each encoding makes the recordings measured below.
-        for (enc, path) in [(Encoding::Full, &full.0), (Encoding::Compact, &compact.0)] {
+        // One run of each writer makes the recordings measured below (their times are not
+        // used: the overhead is measured in pairs of blocks next).
+        for (enc, opts, path) in [
+            (Encoding::Full, None, &full.0),
+            (Encoding::Compact, None, &compact.0),
+            (Encoding::Compact, Some(&inline), &compact_inline.0),
+        ] {
             timed_run(
                 &world,
                 &scene,
                 &text,
                 scene.total_steps,
                 Some(enc),
-                None,
+                opts,
                 path,
             )?;
         }
-        timed_run(
-            &world,
-            &scene,
-            &text,
-            scene.total_steps,
-            Some(Encoding::Compact),
-            Some(&inline),
-            &compact_inline.0,
-        )?;
         // The writer's overhead, in adjacent pairs of blocks (recorded / not).
         let overhead = |enc: Encoding, opts: Option<&WriterOptions>| -> Result<PairedOverhead> {
             let sc = with_encoding(&scene, enc);
