@@ -14,7 +14,9 @@
 //!   p^s, s^s and the episode ω, p^bc, s^bc, with errors from independent seeds;
 //! - `format`: full against compact recordings (bytes per step and per column, writer
 //!   overhead, analysis throughput, key-frame interval, bit-identity);
-//! - `all`: the seven in turn.
+//! - `sweeps`: sweeps per step of the normal-impulse solve at matched per-step error, for
+//!   over-relaxation, symmetric sweeps and sweep order against the engine's Gauss–Seidel;
+//! - `all`: the eight in turn.
 //!
 //! A crate of its own so that the product CLI stays the product (the harness was three quarters
 //! of it), with a thin `grainflow bench` entry so that the one command the docs name keeps
@@ -42,6 +44,7 @@ mod recorded;
 mod report;
 mod sim;
 mod stability;
+mod sweeps;
 
 use std::path::PathBuf;
 
@@ -94,6 +97,9 @@ enum What {
     /// Full against compact recordings: bytes per step per column, writer overhead, analysis
     /// throughput, key-frame interval, bit-identity (N = 1000 and 16 000, dense and dilute).
     Format,
+    /// Sweeps per step at matched per-step error: over-relaxation, symmetric sweeps and sweep
+    /// order against the engine's Gauss–Seidel (ν ∈ {0.7, 0.8, 0.82} × e ∈ {0, 0.5, 0.9}).
+    Sweeps,
     /// Everything above, in turn.
     All,
 }
@@ -182,6 +188,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     if all || args.what == What::Format {
         format::run(&ctx)?;
+    }
+    if all || args.what == What::Sweeps {
+        sweeps::run(&ctx)?;
     }
     if all || args.what == What::Accuracy {
         if args.from_data {

@@ -26,6 +26,8 @@ pub struct Spec {
     pub grains: String,
     /// `solver.activation` (None: the scene default).
     pub activation: Option<&'static str>,
+    /// `solver.relaxation` ω (None: the scene default).
+    pub relaxation: Option<f64>,
 }
 
 impl Spec {
@@ -44,6 +46,7 @@ impl Spec {
             initial_temperature: 0.0,
             grains: String::new(),
             activation: None,
+            relaxation: None,
         }
     }
 
@@ -55,7 +58,7 @@ impl Spec {
             format!("duration = {:e}", self.length)
         };
         format!(
-            "seed = {}\n[grains]\ncount = {}\n{}\n[flow]\npacking_fraction = {}\nrestitution = {}\nshear_rate = {}\ninitial_temperature = {}\n[time]\ndt = {:e}\n{length}\n[solver]\ntolerance = {:e}\nmax_sweeps = {}\n{}",
+            "seed = {}\n[grains]\ncount = {}\n{}\n[flow]\npacking_fraction = {}\nrestitution = {}\nshear_rate = {}\ninitial_temperature = {}\n[time]\ndt = {:e}\n{length}\n[solver]\ntolerance = {:e}\nmax_sweeps = {}\n{}{}",
             self.seed,
             self.n,
             self.grains,
@@ -68,6 +71,8 @@ impl Spec {
             self.max_sweeps,
             self.activation
                 .map_or(String::new(), |a| format!("activation = \"{a}\"\n")),
+            self.relaxation
+                .map_or(String::new(), |w| format!("relaxation = {w:?}\n")),
         )
     }
 

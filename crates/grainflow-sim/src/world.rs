@@ -311,6 +311,13 @@ impl World {
         &self.rows
     }
 
+    /// The last step's solver bodies (velocities as the sweeps left them, before the
+    /// end-of-step wrap shifts the velocity of a grain crossing the sheared boundary), index =
+    /// grain; stale when the last step had no solver rows (benchmarks of the solver).
+    pub fn solver_bodies(&self) -> &[Body] {
+        &self.bodies
+    }
+
     /// Overrides the solver settings (tests and benchmarks).
     pub fn set_solver(&mut self, tolerance: f64, max_sweeps: u32, relaxation: f64) {
         self.tolerance = tolerance;

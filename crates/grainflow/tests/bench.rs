@@ -232,3 +232,33 @@ fn accuracy_report_answers_per_scene_and_law_and_redraws_from_its_data() {
         md
     );
 }
+
+#[test]
+fn sweeps_study_solves_the_engines_own_problem() {
+    // The study takes each sampled step's solver problem out of the engine and solves it
+    // again; its Gauss–Seidel at the default tolerance must give the engine's impulses bit
+    // for bit at every sampled step (a velocity read after the end-of-step wrap, as a first
+    // version did, breaks this at steps where a grain crosses the sheared boundary).
+    let dir = tempfile::tempdir().unwrap();
+    let md = bench("sweeps", dir.path());
+    // The scene rows of the first table: their second-to-last cell is "k of n".
+    let rows: Vec<(&str, &str)> = md
+        .lines()
+        .filter(|l| l.starts_with("| ν "))
+        .filter_map(|l| {
+            let cells: Vec<&str> = l.split('|').map(str::trim).collect();
+            let cell = cells[cells.len() - 2];
+            cell.contains(" of ").then_some((l, cell))
+        })
+        .collect();
+    assert_eq!(rows.len(), 2, "two quick scenes:\n{md}");
+    for (row, bitwise) in rows {
+        let (same, of) = bitwise.split_once(" of ").expect("`k of n`");
+        assert_eq!(
+            same, of,
+            "the bench's solve differs from the engine's: {row}"
+        );
+    }
+    assert!(md.contains("## Whole runs"), "the whole-run stage:\n{md}");
+    assert!(dir.path().join("sweeps.json").exists());
+}
