@@ -801,8 +801,8 @@ fn render(study: &Study, command: &str, quick: bool) -> String {
             None => ("—".into(), "—".into(), "—".into(), "—".into()),
         };
         t.row(vec![
-            format!("ν {}, e {}, Δt·γ̇ {}", s.nu, s.e, sig(s.dt, 2)),
-            sig(s.rows, 4),
+            format!("ν {}, e {}, Δt·γ̇ {:e}", s.nu, s.e, s.dt),
+            sig(s.rows, 3),
             sig(d.sweeps, 3),
             format!(
                 "{} / {} / {}",
@@ -843,7 +843,7 @@ fn render(study: &Study, command: &str, quick: bool) -> String {
         study
             .scenes
             .iter()
-            .map(|s| format!("ν {} e {} Δt·γ̇ {}", s.nu, s.e, sig(s.dt, 2))),
+            .map(|s| format!("ν {} e {} Δt·γ̇ {:e}", s.nu, s.e, s.dt)),
     );
     let head_ref: Vec<&str> = head.iter().map(String::as_str).collect();
     let mut t = Table::new(&head_ref);
@@ -877,12 +877,12 @@ fn render(study: &Study, command: &str, quick: bool) -> String {
     );
     for s in &study.scenes {
         md.push_str(&format!(
-            "### ν = {}, e = {}, Δt·γ̇ = {}\n\nN = {}, {} sampled steps after {} strain of \
+            "### ν = {}, e = {}, Δt·γ̇ = {:e}\n\nN = {}, {} sampled steps after {} strain of \
              warm-up, {} rows per step; reference solve {} sweeps on average, largest \
              residual {}.\n\n",
             s.nu,
             s.e,
-            sig(s.dt, 2),
+            s.dt,
             s.n,
             s.samples,
             s.warmup_strain,

@@ -17,6 +17,8 @@ QUANTITIES = [
     ("vcorr", "pre-collisional correlation ⟨Δv₁·Δv₂⟩ term (vcorr)"),
     ("n_c", "N_c (W = 0.03)"),
     ("cluster_mean_w", "weighted mean contact-network size ⟨N_cl⟩_w (one step)"),
+    ("mean_l", "⟨ℓ⟩ of Eq. 7 (W = 0.03), in σ"),
+    ("tail_length", "decay length λ of the exponential tail of |C(ℓ)| (W = 0.03), in σ"),
     ("dt", "Δt·γ̇"),
 ]
 
