@@ -28,9 +28,10 @@
 //!
 //! A second stage runs what the engine offers today (`solver.relaxation`, a fixed ω) as a user
 //! would: whole runs simulated, recorded and analysed at ν = 0.8, e = 0 and ν = 0.82, e = 0.5
-//! (dense) and ν = 0.7, e = 0.9 (collisional), four seeds, with the default, with ω = 1.6 at
-//! the default tolerance and with ω = 1.6 at 5·10⁻⁴; it reports the cost per unit strain and
-//! every goal observable of the accuracy study against the default's, with errors.
+//! (dense) and ν = 0.7, e = 0.9 (collisional), four seeds, with the default, the default
+//! method at tolerance 10⁻⁶, ω = 1.6 at the default tolerance and ω = 1.6 at 5·10⁻⁴; it
+//! reports the cost per unit strain and every goal observable of the accuracy study against
+//! the default's, with errors.
 
 use std::collections::BTreeMap;
 
@@ -250,9 +251,12 @@ const OBSERVABLES: [(&str, &str); 7] = [
     ("p_kt_over_p_bc", "p^kt/p^bc"),
 ];
 
-/// The solver settings of the second stage: (label, ω, tolerance); the first is the default.
-const VARIANTS: [(&str, f64, f64); 3] = [
+/// The solver settings of the second stage: (label, ω, tolerance); the first is the default,
+/// the second a tighter solve of the same method (how far the default itself is from the
+/// converged dynamics).
+const VARIANTS: [(&str, f64, f64); 4] = [
     ("Gauss–Seidel, tolerance 10⁻⁴ (default)", 1.0, 1e-4),
+    ("Gauss–Seidel, tolerance 10⁻⁶ (tight)", 1.0, 1e-6),
     ("SOR ω = 1.6, tolerance 10⁻⁴", 1.6, 1e-4),
     ("SOR ω = 1.6, tolerance 5·10⁻⁴", 1.6, 5e-4),
 ];
