@@ -265,17 +265,14 @@ const VARIANTS: [(&str, f64, f64); 4] = [
 /// e = 0.9 (collisional), every variant for every seed, one after the other (so that the
 /// machine's drift touches all variants alike).
 fn long_runs(quick: bool) -> Result<Vec<LongRun>> {
-    let (n, scenes, seeds, warmup, strain): (usize, &[(f64, f64)], &[u64], f64, f64) = if quick {
-        (300, &[(0.8, 0.0)], &[1], 0.3, 0.5)
+    let n = if quick { 300 } else { 1000 };
+    let scenes: &[(f64, f64)] = if quick {
+        &[(0.8, 0.0)]
     } else {
-        (
-            1000,
-            &[(0.8, 0.0), (0.82, 0.5), (0.7, 0.9)],
-            &[1, 2, 3, 4],
-            2.0,
-            8.0,
-        )
+        &[(0.8, 0.0), (0.82, 0.5), (0.7, 0.9)]
     };
+    let seeds: &[u64] = if quick { &[1] } else { &[1, 2, 3, 4] };
+    let (warmup, strain) = if quick { (0.3, 0.5) } else { (2.0, 8.0) };
     let names: Vec<&str> = OBSERVABLES.iter().map(|o| o.0).collect();
     let mut out = Vec::new();
     for &seed in seeds {
@@ -823,14 +820,8 @@ fn render(study: &Study, command: &str, quick: bool) -> String {
     }
     md.push_str(&t.markdown());
     if let (Some(lo), Some(hi)) = (
-        best_speedups
-            .iter()
-            .map(|b| b.0)
-            .min_by(|a, b| a.total_cmp(b)),
-        best_speedups
-            .iter()
-            .map(|b| b.0)
-            .max_by(|a, b| a.total_cmp(b)),
+        best_speedups.iter().map(|b| b.0).min_by(f64::total_cmp),
+        best_speedups.iter().map(|b| b.0).max_by(f64::total_cmp),
     ) {
         md.push_str(&format!(
             "\nBest method per scene: {} … {} × fewer sweeps than the engine's default at \
@@ -960,7 +951,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             spec.nu,
             spec.e,
             spec.dt,
-            report::failure_note(r.as_ref().err().map(|e| e.to_string()).as_deref())
+            report::failure_note(r.as_ref().err().map(ToString::to_string).as_deref())
         );
         r
     });
