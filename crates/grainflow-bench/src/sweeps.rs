@@ -965,11 +965,8 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     let long = long_runs(ctx.quick)?;
     let study = Study { scenes, long };
     let cmd = ctx.command("sweeps");
-    report::write(
-        &ctx.out,
-        "sweeps.json",
-        &serde_json::to_string_pretty(&study)?,
-    )?;
+    // Compact JSON: the per-tolerance levels of 19 methods × 18 scenes are ≈ 0.9 MB even so.
+    report::write(&ctx.out, "sweeps.json", &serde_json::to_string(&study)?)?;
     report::write(&ctx.out, "sweeps.md", &render(&study, &cmd, ctx.quick))?;
     Ok(())
 }
