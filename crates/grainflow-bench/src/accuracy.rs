@@ -38,7 +38,7 @@ use super::report::{self, Spec, Table, sig};
 const TARGET: f64 = 0.02;
 
 /// Observables of the goal: (summary name, label).
-const GOAL: [(&str, &str); 6] = [
+pub(crate) const GOAL: [(&str, &str); 6] = [
     ("dv2", "T = δv²"),
     ("p_s", "p^s"),
     ("s_s", "s^s"),
@@ -48,7 +48,7 @@ const GOAL: [(&str, &str); 6] = [
 ];
 
 /// Shown besides the goal, not part of it.
-const EXTRA: [(&str, &str); 3] = [
+pub(crate) const EXTRA: [(&str, &str); 3] = [
     ("p_kt_over_p_bc", "p^kt/p^bc"),
     ("omega_eps_1e_4", "ω (ε = 10⁻⁴ σ)"),
     ("omega_eps_1e_2", "ω (ε = 10⁻² σ)"),

@@ -40,6 +40,7 @@ use grainflow_sim::World;
 use grainflow_sim::solver::{Body, Row, solve, sweep};
 use serde::{Deserialize, Serialize};
 
+use super::accuracy::{EXTRA, GOAL};
 use super::recorded::{Val, deviation, deviation_cell, simulate_and_analyse};
 use super::report::{self, Spec, Table, sig};
 use super::{Ctx, parallel_map};
@@ -240,16 +241,11 @@ struct Study {
     long: Vec<LongRun>,
 }
 
-/// The observables the second stage compares (summary names, labels): the accuracy study's.
-const OBSERVABLES: [(&str, &str); 7] = [
-    ("dv2", "T = δv²"),
-    ("p_s", "p^s"),
-    ("s_s", "s^s"),
-    ("omega", "ω"),
-    ("p_bc", "p^bc"),
-    ("s_bc", "s^bc"),
-    ("p_kt_over_p_bc", "p^kt/p^bc"),
-];
+/// The observables the second stage compares (summary names, labels): the accuracy study's
+/// goal observables and p^kt/p^bc.
+fn observables() -> Vec<(&'static str, &'static str)> {
+    GOAL.iter().chain(&EXTRA[..1]).copied().collect()
+}
 
 /// The solver settings of the second stage: (label, ω, tolerance); the first is the default,
 /// the second a tighter solve of the same method (how far the default itself is from the
@@ -273,7 +269,7 @@ fn long_runs(quick: bool) -> Result<Vec<LongRun>> {
     };
     let seeds: &[u64] = if quick { &[1] } else { &[1, 2, 3, 4] };
     let (warmup, strain) = if quick { (0.3, 0.5) } else { (2.0, 8.0) };
-    let names: Vec<&str> = OBSERVABLES.iter().map(|o| o.0).collect();
+    let names: Vec<&str> = observables().iter().map(|o| o.0).collect();
     let mut out = Vec::new();
     for &seed in seeds {
         for &(nu, e) in scenes {
@@ -343,7 +339,8 @@ fn render_long(long: &[LongRun]) -> String {
          combined); in parentheses when within twice that (not resolved).\n\n",
     );
     let mut head = vec!["scene", "solver", "s / strain", "× faster", "sweeps / step"];
-    head.extend(OBSERVABLES.iter().map(|o| o.1));
+    let obs = observables();
+    head.extend(obs.iter().map(|o| o.1));
     let mut t = Table::new(&head);
     let mut scenes: Vec<(f64, f64)> = Vec::new();
     for r in long {
@@ -380,7 +377,7 @@ fn render_long(long: &[LongRun]) -> String {
                     3,
                 ),
             ];
-            for (name, _) in OBSERVABLES {
+            for &(name, _) in &obs {
                 let v = seed_mean(&runs, name);
                 row.push(if variant == VARIANTS[0].0 {
                     v.value.map_or("—".into(), |x| {
@@ -429,28 +426,13 @@ fn outcome(rows: &[Row], bodies: &[Body], diameter: &[f64]) -> Outcome {
     }
 }
 
-/// The update of [`sweep`], visiting the rows backwards.
+/// The engine's [`sweep`] visiting the rows backwards (the rows reversed around it: this
+/// study counts sweeps, it does not time them).
 fn sweep_backward(rows: &mut [Row], bodies: &mut [Body], omega: f64) -> (f64, f64) {
-    let (mut num, mut den) = (0.0, 0.0);
-    for r in rows.iter_mut().rev() {
-        let (bi, bj) = (bodies[r.i as usize], bodies[r.j as usize]);
-        let u = (bj.vx - bi.vx) * r.nx + (bj.vy - bi.vy) * r.ny;
-        let p_new = (r.p + omega * r.mu * (r.b - u)).max(0.0);
-        let dp = p_new - r.p;
-        if dp != 0.0 {
-            let (ai, aj) = (dp * bi.inv_mass, dp * bj.inv_mass);
-            let gi = &mut bodies[r.i as usize];
-            gi.vx = bi.vx - ai * r.nx;
-            gi.vy = bi.vy - ai * r.ny;
-            let gj = &mut bodies[r.j as usize];
-            gj.vx = bj.vx + aj * r.nx;
-            gj.vy = bj.vy + aj * r.ny;
-            r.p = p_new;
-        }
-        num += dp * dp * r.inv_mu;
-        den += p_new * p_new * r.inv_mu;
-    }
-    (num, den)
+    rows.reverse();
+    let sums = sweep(rows, bodies, omega);
+    rows.reverse();
+    sums
 }
 
 /// A method's solution of one step's problem.
