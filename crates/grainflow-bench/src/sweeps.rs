@@ -18,10 +18,10 @@
 //! every correction by ω), so methods are compared at **matched error**: the loosest tolerance
 //! of the ladder at which all three mean errors are no larger than those of the engine's
 //! default (Gauss–Seidel in colour order, ω = 1, tolerance 10⁻⁴), and the sweeps it needs
-//! there. A method matching the default's per-step errors at fewer sweeps gives observables at
-//! least as accurate for less work: the error study (`bench error`) shows the observables do not
-//! move with the tolerance below 10⁻⁴. Every sweep of every method is one pass over the rows
-//! with the same update, so sweeps are the cost.
+//! there. A method matching the default's per-step errors at fewer sweeps solves every step at
+//! least as accurately for less work; whether the default's own accuracy is enough for the
+//! observables of a whole run is the second stage's question (below). Every sweep of every
+//! method is one pass over the rows with the same update, so sweeps are the cost.
 //!
 //! As a check of the extraction, the bench's Gauss–Seidel at 10⁻⁴ must reproduce the engine's
 //! own step bit for bit (the report counts the steps where it does).
