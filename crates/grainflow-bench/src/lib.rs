@@ -63,8 +63,8 @@ pub struct BenchArgs {
     /// not for publication (the report says so).
     #[arg(long, global = true)]
     quick: bool,
-    /// `error`, `convergence` and `accuracy`: re-draw the Markdown report and the PNG from the JSON data an
-    /// earlier run wrote to `--out`, without simulating.
+    /// `error`, `convergence`, `accuracy` and `sweeps`: re-draw the Markdown report (and the
+    /// PNG) from the JSON data an earlier run wrote to `--out`, without simulating.
     #[arg(long, global = true)]
     from_data: bool,
     /// `accuracy`: take the runs of an `accuracy.json` already in `--out` whose settings match
@@ -190,7 +190,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         format::run(&ctx)?;
     }
     if all || args.what == What::Sweeps {
-        sweeps::run(&ctx)?;
+        if args.from_data {
+            sweeps::render_from_data(&ctx)?;
+        } else {
+            sweeps::run(&ctx)?;
+        }
     }
     if all || args.what == What::Accuracy {
         if args.from_data {

@@ -36,8 +36,9 @@
 use std::collections::BTreeMap;
 
 use anyhow::{Result, bail};
+use grainflow_analysis::combine::replica_mean;
 use grainflow_sim::World;
-use grainflow_sim::solver::{Body, Row, solve, sweep};
+use grainflow_sim::solver::{Body, Row, quad_norm, solve, sweep};
 use serde::{Deserialize, Serialize};
 
 use super::accuracy::{EXTRA, GOAL};
@@ -80,8 +81,7 @@ struct Method {
     /// Sweeps at ω = 1 before switching to ω (small clusters, which Gauss–Seidel solves in a
     /// few sweeps and over-relaxation overshoots, are done by then).
     delay: u32,
-    /// After `delay` sweeps at ω = 1, take ω from the observed convergence instead of
-    /// `omega`: ω = 2 / (1 + √(1 − ρ)), ρ the ratio of the last two residuals (Young's optimal
+    /// After `delay` sweeps at ω = `omega` = 1, take ω from the observed convergence: ω = 2 / (1 + √(1 − ρ)), ρ the ratio of the last two residuals (Young's optimal
     /// SOR factor, ρ standing for the Gauss–Seidel spectral radius ρ_J²), at most 1.9.
     adaptive: bool,
     /// Adaptive only: every `delay` sweeps after the switch, re-estimate ρ_J² from the SOR
@@ -141,7 +141,7 @@ fn methods() -> Vec<Method> {
                 format!(
                     "adaptive: ω = 1 for {delay} sweeps, then Young's ω from their convergence"
                 ),
-                f64::NAN,
+                1.0,
                 false,
                 Order::Colour,
             )
@@ -156,7 +156,7 @@ fn methods() -> Vec<Method> {
                 format!(
                     "adaptive, refined: as above, ω raised every {delay} sweeps from the SOR rate"
                 ),
-                f64::NAN,
+                1.0,
                 false,
                 Order::Colour,
             )
@@ -237,6 +237,9 @@ struct LongRun {
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct Study {
+    /// The report's header (command, machine, date, load) as of the run, kept for
+    /// `--from-data`.
+    header: String,
     scenes: Vec<SceneResult>,
     long: Vec<LongRun>,
 }
@@ -307,25 +310,19 @@ fn long_runs(quick: bool) -> Result<Vec<LongRun>> {
     Ok(out)
 }
 
-/// The seed mean of `name` over `runs` (error √Σσ² / n), None if any run lacks it.
+/// The seed mean of `name` over `runs` by the replica rule of the point tables
+/// ([`replica_mean`]: the larger of the seeds' spread and their own errors); undefined if any
+/// run lacks the value.
 fn seed_mean(runs: &[&LongRun], name: &str) -> Val {
-    let vals: Option<Vec<(f64, f64)>> = runs
+    let vals: Option<Vec<(f64, Option<f64>)>> = runs
         .iter()
         .map(|r| {
             let v = r.values.get(name)?;
-            Some((v.value?, v.error?))
+            Some((v.value?, v.error))
         })
         .collect();
-    match vals {
-        Some(v) if !v.is_empty() => {
-            let k = v.len() as f64;
-            Val {
-                value: Some(v.iter().map(|x| x.0).sum::<f64>() / k),
-                error: Some(v.iter().map(|x| x.1 * x.1).sum::<f64>().sqrt() / k),
-            }
-        }
-        _ => Val::default(),
-    }
+    let (value, error) = vals.map_or((None, None), |v| replica_mean(&v));
+    Val { value, error }
 }
 
 fn render_long(long: &[LongRun]) -> String {
@@ -446,11 +443,6 @@ struct Solved {
     bodies: Vec<Body>,
 }
 
-/// The quad-norm residual of a sweep's sums (as [`solve`] computes it).
-fn residual((num, den): (f64, f64)) -> f64 {
-    if den > 0.0 { (num / den).sqrt() } else { 0.0 }
-}
-
 /// Young's optimal SOR factor for a Gauss–Seidel rate ρ = ρ_J², at most 1.9.
 fn young(rho: f64) -> f64 {
     if rho.is_finite() {
@@ -480,7 +472,7 @@ fn solve_adaptive(
     let mut since = 0;
     while sweeps < MAX_SWEEPS {
         let before = last;
-        last = residual(sweep(rows, bodies, omega));
+        last = quad_norm(sweep(rows, bodies, omega));
         sweeps += 1;
         since += 1;
         if last < tolerance {
@@ -553,7 +545,7 @@ fn solve_with(m: &Method, pb: &Problem, tolerance: f64) -> Solved {
             let (n1, _) = sweep(&mut rows, &mut bodies, m.omega);
             let (n2, d2) = sweep_backward(&mut rows, &mut bodies, m.omega);
             sweeps += 2;
-            if residual((n1 + n2, d2)) < tolerance {
+            if quad_norm((n1 + n2, d2)) < tolerance {
                 converged = true;
                 break;
             }
@@ -729,8 +721,8 @@ fn matched<'a>(m: &'a MethodResult, target: &Level) -> Option<(&'a Level, f64)> 
         .map(|l| (l, target.sweeps / l.sweeps.max(f64::MIN_POSITIVE)))
 }
 
-fn render(study: &Study, command: &str, quick: bool) -> String {
-    let mut md = report::header("Sweeps per step at matched accuracy", command, quick);
+fn render(study: &Study) -> String {
+    let mut md = study.header.clone();
     md.push_str(
         "What each NLGS sweep buys, and which sweep needs fewer of them for the same accuracy \
          (issue 13, goal 3). At regularly spaced steps of a steady-state run, the engine's own \
@@ -846,7 +838,7 @@ fn render(study: &Study, command: &str, quick: bool) -> String {
         }
     }
     md.push_str(&t.markdown());
-    // Sweeps and errors against tolerance for the first scene's engine and best SOR.
+    // Sweeps and errors against the tolerance: the engine and the fixed SORs, per scene.
     md.push_str(
         "\n## Sweeps and errors against the tolerance\n\nPer scene, the engine (Gauss–Seidel, \
          ω = 1) and each SOR: mean sweeps and errors p / s / v at each tolerance (data: \
@@ -925,6 +917,11 @@ fn specs(quick: bool) -> Vec<(Spec, f64, f64, usize)> {
 
 /// Runs the study and writes `sweeps.md` and `sweeps.json`.
 pub fn run(ctx: &Ctx) -> Result<()> {
+    let header = report::header(
+        "Sweeps per step at matched accuracy",
+        &ctx.command("sweeps"),
+        ctx.quick,
+    );
     let specs = specs(ctx.quick);
     let results = parallel_map(ctx.jobs, &specs, |(spec, warmup, window, samples)| {
         let r = study_scene(spec, *warmup, *window, *samples);
@@ -945,10 +942,18 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         bail!("the sweeps study has no scenes");
     }
     let long = long_runs(ctx.quick)?;
-    let study = Study { scenes, long };
-    let cmd = ctx.command("sweeps");
+    let study = Study {
+        header,
+        scenes,
+        long,
+    };
     // Compact JSON: the per-tolerance levels of 19 methods × 18 scenes are ≈ 0.9 MB even so.
     report::write(&ctx.out, "sweeps.json", &serde_json::to_string(&study)?)?;
-    report::write(&ctx.out, "sweeps.md", &render(&study, &cmd, ctx.quick))?;
-    Ok(())
+    report::write(&ctx.out, "sweeps.md", &render(&study))
+}
+
+/// Re-draws `sweeps.md` from the `sweeps.json` of an earlier run.
+pub fn render_from_data(ctx: &Ctx) -> Result<()> {
+    let study: Study = report::read_data(&ctx.out, "sweeps.json", "sweeps")?;
+    report::write(&ctx.out, "sweeps.md", &render(&study))
 }

@@ -85,7 +85,13 @@ pub fn sweep(rows: &mut [Row], bodies: &mut [Body], omega: f64) -> (f64, f64) {
     (num, den)
 }
 
-/// Sweeps until the quad norm r = sqrt(Σ ΔP²/μ / Σ P²/μ) falls below `tolerance` or
+/// The quad norm r = sqrt(Σ ΔP²/μ / Σ P²/μ) of a sweep's two sums (as [`sweep`] returns
+/// them); 0 when no contact carries an impulse.
+pub fn quad_norm((num, den): (f64, f64)) -> f64 {
+    if den > 0.0 { (num / den).sqrt() } else { 0.0 }
+}
+
+/// Sweeps until the quad norm ([`quad_norm`]) falls below `tolerance` or
 /// `max_sweeps` is reached.
 pub fn solve(
     rows: &mut [Row],
@@ -104,8 +110,7 @@ pub fn solve(
     let mut s = SolveStats::default();
     while s.sweeps < max_sweeps {
         s.sweeps += 1;
-        let (num, den) = sweep(rows, bodies, omega);
-        s.residual = if den > 0.0 { (num / den).sqrt() } else { 0.0 };
+        s.residual = quad_norm(sweep(rows, bodies, omega));
         if s.residual < tolerance {
             s.converged = true;
             break;

@@ -260,5 +260,13 @@ fn sweeps_study_solves_the_engines_own_problem() {
         );
     }
     assert!(md.contains("## Whole runs"), "the whole-run stage:\n{md}");
-    assert!(dir.path().join("sweeps.json").exists());
+    // --from-data redraws the same report from sweeps.json alone.
+    let o = Command::new(env!("CARGO_BIN_EXE_grainflow"))
+        .args(["bench", "sweeps", "--from-data", "--out"])
+        .arg(dir.path())
+        .output()
+        .expect("run grainflow");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let redrawn = std::fs::read_to_string(dir.path().join("sweeps.md")).unwrap();
+    assert_eq!(redrawn, md, "the report redrawn from its data differs");
 }
