@@ -77,6 +77,19 @@ impl State<'_> {
         );
         (p.dx * p.dx + p.dy * p.dy).sqrt() - 0.5 * (self.diameter[i] + self.diameter[j])
     }
+
+    /// [`gap`](Self::gap) bit for bit, for a state whose positions and offset are wrapped
+    /// ([`LeesEdwardsBox::is_wrapped`]): the branch-free minimum image of the hot loops.
+    #[inline]
+    fn gap_wrapped(&self, i: u32, j: u32) -> f64 {
+        let (i, j) = (i as usize, j as usize);
+        let (dx, dy) = self.bx.min_image_wrapped(
+            self.x[j] - self.x[i],
+            self.y[j] - self.y[i],
+            self.lees_edwards_offset,
+        );
+        (dx * dx + dy * dy).sqrt() - 0.5 * (self.diameter[i] + self.diameter[j])
+    }
 }
 
 /// The open episodes of one threshold, carried from step to step (and across MCAP chunks).
@@ -174,6 +187,211 @@ impl Episodes {
     }
 }
 
+/// Episode trackers at several thresholds advanced together in one pass over the pairs, each
+/// pair's gap computed once per step. Every tracker's result is the one [`Episodes::advance`]
+/// gives alone at its threshold, bit for bit (tested): [`Episodes`] is the rule's reference
+/// implementation, this is its fast form, and it runs the reference itself on a step without
+/// history.
+///
+/// The open sets are nested: with the same steps seen, a pair open at ε is open at every
+/// ε' ≥ ε (by induction over the steps: the unions open ∪ contacts are nested, and so are
+/// their parts with gap ≤ ε; a step without history starts from the contacts and the pairs
+/// within ε of contact, also nested). So one sorted list holds the pairs open at the largest
+/// ε, each with its **level**: the number of thresholds, from the largest down, at which it is
+/// open. A pair of level l in a contact at rank r (0 = the largest ε) starts an episode there
+/// when l ≤ r; after the step, a pair with gap g is open at the ranks r < m, m = the number of
+/// thresholds ≥ g, if it carried an impulse, and at r < min(m, l) if it did not (an episode
+/// that has ended at ε stays ended).
+#[derive(Debug, Default)]
+pub struct EpisodeTrackers {
+    /// The thresholds (σ) in descending order (by rank).
+    thresholds: Vec<f64>,
+    /// The rank of each tracker, in the caller's order.
+    rank: Vec<usize>,
+    /// Pairs open at the largest threshold after the last step (sorted) and their levels.
+    open: Vec<u64>,
+    level: Vec<u32>,
+    /// Scratch for the next step's `open` and `level`.
+    next_open: Vec<u64>,
+    next_level: Vec<u32>,
+    /// Step the open sets belong to.
+    last_step: Option<u64>,
+    /// The reference trackers, run on a step without history.
+    fresh: Vec<Episodes>,
+}
+
+impl EpisodeTrackers {
+    /// Trackers at `thresholds` (σ, > 0), in this order.
+    pub fn new(thresholds: impl IntoIterator<Item = f64>) -> Self {
+        let given: Vec<f64> = thresholds.into_iter().collect();
+        let mut by_rank: Vec<usize> = (0..given.len()).collect();
+        by_rank.sort_by(|&a, &b| given[b].total_cmp(&given[a]));
+        let mut rank = vec![0; given.len()];
+        for (r, &t) in by_rank.iter().enumerate() {
+            rank[t] = r;
+        }
+        Self {
+            thresholds: by_rank.iter().map(|&t| given[t]).collect(),
+            rank,
+            fresh: given.iter().map(|&eps| Episodes::new(eps)).collect(),
+            ..Self::default()
+        }
+    }
+
+    /// Number of trackers.
+    pub fn len(&self) -> usize {
+        self.rank.len()
+    }
+
+    /// Whether there is no tracker.
+    pub fn is_empty(&self) -> bool {
+        self.rank.is_empty()
+    }
+
+    /// Pairs in an open episode of tracker `t` after the last step (sorted keys).
+    pub fn open(&self, t: usize) -> Vec<u64> {
+        let r = self.rank[t] as u32;
+        self.open
+            .iter()
+            .zip(&self.level)
+            .filter(|&(_, &l)| l > r)
+            .map(|(&k, _)| k)
+            .collect()
+    }
+
+    /// Advances every tracker over one step, as [`Episodes::advance`] does for each: tracker
+    /// t appends its flags to `starts[t]` (one per contact, in the recorded order). Appends to
+    /// `engaged` the pairs engaged in an episode of tracker 0 (the step's contacts ∪ its
+    /// episodes open at the end of the step), sorted. Returns whether the step had a history
+    /// (the same for every tracker: they see the same steps).
+    pub fn advance(
+        &mut self,
+        state: &State<'_>,
+        pairs: &StepPairs,
+        starts: &mut [Vec<bool>],
+        engaged: &mut Vec<u64>,
+    ) -> bool {
+        if self.is_empty() {
+            return true;
+        }
+        let known = if state.step == 0 {
+            self.open.clear();
+            self.level.clear();
+            true
+        } else {
+            self.last_step == Some(state.step - 1)
+        };
+        self.last_step = Some(state.step);
+        if !known {
+            self.restart(state, pairs, starts, engaged);
+            return false;
+        }
+        let wrapped = state
+            .bx
+            .is_wrapped(state.x, state.y, state.lees_edwards_offset);
+        let gap = |k: u64| {
+            let (i, j) = key_pair(k);
+            if wrapped {
+                state.gap_wrapped(i, j)
+            } else {
+                state.gap(i, j)
+            }
+        };
+        let level_before =
+            |open: &[u64], level: &[u32], k: u64| open.binary_search(&k).map_or(0, |p| level[p]);
+        if !pairs.in_order {
+            for &k in &pairs.keys {
+                let l = level_before(&self.open, &self.level, k);
+                for (st, &r) in starts.iter_mut().zip(&self.rank) {
+                    st.push(l as usize <= r);
+                }
+            }
+        }
+        let r0 = self.rank[0] as u32;
+        let (thresholds, rank) = (&self.thresholds, &self.rank);
+        let (next_open, next_level) = (&mut self.next_open, &mut self.next_level);
+        next_open.clear();
+        next_level.clear();
+        let mut visit = |k: u64, l: u32, contact: bool| {
+            if contact && pairs.in_order {
+                for (st, &r) in starts.iter_mut().zip(rank) {
+                    st.push(l as usize <= r);
+                }
+            }
+            let g = gap(k);
+            let m = thresholds.iter().take_while(|&&eps| g <= eps).count() as u32;
+            let l_next = if contact { m } else { m.min(l) };
+            if l_next > 0 {
+                next_open.push(k);
+                next_level.push(l_next);
+            }
+            if contact || r0 < l_next {
+                engaged.push(k);
+            }
+        };
+        // One merge of the open pairs (with their levels) and the step's sorted contacts.
+        let (a, b) = (&self.open, &pairs.sorted);
+        let (mut p, mut q) = (0, 0);
+        while p < a.len() && q < b.len() {
+            match a[p].cmp(&b[q]) {
+                std::cmp::Ordering::Less => {
+                    visit(a[p], self.level[p], false);
+                    p += 1;
+                }
+                std::cmp::Ordering::Greater => {
+                    visit(b[q], 0, true);
+                    q += 1;
+                }
+                std::cmp::Ordering::Equal => {
+                    visit(a[p], self.level[p], true);
+                    p += 1;
+                    q += 1;
+                }
+            }
+        }
+        for (&k, &l) in a[p..].iter().zip(&self.level[p..]) {
+            visit(k, l, false);
+        }
+        for &k in &b[q..] {
+            visit(k, 0, true);
+        }
+        std::mem::swap(&mut self.open, &mut self.next_open);
+        std::mem::swap(&mut self.level, &mut self.next_level);
+        true
+    }
+
+    /// A step without history: each reference tracker starts from the step alone, and the
+    /// levels are read off their open sets.
+    fn restart(
+        &mut self,
+        state: &State<'_>,
+        pairs: &StepPairs,
+        starts: &mut [Vec<bool>],
+        engaged: &mut Vec<u64>,
+    ) {
+        for ((ep, st), eps) in self
+            .fresh
+            .iter_mut()
+            .zip(starts.iter_mut())
+            .zip(self.rank.iter().map(|&r| self.thresholds[r]))
+        {
+            *ep = Episodes::new(eps);
+            ep.advance(state, pairs, st);
+        }
+        merge_sorted(&pairs.sorted, self.fresh[0].open(), engaged);
+        let widest = self.rank.iter().position(|&r| r == 0).unwrap_or(0);
+        self.open.clear();
+        self.open.extend_from_slice(self.fresh[widest].open());
+        self.level.clear();
+        self.level.extend(self.open.iter().map(|k| {
+            self.fresh
+                .iter()
+                .filter(|ep| ep.open().binary_search(k).is_ok())
+                .count() as u32
+        }));
+    }
+}
+
 /// The contact pairs of one step as keys, built once for every threshold's [`Episodes`].
 #[derive(Debug, Default)]
 pub struct StepPairs {
@@ -181,6 +399,8 @@ pub struct StepPairs {
     pub keys: Vec<u64>,
     /// The same, sorted.
     pub sorted: Vec<u64>,
+    /// Whether `keys` was already sorted (the simulator records contacts in (i, j) order).
+    pub in_order: bool,
 }
 
 impl StepPairs {
@@ -191,7 +411,8 @@ impl StepPairs {
             .extend(ci.iter().zip(cj).map(|(&i, &j)| pair_key(i, j)));
         self.sorted.clear();
         self.sorted.extend_from_slice(&self.keys);
-        if !self.sorted.is_sorted() {
+        self.in_order = self.sorted.is_sorted();
+        if !self.in_order {
             self.sorted.sort_unstable();
         }
     }
@@ -269,6 +490,90 @@ mod tests {
         // A fresh tracker at step 0 with a contact: an episode starts.
         let mut fresh = Episodes::new(1e-3);
         assert_eq!(advance(&mut fresh, 0, 0.0, true), (true, vec![true]));
+    }
+
+    #[test]
+    fn trackers_in_one_pass_equal_each_threshold_alone() {
+        // An 8 × 8 lattice of unit disks 3·10⁻³ apart, each rattling about its site
+        // (u ← 0.8 u + 0.002 ξ, so gaps of ±10⁻² occur and every threshold is crossed), in a
+        // sheared box whose offset moves by a lattice spacing per step. Contacts: overlapping
+        // pairs, of which a fifth flicker (no impulse), and some pairs within 10⁻³ of contact
+        // (predictive activation). Step 0, then a gap in the step sequence (a step without
+        // history), and steps whose contacts are not in (i, j) order.
+        let (side, a) = (8usize, 1.003);
+        let n = side * side;
+        let bx = LeesEdwardsBox {
+            lx: side as f64 * a,
+            ly: side as f64 * a,
+            shear_rate: 1.0,
+        };
+        let diameter = vec![1.0; n];
+        let mut s = 7u64;
+        let mut rnd = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut ux, mut uy) = (vec![0.0; n], vec![0.0; n]);
+        let (mut x, mut y) = (vec![0.0; n], vec![0.0; n]);
+        // The chosen ε first (as the frame builder passes it), repeated among the others.
+        let thresholds = [1e-3, 1e-4, 1e-3, 1e-2];
+        let mut fast = EpisodeTrackers::new(thresholds);
+        let mut alone: Vec<Episodes> = thresholds.iter().map(|&e| Episodes::new(e)).collect();
+        let steps = (0..150u64).chain(152..300);
+        let (mut started, mut ended_open) = (vec![0usize; 4], 0usize);
+        for step in steps {
+            let offset = a * (step % side as u64) as f64;
+            for g in 0..n {
+                ux[g] = 0.8 * ux[g] + 0.002 * (2.0 * rnd() - 1.0) * 3f64.sqrt();
+                uy[g] = 0.8 * uy[g] + 0.002 * (2.0 * rnd() - 1.0) * 3f64.sqrt();
+                x[g] = ((g % side) as f64 * a + 0.5 + ux[g]).rem_euclid(bx.lx);
+                y[g] = ((g / side) as f64 * a + 0.5 + uy[g]).rem_euclid(bx.ly);
+            }
+            let state = State {
+                step,
+                x: &x,
+                y: &y,
+                lees_edwards_offset: offset,
+                diameter: &diameter,
+                bx,
+            };
+            let mut contacts: Vec<(u32, u32)> = Vec::new();
+            for p in 0..n as u32 {
+                for q in p + 1..n as u32 {
+                    let g = state.gap(p, q);
+                    if (g <= 0.0 && rnd() < 0.8) || (g > 0.0 && g < 1e-3 && rnd() < 0.3) {
+                        contacts.push((p, q));
+                    }
+                }
+            }
+            if step % 7 == 3 {
+                contacts.reverse();
+            }
+            let (ci, cj): (Vec<u32>, Vec<u32>) = contacts.into_iter().unzip();
+            let mut pairs = StepPairs::default();
+            pairs.build(&ci, &cj);
+            let mut fast_starts = vec![Vec::new(); 4];
+            let mut engaged = Vec::new();
+            let known = fast.advance(&state, &pairs, &mut fast_starts, &mut engaged);
+            for (t, ep) in alone.iter_mut().enumerate() {
+                let mut st = Vec::new();
+                assert_eq!(ep.advance(&state, &pairs, &mut st), known, "step {step}");
+                assert_eq!(fast_starts[t], st, "starts, step {step}, tracker {t}");
+                assert_eq!(fast.open(t), ep.open(), "open, step {step}, tracker {t}");
+                started[t] += st.iter().filter(|&&b| b).count();
+            }
+            let mut want = Vec::new();
+            merge_sorted(&pairs.sorted, alone[0].open(), &mut want);
+            assert_eq!(engaged, want, "engaged, step {step}");
+            ended_open += alone[3].open().len() - alone[0].open().len();
+        }
+        // The comparison saw episodes at every threshold, more at the smaller ε, and pairs
+        // open at 10⁻² but not at 10⁻³.
+        // (Measured: 3 860, 3 350 and 1 271 starts at 10⁻⁴, 10⁻³, 10⁻²; 15 625 pair-steps.)
+        assert!(started[1] > started[0] && started[0] > started[3] && started[3] > 1000);
+        assert!(ended_open > 1000, "{ended_open}");
     }
 
     #[test]

@@ -24,8 +24,9 @@ use std::sync::Arc;
 use grainflow_format::proto;
 use polars::prelude::*;
 
-use crate::episodes::{Episodes, SENSITIVITY_THRESHOLDS, State, StepPairs, merge_sorted};
+use crate::episodes::{EpisodeTrackers, SENSITIVITY_THRESHOLDS, State, StepPairs};
 use crate::error::{AnalysisError, Result};
+use crate::observable::Inputs;
 use crate::options::RunContext;
 
 /// Unit and meaning of every column of the exported frames (units of `docs/units.md`: σ the mean
@@ -195,6 +196,8 @@ pub struct Batch {
     engaged_off: Vec<usize>,
     diameter: Arc<[f64]>,
     mass: Arc<[f64]>,
+    /// What the builder computed besides the recorded columns.
+    inputs: Inputs,
 }
 
 /// One step of a [`Batch`]: borrowed columns of the decoded step.
@@ -236,19 +239,23 @@ pub struct StepData<'a> {
     pub image_x: &'a [i32],
     /// y image of j (across the sheared boundary).
     pub image_y: &'a [i32],
-    /// Whether each contact's pair was active at the previous step (false if unknown).
+    /// Whether each contact's pair was active at the previous step (false if unknown; empty
+    /// unless the builder was asked for [`Inputs::previous_contacts`]).
     pub was_active_prev: &'a [bool],
     /// Whether the previous step was read (so that `was_active_prev` is meaningful).
     pub has_prev: bool,
     /// Time step Δt_n that produced this step.
     pub dt: f64,
-    /// Whether each contact's impulse starts a collision episode (chosen threshold ε).
+    /// Whether each contact's impulse starts a collision episode (chosen threshold ε; empty
+    /// unless the builder was asked for [`Inputs::episodes`]).
     pub episode_start: &'a [bool],
     /// Whether the episode history of this step is known (false on the first analysed step:
-    /// `episode_start` is then all false and means nothing).
+    /// `episode_start` is then all false and means nothing; false when episodes are not
+    /// computed).
     pub episode_known: bool,
     /// Pairs engaged in a collision episode at this step (impulse during it, or episode open
-    /// at its end), as sorted [`crate::episodes::pair_key`]s.
+    /// at its end), as sorted [`crate::episodes::pair_key`]s (empty when episodes are not
+    /// computed).
     pub engaged: &'a [u64],
 }
 
@@ -360,19 +367,32 @@ impl Batch {
             normal_velocity_pre,
             image_x,
             image_y,
-            was_active_prev: &self.was_prev[c0..c1],
+            was_active_prev: self.was_prev.get(c0..c1).unwrap_or_default(),
             has_prev: self.has_prev[k],
             dt: self.dt[k],
-            episode_start: &self.starts[0][c0..c1],
+            episode_start: self
+                .starts
+                .first()
+                .and_then(|s| s.get(c0..c1))
+                .unwrap_or_default(),
             episode_known: self.episode_known[k],
             engaged: &self.engaged[self.engaged_off[k]..self.engaged_off[k + 1]],
         }
     }
 
     /// Episode starts of step `k` at threshold [`SENSITIVITY_THRESHOLDS`]`[t]`, one flag per
-    /// contact (meaningful where [`StepData::episode_known`]).
+    /// contact (meaningful where [`StepData::episode_known`]; empty unless the builder was
+    /// asked for [`Inputs::sensitivity_episodes`]).
     pub fn sensitivity_starts(&self, t: usize, k: usize) -> &[bool] {
-        &self.starts[1 + t][self.contact_off[k]..self.contact_off[k + 1]]
+        self.starts
+            .get(1 + t)
+            .and_then(|s| s.get(self.contact_off[k]..self.contact_off[k + 1]))
+            .unwrap_or_default()
+    }
+
+    /// What the builder computed besides the recorded columns.
+    pub fn inputs(&self) -> Inputs {
+        self.inputs
     }
 
     /// The `steps` frame: one row per step (see the module table).
@@ -601,18 +621,26 @@ impl Batch {
             image_y,
             derived_geometry: _,
         } = all;
-        let was_prev = (0..self.len()).flat_map(|k| {
-            let known = self.has_prev[k];
-            self.was_prev[self.contact_off[k]..self.contact_off[k + 1]]
-                .iter()
-                .map(move |&w| known.then_some(w))
-        });
-        let starts = (0..self.len()).flat_map(|k| {
-            let known = self.episode_known[k];
-            self.starts[0][self.contact_off[k]..self.contact_off[k + 1]]
-                .iter()
-                .map(move |&w| known.then_some(w))
-        });
+        // Per contact: the flag where its history is known, null elsewhere (and everywhere
+        // when the builder did not compute it).
+        let flags = |v: &'_ [bool], known: &'_ [bool]| -> Vec<Option<bool>> {
+            if v.len() != rows {
+                return vec![None; rows];
+            }
+            (0..self.len())
+                .flat_map(|k| {
+                    let known = known[k];
+                    v[self.contact_off[k]..self.contact_off[k + 1]]
+                        .iter()
+                        .map(move |&w| known.then_some(w))
+                })
+                .collect()
+        };
+        let was_prev = flags(&self.was_prev, &self.has_prev);
+        let starts = flags(
+            self.starts.first().map_or(&[][..], |s| &s[..]),
+            &self.episode_known,
+        );
         DataFrame::new(
             rows,
             vec![
@@ -626,10 +654,10 @@ impl Batch {
                 col::<Float64Type>("normal_velocity_pre", normal_velocity_pre),
                 col::<Int32Type>("image_x", image_x),
                 col::<Int32Type>("image_y", image_y),
-                BooleanChunked::from_iter_options("was_active_prev".into(), was_prev)
+                BooleanChunked::from_iter_options("was_active_prev".into(), was_prev.into_iter())
                     .into_series()
                     .into_column(),
-                BooleanChunked::from_iter_options("episode_start".into(), starts)
+                BooleanChunked::from_iter_options("episode_start".into(), starts.into_iter())
                     .into_series()
                     .into_column(),
             ],
@@ -640,19 +668,27 @@ impl Batch {
 
 /// Builds [`Batch`]es from decoded steps, remembering the last step's contact pairs and the
 /// open collision episodes so that `was_active_prev` and `episode_start` are right across
-/// chunk boundaries.
-#[derive(Default)]
+/// chunk boundaries. It computes what its [`Inputs`] name ([`Default`]: everything).
 pub struct FrameBuilder {
+    /// What to compute besides the recorded columns.
+    inputs: Inputs,
     /// Step index of the remembered contacts.
     prev_step: Option<u64>,
     /// The previous step's contact partners.
     prev: Adjacency,
-    /// Episode trackers: the chosen threshold, then [`SENSITIVITY_THRESHOLDS`].
-    episodes: Vec<Episodes>,
+    /// Episode trackers: the chosen threshold, then [`SENSITIVITY_THRESHOLDS`] (as `inputs`
+    /// asks), created at the first batch (the thresholds are in σ of the run).
+    episodes: Option<EpisodeTrackers>,
     /// The current step's contact keys, shared by the trackers.
     pairs: StepPairs,
     /// Diameters and masses of the header, shared by the batches.
     grains: Option<GrainConstants>,
+}
+
+impl Default for FrameBuilder {
+    fn default() -> Self {
+        Self::new(Inputs::ALL)
+    }
 }
 
 /// The contact partners of each grain of one step: for grain i, the j > i it touches
@@ -699,10 +735,16 @@ impl Adjacency {
 type GrainConstants = (Arc<[f64]>, Arc<[f64]>);
 
 impl FrameBuilder {
-    /// Remembers the contacts of a step (grain pairs i < j < n) for the next one.
-    fn remember(&mut self, step: u64, n: usize, ci: &[u32], cj: &[u32]) {
-        self.prev.build(n, ci, cj);
-        self.prev_step = Some(step);
+    /// A builder computing `inputs` (the union of the observables' [`Inputs`]).
+    pub fn new(inputs: Inputs) -> Self {
+        Self {
+            inputs,
+            prev_step: None,
+            prev: Adjacency::default(),
+            episodes: None,
+            pairs: StepPairs::default(),
+            grains: None,
+        }
     }
 
     /// Checks the steps of one chunk (in step order) against the header and attaches
@@ -719,19 +761,26 @@ impl FrameBuilder {
             .iter()
             .map(|s| s.contacts.as_ref().map_or(0, |c| c.i.len()))
             .sum();
-        let mut was_prev = Vec::with_capacity(nc_total);
+        let Inputs {
+            previous_contacts,
+            episodes: _,
+            sensitivity_episodes,
+        } = self.inputs;
+        let mut was_prev = Vec::with_capacity(if previous_contacts { nc_total } else { 0 });
         let mut has_prev = Vec::with_capacity(ns);
         let mut contact_off = Vec::with_capacity(ns + 1);
         contact_off.push(0);
-        if self.episodes.is_empty() {
-            let thresholds = std::iter::once(ctx.opts.episode_threshold)
-                .chain(SENSITIVITY_THRESHOLDS)
-                .map(|eps| Episodes::new(eps * ctx.sigma));
-            self.episodes = thresholds.collect();
-        }
-        let mut starts: Vec<Vec<bool>> = self
-            .episodes
-            .iter()
+        let episodes = self.episodes.get_or_insert_with(|| {
+            let chosen = std::iter::once(ctx.opts.episode_threshold);
+            let sensitivity = SENSITIVITY_THRESHOLDS.iter().copied();
+            let thresholds: Vec<f64> = match (self.inputs.episodes, sensitivity_episodes) {
+                (_, true) => chosen.chain(sensitivity).collect(),
+                (true, false) => chosen.collect(),
+                (false, false) => Vec::new(),
+            };
+            EpisodeTrackers::new(thresholds.into_iter().map(|eps| eps * ctx.sigma))
+        });
+        let mut starts: Vec<Vec<bool>> = (0..episodes.len())
             .map(|_| Vec::with_capacity(nc_total))
             .collect();
         let mut episode_known = Vec::with_capacity(ns);
@@ -786,18 +835,23 @@ impl FrameBuilder {
                     ),
                 ));
             }
-            let known = s.step > 0 && self.prev_step == Some(s.step - 1);
-            has_prev.push(known);
-            if known {
-                was_prev.extend(
-                    c.i.iter()
-                        .zip(&c.j)
-                        .map(|(&i, &j)| self.prev.contains(i, j)),
-                );
+            if previous_contacts {
+                let known = s.step > 0 && self.prev_step == Some(s.step - 1);
+                has_prev.push(known);
+                if known {
+                    was_prev.extend(
+                        c.i.iter()
+                            .zip(&c.j)
+                            .map(|(&i, &j)| self.prev.contains(i, j)),
+                    );
+                } else {
+                    was_prev.extend(std::iter::repeat_n(false, k));
+                }
+                self.prev.build(n, &c.i, &c.j);
+                self.prev_step = Some(s.step);
             } else {
-                was_prev.extend(std::iter::repeat_n(false, k));
+                has_prev.push(false);
             }
-            self.remember(s.step, n, &c.i, &c.j);
             contact_off.push(contact_off.last().copied().unwrap_or(0) + k);
             // Collision episodes, from the end-of-step positions.
             let state = State {
@@ -808,18 +862,15 @@ impl FrameBuilder {
                 diameter: &ctx.diameter,
                 bx: ctx.bx,
             };
-            self.pairs.build(&c.i, &c.j);
-            let mut known_here = true;
-            for (t, (ep, st)) in self.episodes.iter_mut().zip(&mut starts).enumerate() {
-                let known = ep.advance(&state, &self.pairs, st);
-                if t == 0 {
-                    known_here = known;
-                    // Engaged: the step's contacts ∪ the episodes open at its end.
-                    merge_sorted(&self.pairs.sorted, ep.open(), &mut engaged);
-                    engaged_off.push(engaged.len());
-                }
+            if episodes.is_empty() {
+                episode_known.push(false);
+            } else {
+                self.pairs.build(&c.i, &c.j);
+                // Engaged: the step's contacts ∪ the episodes open at its end (chosen ε).
+                let known = episodes.advance(&state, &self.pairs, &mut starts, &mut engaged);
+                episode_known.push(known);
             }
-            episode_known.push(known_here);
+            engaged_off.push(engaged.len());
             // Δt_n of adaptive runs; fixed-step runs record 0 (the header's dt).
             dt.push(if s.dt > 0.0 { s.dt } else { ctx.dt });
         }
@@ -839,6 +890,7 @@ impl FrameBuilder {
             engaged_off,
             diameter,
             mass,
+            inputs: self.inputs,
         })
     }
 }

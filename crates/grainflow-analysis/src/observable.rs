@@ -163,10 +163,62 @@ pub struct Finished {
     pub warnings: Vec<String>,
 }
 
+/// What an observable reads of a [`Batch`] beyond the recorded columns: the per-contact
+/// histories the frame builder computes from the previous steps. The builder computes only
+/// what the selected observables declare (`analyze --observables`), so a pass that needs no
+/// collision episodes does not pay for tracking them; what is not computed is an empty slice
+/// in [`crate::frames::StepData`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Inputs {
+    /// `was_active_prev` and `has_prev`.
+    pub previous_contacts: bool,
+    /// Collision episodes at the chosen threshold ε: `episode_start`, `episode_known`,
+    /// `engaged`.
+    pub episodes: bool,
+    /// Episodes also at [`crate::episodes::SENSITIVITY_THRESHOLDS`]
+    /// ([`Batch::sensitivity_starts`]); implies `episodes`.
+    pub sensitivity_episodes: bool,
+}
+
+impl Inputs {
+    /// The recorded columns only.
+    pub const NONE: Self = Self {
+        previous_contacts: false,
+        episodes: false,
+        sensitivity_episodes: false,
+    };
+    /// Everything the builder can compute (exports, replay, and the default of
+    /// [`Observable::inputs`]).
+    pub const ALL: Self = Self {
+        previous_contacts: true,
+        episodes: true,
+        sensitivity_episodes: true,
+    };
+
+    /// What either needs.
+    pub fn union(self, other: Self) -> Self {
+        let Self {
+            previous_contacts,
+            episodes,
+            sensitivity_episodes,
+        } = other;
+        Self {
+            previous_contacts: self.previous_contacts || previous_contacts,
+            episodes: self.episodes || episodes,
+            sensitivity_episodes: self.sensitivity_episodes || sensitivity_episodes,
+        }
+    }
+}
+
 /// A compute style: consumes the steps of a run batch by batch, in step order.
 pub trait Observable: Send {
     /// Short name used in messages.
     fn name(&self) -> &'static str;
+    /// What it reads beyond the recorded columns (default: everything, which is always
+    /// correct; an observable that declares less is faster when run alone).
+    fn inputs(&self) -> Inputs {
+        Inputs::ALL
+    }
     /// The per-step series it produces (its `SERIES` from [`declare_series!`]).
     fn series(&self) -> &'static [Series];
     /// Processes one batch (the steps of one MCAP chunk, in order).

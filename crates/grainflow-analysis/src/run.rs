@@ -10,7 +10,7 @@ use polars::prelude::*;
 
 use crate::error::{AnalysisError, Result};
 use crate::frames::{Batch, FrameBuilder};
-use crate::observable::{Scalar, SeriesSpec};
+use crate::observable::{Inputs, Scalar, SeriesSpec};
 use crate::options::{AnalysisOptions, RunContext};
 use crate::registry;
 use crate::stats::{BlockSums, blocking, jackknife_error};
@@ -170,7 +170,11 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
     let mut dts = Vec::new();
     let mut timings = Timings::new(obs.iter().map(|o| o.name()));
     // Pipeline: the next chunk is decoded and checked while the observables process this one.
-    let mut builder = FrameBuilder::default();
+    // Only what the selected observables read is computed besides the recorded columns.
+    let inputs = obs
+        .iter()
+        .fold(Inputs::NONE, |acc, o| acc.union(o.inputs()));
+    let mut builder = FrameBuilder::new(inputs);
     let mut chunks = rec.step_batches(ctx.range, opts.decode_window());
     let mut fetch = || -> (Option<Result<Batch>>, f64) {
         let t = Instant::now();

@@ -1431,3 +1431,61 @@ fn a_force_window_of_one_step_is_the_per_step_force() {
         );
     }
 }
+
+/// Each observable run alone (`analyze --observables NAME`), the frame builder computing only
+/// the histories it declares (`Observable::inputs`), gives its series and summary values bit
+/// for bit as in the run of all observables, on a real recording (the committed sample,
+/// ν = 0.8, e = 0.5). An observable that reads a history it does not declare finds an empty
+/// slice and fails here (stress declaring no episodes: an index out of bounds).
+#[test]
+fn each_observable_alone_equals_its_part_of_the_run_of_all() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../recordings/sample-nu080-e050.mcap");
+    let all = analyze_run(&path, &opts()).unwrap();
+    let bits = |v: Vec<Option<f64>>| -> Vec<Option<u64>> {
+        v.into_iter().map(|x| x.map(f64::to_bits)).collect()
+    };
+    for name in grainflow_analysis::registry::OBSERVABLE_NAMES {
+        let alone = analyze_run(
+            &path,
+            &AnalysisOptions {
+                observables: vec![name.into()],
+                ..opts()
+            },
+        )
+        .unwrap();
+        let columns: Vec<String> = alone
+            .timeseries
+            .columns()
+            .iter()
+            .filter(|c| c.dtype() == &polars::prelude::DataType::Float64)
+            .map(|c| c.name().to_string())
+            .filter(|c| !["time", "strain"].contains(&c.as_str()))
+            .collect();
+        assert!(!columns.is_empty(), "{name}: no series");
+        for c in &columns {
+            assert_eq!(
+                bits(series(&alone, c)),
+                bits(series(&all, c)),
+                "{name}: series {c}"
+            );
+        }
+        let mut compared = 0;
+        for e in &alone.estimates {
+            if matches!(
+                e.kind,
+                grainflow_analysis::EstimateKind::Mean | grainflow_analysis::EstimateKind::Scalar
+            ) {
+                let full = all.estimate(&e.name).unwrap();
+                assert_eq!(
+                    (e.value.map(f64::to_bits), e.error.map(f64::to_bits)),
+                    (full.value.map(f64::to_bits), full.error.map(f64::to_bits)),
+                    "{name}: {}",
+                    e.name
+                );
+                compared += 1;
+            }
+        }
+        assert!(compared > 0, "{name}: no summary value");
+    }
+}

@@ -16,7 +16,7 @@
 use crate::episodes::SENSITIVITY_THRESHOLDS;
 use crate::error::Result;
 use crate::frames::Batch;
-use crate::observable::{BatchValues, Observable, Series, SeriesSpec};
+use crate::observable::{BatchValues, Inputs, Observable, Series, SeriesSpec};
 use crate::options::RunContext;
 
 /// The collision observable.
@@ -69,6 +69,10 @@ pub const OMEGA_SENSITIVITY: [Series; 3] = [OMEGA_EPS_1E_4, OMEGA_EPS_1E_3, OMEG
 impl Observable for Collisions {
     fn name(&self) -> &'static str {
         "collisions"
+    }
+    /// Reads episode starts at every threshold, and the per-step count from `was_active_prev`.
+    fn inputs(&self) -> Inputs {
+        Inputs::ALL
     }
 
     fn series(&self) -> &'static [Series] {

@@ -28,7 +28,7 @@ use rayon::prelude::*;
 use crate::error::{AnalysisError, Result};
 use crate::frames::{Batch, StepData};
 use crate::geometry::LeesEdwardsBox;
-use crate::observable::{BatchValues, Finished, Observable, Scalar, Series, SeriesSpec};
+use crate::observable::{BatchValues, Finished, Inputs, Observable, Scalar, Series, SeriesSpec};
 use crate::options::{RunContext, WindowClock};
 
 /// Bins with fewer pairs (over the whole run) than this, or than [`MIN_PAIR_FRACTION`] of the
@@ -693,6 +693,10 @@ crate::declare_series! {
 impl Observable for ForceCorrelation {
     fn name(&self) -> &'static str {
         "forces"
+    }
+    /// Reads the recorded contacts only.
+    fn inputs(&self) -> Inputs {
+        Inputs::NONE
     }
 
     fn series(&self) -> &'static [Series] {

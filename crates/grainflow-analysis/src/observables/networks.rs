@@ -16,7 +16,7 @@ use polars::prelude::*;
 use crate::episodes::key_pair;
 use crate::error::{AnalysisError, Result};
 use crate::frames::Batch;
-use crate::observable::{BatchValues, Finished, Observable, Series, SeriesSpec};
+use crate::observable::{BatchValues, Finished, Inputs, Observable, Series, SeriesSpec};
 use crate::options::{RunContext, WindowClock};
 
 /// Union–find with path halving and union by size.
@@ -156,6 +156,13 @@ crate::declare_series! {
 impl Observable for Networks {
     fn name(&self) -> &'static str {
         "networks"
+    }
+    /// Reads the pairs engaged in an episode.
+    fn inputs(&self) -> Inputs {
+        Inputs {
+            episodes: true,
+            ..Inputs::NONE
+        }
     }
 
     fn series(&self) -> &'static [Series] {

@@ -13,7 +13,7 @@
 
 use crate::error::Result;
 use crate::frames::{Batch, StepData};
-use crate::observable::{BatchValues, Observable, Series, SeriesSpec};
+use crate::observable::{BatchValues, Inputs, Observable, Series, SeriesSpec};
 use crate::options::RunContext;
 
 /// Σ^s, Σ^bc and Σ^k of one step (each as xx, xy, yy, divided by the area).
@@ -163,6 +163,13 @@ crate::declare_series! {
 impl Observable for Stress {
     fn name(&self) -> &'static str {
         "stress"
+    }
+    /// Reads episode starts (Σ^bc of Eq. 4 once per collision).
+    fn inputs(&self) -> Inputs {
+        Inputs {
+            episodes: true,
+            ..Inputs::NONE
+        }
     }
 
     fn series(&self) -> &'static [Series] {

@@ -3,7 +3,7 @@
 
 use crate::error::Result;
 use crate::frames::Batch;
-use crate::observable::{BatchValues, Observable, Series, SeriesSpec};
+use crate::observable::{BatchValues, Inputs, Observable, Series, SeriesSpec};
 use crate::options::RunContext;
 
 /// The temperature observable.
@@ -24,6 +24,10 @@ crate::declare_series! {
 impl Observable for Temperature {
     fn name(&self) -> &'static str {
         "temperature"
+    }
+    /// Reads the recorded grains only.
+    fn inputs(&self) -> Inputs {
+        Inputs::NONE
     }
 
     fn series(&self) -> &'static [Series] {

@@ -20,7 +20,7 @@ use crate::episodes::key_pair;
 use crate::error::Result;
 use crate::frames::{Adjacency, Batch, StepData};
 use crate::geometry::NeighbourGrid;
-use crate::observable::{BatchValues, Observable, Series, SeriesSpec};
+use crate::observable::{BatchValues, Inputs, Observable, Series, SeriesSpec};
 use crate::options::RunContext;
 
 /// The velocity-correlation observable.
@@ -144,6 +144,13 @@ crate::declare_series! {
 impl Observable for VelocityCorrelation {
     fn name(&self) -> &'static str {
         "vcorr"
+    }
+    /// Reads the pairs engaged in an episode (left out of the pre-collision pairs).
+    fn inputs(&self) -> Inputs {
+        Inputs {
+            episodes: true,
+            ..Inputs::NONE
+        }
     }
 
     fn series(&self) -> &'static [Series] {
