@@ -28,6 +28,8 @@ pub struct Spec {
     pub activation: Option<&'static str>,
     /// `solver.relaxation` ω (None: the scene default).
     pub relaxation: Option<f64>,
+    /// `solver.relaxation_rule` (None: the scene default).
+    pub relaxation_rule: Option<&'static str>,
 }
 
 impl Spec {
@@ -47,6 +49,7 @@ impl Spec {
             grains: String::new(),
             activation: None,
             relaxation: None,
+            relaxation_rule: None,
         }
     }
 
@@ -58,7 +61,7 @@ impl Spec {
             format!("duration = {:e}", self.length)
         };
         format!(
-            "seed = {}\n[grains]\ncount = {}\n{}\n[flow]\npacking_fraction = {}\nrestitution = {}\nshear_rate = {}\ninitial_temperature = {}\n[time]\ndt = {:e}\n{length}\n[solver]\ntolerance = {:e}\nmax_sweeps = {}\n{}{}",
+            "seed = {}\n[grains]\ncount = {}\n{}\n[flow]\npacking_fraction = {}\nrestitution = {}\nshear_rate = {}\ninitial_temperature = {}\n[time]\ndt = {:e}\n{length}\n[solver]\ntolerance = {:e}\nmax_sweeps = {}\n{}{}{}",
             self.seed,
             self.n,
             self.grains,
@@ -73,6 +76,8 @@ impl Spec {
                 .map_or(String::new(), |a| format!("activation = \"{a}\"\n")),
             self.relaxation
                 .map_or(String::new(), |w| format!("relaxation = {w:?}\n")),
+            self.relaxation_rule
+                .map_or(String::new(), |r| format!("relaxation_rule = \"{r}\"\n")),
         )
     }
 

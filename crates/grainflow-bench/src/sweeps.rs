@@ -26,10 +26,12 @@
 //! As a check of the extraction, the bench's Gauss–Seidel at 10⁻⁴ must reproduce the engine's
 //! own step bit for bit (the report counts the steps where it does).
 //!
-//! A second stage runs what the engine offers today (`solver.relaxation`, a fixed ω) as a user
-//! would: whole runs simulated, recorded and analysed at ν = 0.8, e = 0 and ν = 0.82, e = 0.5
-//! (dense) and ν = 0.7, e = 0.9 (collisional), four seeds, with the default, the default
-//! method at tolerance 10⁻⁶, ω = 1.6 at the default tolerance and ω = 1.6 at 5·10⁻⁴; it
+//! A second stage runs what the engine offers (`solver.relaxation`, a fixed ω, and
+//! `solver.relaxation_rule = "adaptive"`, the refined adaptive rule of the first stage with
+//! delay 3) as a user would: whole runs simulated, recorded and analysed at ν = 0.8, e = 0 and
+//! ν = 0.82, e = 0.5 (dense) and ν = 0.7, e = 0.9 (collisional), four seeds, with the default,
+//! the default method at tolerance 10⁻⁶, ω = 1.6 and the adaptive rule each at the default
+//! tolerance and at 5·10⁻⁴; it
 //! reports the cost per unit strain and every goal observable of the accuracy study against
 //! the default's, with errors.
 
@@ -38,7 +40,7 @@ use std::collections::BTreeMap;
 use anyhow::{Result, bail};
 use grainflow_analysis::combine::replica_mean;
 use grainflow_sim::World;
-use grainflow_sim::solver::{Body, Row, quad_norm, solve, sweep};
+use grainflow_sim::solver::{self, Body, Row, quad_norm, solve, sweep};
 use serde::{Deserialize, Serialize};
 
 use super::accuracy::{EXTRA, GOAL};
@@ -225,6 +227,9 @@ struct LongRun {
     seed: u64,
     variant: String,
     relaxation: f64,
+    /// `solver.relaxation_rule` (absent in data of runs before the rule existed: fixed).
+    #[serde(default)]
+    relaxation_rule: Option<String>,
     tolerance: f64,
     warmup_strain: f64,
     strain: f64,
@@ -250,14 +255,26 @@ fn observables() -> Vec<(&'static str, &'static str)> {
     GOAL.iter().chain(&EXTRA[..1]).copied().collect()
 }
 
-/// The solver settings of the second stage: (label, ω, tolerance); the first is the default,
-/// the second a tighter solve of the same method (how far the default itself is from the
-/// converged dynamics).
-const VARIANTS: [(&str, f64, f64); 4] = [
-    ("Gauss–Seidel, tolerance 10⁻⁴ (default)", 1.0, 1e-4),
-    ("Gauss–Seidel, tolerance 10⁻⁶ (tight)", 1.0, 1e-6),
-    ("SOR ω = 1.6, tolerance 10⁻⁴", 1.6, 1e-4),
-    ("SOR ω = 1.6, tolerance 5·10⁻⁴", 1.6, 5e-4),
+/// The solver settings of the second stage: (label, ω, tolerance, relaxation rule); the first
+/// is the default, the second a tighter solve of the same method (how far the default itself
+/// is from the converged dynamics). ω is the fixed rule's (unset with the adaptive rule).
+const VARIANTS: [(&str, f64, f64, Option<&str>); 6] = [
+    ("Gauss–Seidel, tolerance 10⁻⁴ (default)", 1.0, 1e-4, None),
+    ("Gauss–Seidel, tolerance 10⁻⁶ (tight)", 1.0, 1e-6, None),
+    ("SOR ω = 1.6, tolerance 10⁻⁴", 1.6, 1e-4, None),
+    ("SOR ω = 1.6, tolerance 5·10⁻⁴", 1.6, 5e-4, None),
+    (
+        "adaptive rule (`relaxation_rule = \"adaptive\"`), tolerance 10⁻⁴",
+        1.0,
+        1e-4,
+        Some("adaptive"),
+    ),
+    (
+        "adaptive rule, tolerance 5·10⁻⁴",
+        1.0,
+        5e-4,
+        Some("adaptive"),
+    ),
 ];
 
 /// The second stage: whole runs at ν = 0.8, e = 0 and ν = 0.82, e = 0.5 (dense) and ν = 0.7,
@@ -276,11 +293,12 @@ fn long_runs(quick: bool) -> Result<Vec<LongRun>> {
     let mut out = Vec::new();
     for &seed in seeds {
         for &(nu, e) in scenes {
-            for (variant, w, tol) in VARIANTS {
+            for (variant, w, tol, rule) in VARIANTS {
                 let mut spec = Spec::sheared(n, nu, e, 1e-3, warmup + strain);
                 spec.seed = seed;
                 spec.tolerance = tol;
-                spec.relaxation = Some(w);
+                spec.relaxation = rule.is_none().then_some(w);
+                spec.relaxation_rule = rule;
                 let m = simulate_and_analyse(&spec, warmup, &names)?;
                 errln!(
                     "sweeps, whole runs: ν {nu} e {e} seed {seed} {variant}: {:.2} s/strain, {:.1} sweeps/step{}",
@@ -296,6 +314,7 @@ fn long_runs(quick: bool) -> Result<Vec<LongRun>> {
                     seed,
                     variant: variant.to_owned(),
                     relaxation: w,
+                    relaxation_rule: rule.map(str::to_owned),
                     tolerance: tol,
                     warmup_strain: warmup,
                     strain,
@@ -353,7 +372,7 @@ fn render_long(long: &[LongRun]) -> String {
         };
         let base = of(VARIANTS[0].0);
         let secs = |runs: &[&LongRun]| runs.iter().map(|r| r.seconds / r.strain).sum::<f64>();
-        for (variant, _, _) in VARIANTS {
+        for (variant, _, _, _) in VARIANTS {
             let runs = of(variant);
             if runs.is_empty() {
                 continue;
@@ -443,18 +462,8 @@ struct Solved {
     bodies: Vec<Body>,
 }
 
-/// Young's optimal SOR factor for a Gauss–Seidel rate ρ = ρ_J², at most 1.9.
-fn young(rho: f64) -> f64 {
-    if rho.is_finite() {
-        (2.0 / (1.0 + (1.0 - rho.clamp(0.0, 1.0)).sqrt())).min(1.9)
-    } else {
-        1.0
-    }
-}
-
-/// Adaptive SOR: `delay` sweeps at ω = 1, then ω = Young's factor of the ratio ρ of the last
-/// two residuals; with `refine`, every `delay` sweeps after that ρ_J² is re-estimated from the
-/// SOR rate and ω raised to its Young factor: (sweeps, converged, last ω if switched).
+/// The engine's adaptive SOR ([`solver::solve_adaptive`]) with the study's `delay` and
+/// `refine`: (sweeps, converged, last ω if it switched from ω = 1).
 fn solve_adaptive(
     rows: &mut [Row],
     bodies: &mut [Body],
@@ -462,40 +471,9 @@ fn solve_adaptive(
     refine: bool,
     tolerance: f64,
 ) -> (u32, bool, Option<f64>) {
-    if rows.is_empty() {
-        return (0, true, None);
-    }
-    let mut last = f64::NAN;
-    let mut sweeps = 0;
-    let mut omega = 1.0;
-    let mut switched = false;
-    let mut since = 0;
-    while sweeps < MAX_SWEEPS {
-        let before = last;
-        last = quad_norm(sweep(rows, bodies, omega));
-        sweeps += 1;
-        since += 1;
-        if last < tolerance {
-            return (sweeps, true, switched.then_some(omega));
-        }
-        if !switched && sweeps == delay {
-            omega = young(last / before);
-            switched = true;
-            since = 0;
-            if !refine {
-                let s = solve(rows, bodies, omega, tolerance, MAX_SWEEPS - sweeps);
-                return (sweeps + s.sweeps, s.converged, Some(omega));
-            }
-        } else if switched && since == delay {
-            let lambda = last / before;
-            if lambda.is_finite() && lambda > 0.0 && lambda < 1.0 {
-                let rho = (lambda + omega - 1.0).powi(2) / (lambda * omega * omega);
-                omega = omega.max(young(rho));
-            }
-            since = 0;
-        }
-    }
-    (sweeps, false, switched.then_some(omega))
+    let (s, omega) = solver::solve_adaptive(rows, bodies, tolerance, MAX_SWEEPS, delay, refine);
+    let switched = s.sweeps > delay || (s.sweeps == delay && !s.converged);
+    (s.sweeps, s.converged, switched.then_some(omega))
 }
 
 /// Solves `pb` with `m` to `tolerance`.

@@ -62,6 +62,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 relaxation: 1.0,
                 norm: "quad".into(),
                 activation: 0,
+                relaxation_rule: 0,
             }),
             stepping: None,
         }),

@@ -29,6 +29,7 @@ use crate::scene::{
     Activation, NORM_NAME, RecordScene, ResolvedScene, Scene, SceneError, SolverSettings, Stepping,
 };
 use crate::sink::{ControlFlow, RunEnd, StepSink, StepView};
+use crate::solver::RelaxationRule;
 use crate::world::{SimError, World};
 
 /// Errors of a recorded run.
@@ -111,6 +112,7 @@ pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
         tolerance,
         max_sweeps,
         relaxation,
+        relaxation_rule,
         activation,
     } = solver;
     proto::ResolvedScene {
@@ -138,6 +140,10 @@ pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
                 Activation::Overlap => proto::Activation::Overlap,
                 Activation::Predictive => proto::Activation::Predictive,
             } as i32,
+            relaxation_rule: match relaxation_rule {
+                RelaxationRule::Fixed => proto::RelaxationRule::RelaxationFixed,
+                RelaxationRule::Adaptive => proto::RelaxationRule::RelaxationAdaptive,
+            } as i32,
         }),
         stepping: match stepping {
             Stepping::Fixed => None,
@@ -149,16 +155,24 @@ pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
     }
 }
 
-/// The lowest schema minor version whose fields a recording of `scene` uses (1.0 files for
-/// fixed steps with overlap activation stay byte-identical to those written before 1.1);
-/// 0 for compact recordings (schema 2.0 includes every field of 1.1).
+/// The lowest schema minor version whose fields a recording of `scene` uses, so that files
+/// that use no newer field stay byte-identical to older ones: for full recordings 1.0 (fixed
+/// steps, overlap activation, fixed ω), 1.1 (adaptive steps or predictive activation), 1.2
+/// (the adaptive relaxation rule); for compact ones 2.0 (every field of 1.1) or 2.1 (the
+/// adaptive relaxation rule).
 pub fn schema_minor(scene: &ResolvedScene) -> u32 {
-    if scene.record.encoding() == Encoding::Compact
-        || (scene.stepping == Stepping::Fixed && scene.solver.activation == Activation::Overlap)
-    {
-        grainflow_format::SCHEMA_MINOR_BASE
-    } else {
-        grainflow_format::SCHEMA_MINOR
+    let adaptive_relaxation = scene.solver.relaxation_rule == RelaxationRule::Adaptive;
+    match scene.record.encoding() {
+        Encoding::Compact if adaptive_relaxation => grainflow_format::SCHEMA_MINOR_COMPACT,
+        Encoding::Compact => grainflow_format::SCHEMA_MINOR_BASE,
+        Encoding::Full if adaptive_relaxation => grainflow_format::SCHEMA_MINOR,
+        Encoding::Full
+            if scene.stepping == Stepping::Fixed
+                && scene.solver.activation == Activation::Overlap =>
+        {
+            grainflow_format::SCHEMA_MINOR_BASE
+        }
+        Encoding::Full => grainflow_format::SCHEMA_MINOR_ACTIVATION,
     }
 }
 

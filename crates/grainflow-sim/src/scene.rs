@@ -11,6 +11,7 @@ use serde::Deserialize;
 use std::fmt;
 
 use crate::rng::Rng;
+use crate::solver::RelaxationRule;
 
 pub mod field;
 
@@ -111,6 +112,8 @@ pub struct SolverScene {
     pub max_sweeps: Option<u64>,
     /// Relaxation factor ω ([`field::RELAXATION`]).
     pub relaxation: Option<f64>,
+    /// "fixed" (ω = `relaxation`) or "adaptive" ([`field::RELAXATION_RULE`]).
+    pub relaxation_rule: Option<String>,
     /// Which pairs enter the system and with which target: "overlap" or "predictive"
     /// (see [`Activation`]).
     pub activation: Option<String>,
@@ -235,8 +238,10 @@ pub struct SolverSettings {
     pub tolerance: f64,
     /// Maximum sweeps per step.
     pub max_sweeps: u32,
-    /// Relaxation factor ω.
+    /// Relaxation factor ω (the fixed rule's; 1 with the adaptive rule, where ω starts).
     pub relaxation: f64,
+    /// How ω is chosen.
+    pub relaxation_rule: RelaxationRule,
     /// Contact activation law.
     pub activation: Activation,
 }
@@ -749,14 +754,30 @@ fn resolve_solver(s: &SolverScene) -> Result<SolverSettings, SceneError> {
         tolerance,
         max_sweeps,
         relaxation,
+        relaxation_rule,
         activation,
     } = s;
     let max_sweeps = field::MAX_SWEEPS.resolve(*max_sweeps)?;
+    let relaxation_rule = match field::RELAXATION_RULE.resolve(relaxation_rule.as_deref())? {
+        "fixed" => RelaxationRule::Fixed,
+        _ => RelaxationRule::Adaptive,
+    };
+    if relaxation_rule == RelaxationRule::Adaptive && relaxation.is_some() {
+        return Err(invalid(
+            field::RELAXATION.key,
+            format!("{}", relaxation.unwrap_or_default()),
+            format!(
+                "not given with {} = \"adaptive\", which chooses ω itself (remove one of the two)",
+                field::RELAXATION_RULE.key
+            ),
+        ));
+    }
     Ok(SolverSettings {
         tolerance: field::TOLERANCE.resolve(*tolerance)?,
         // Bounded by 10⁷ above.
         max_sweeps: u32::try_from(max_sweeps).unwrap_or(u32::MAX),
         relaxation: field::RELAXATION.resolve(*relaxation)?,
+        relaxation_rule,
         activation: match field::ACTIVATION.resolve(activation.as_deref())? {
             "overlap" => Activation::Overlap,
             _ => Activation::Predictive,

@@ -119,6 +119,82 @@ pub fn solve(
     s
 }
 
+/// How ω is chosen (`solver.relaxation_rule`, docs/simulator.md "Solver").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RelaxationRule {
+    /// ω = `solver.relaxation` for every sweep.
+    #[default]
+    Fixed,
+    /// Adaptive SOR of Hageman and Young: [`ADAPTIVE_DELAY`] sweeps at ω = 1, then Young's ω
+    /// for the Gauss–Seidel rate ρ the last two residuals show, raised (never lowered) every
+    /// [`ADAPTIVE_DELAY`] sweeps from the rate of the over-relaxed sweeps; at most
+    /// [`OMEGA_MAX`]. A function of the step's residuals alone, so deterministic.
+    Adaptive,
+}
+
+/// Sweeps at ω = 1 before the adaptive rule first sets ω, and between its refinements (the
+/// best delay of `grainflow bench sweeps`, docs/bench/sweeps.md).
+pub const ADAPTIVE_DELAY: u32 = 3;
+/// The largest ω the adaptive rule takes.
+pub const OMEGA_MAX: f64 = 1.9;
+
+/// Young's optimal SOR factor 2 / (1 + √(1 − ρ)) for a Gauss–Seidel rate ρ (= ρ_J², the
+/// Jacobi rate squared), at most [`OMEGA_MAX`]; 1 for a rate that is not a number.
+pub fn young(rho: f64) -> f64 {
+    if rho.is_finite() {
+        (2.0 / (1.0 + (1.0 - rho.clamp(0.0, 1.0)).sqrt())).min(OMEGA_MAX)
+    } else {
+        1.0
+    }
+}
+
+/// [`solve`] with ω chosen by [`RelaxationRule::Adaptive`]: `delay` sweeps at ω = 1, then
+/// ω = [`young`] of the ratio ρ of the last two residuals; with `refine`, every `delay` sweeps
+/// after that the Gauss–Seidel rate is re-estimated from the over-relaxed rate λ as
+/// ρ = (λ + ω − 1)² / (λ ω²) and ω raised to its Young factor (Hageman and Young's adaptive
+/// SOR). Without `refine`, ω stays at its first value. Returns the stats and the last ω (1 if
+/// the solve converged before the first switch).
+pub fn solve_adaptive(
+    rows: &mut [Row],
+    bodies: &mut [Body],
+    tolerance: f64,
+    max_sweeps: u32,
+    delay: u32,
+    refine: bool,
+) -> (SolveStats, f64) {
+    let mut s = SolveStats::default();
+    if rows.is_empty() {
+        s.converged = true;
+        return (s, 1.0);
+    }
+    let (mut omega, mut switched, mut since) = (1.0, false, 0);
+    let mut last = f64::NAN;
+    while s.sweeps < max_sweeps {
+        let before = last;
+        last = quad_norm(sweep(rows, bodies, omega));
+        s.sweeps += 1;
+        s.residual = last;
+        since += 1;
+        if last < tolerance {
+            s.converged = true;
+            break;
+        }
+        if !switched && s.sweeps == delay {
+            omega = young(last / before);
+            switched = true;
+            since = 0;
+        } else if switched && refine && since == delay {
+            let lambda = last / before;
+            if lambda.is_finite() && lambda > 0.0 && lambda < 1.0 {
+                let rho = (lambda + omega - 1.0).powi(2) / (lambda * omega * omega);
+                omega = omega.max(young(rho));
+            }
+            since = 0;
+        }
+    }
+    (s, omega)
+}
+
 /// Reusable buffers of the greedy edge colouring.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Colouring {

@@ -33,7 +33,7 @@ use crate::packing::{self, PackingError};
 use crate::rng::Rng;
 use crate::scene::{Activation, ResolvedScene, SceneError, Stepping};
 use crate::sink::{ContactsView, Diagnostics, GrainsView, SolverStats, StepView};
-use crate::solver::{self, Body, Colouring, Row};
+use crate::solver::{self, Body, Colouring, RelaxationRule, Row};
 
 /// Random stream of the initial positions.
 const STREAM_POSITIONS: u64 = 1;
@@ -90,6 +90,7 @@ pub struct World {
     tolerance: f64,
     max_sweeps: u32,
     relaxation: f64,
+    relaxation_rule: RelaxationRule,
     step: u64,
     /// t_n: n·dt with fixed stepping (computed from the index), accumulated with adaptive.
     time: f64,
@@ -228,6 +229,7 @@ impl World {
             tolerance: scene.solver.tolerance,
             max_sweeps: scene.solver.max_sweeps,
             relaxation: scene.solver.relaxation,
+            relaxation_rule: scene.solver.relaxation_rule,
             step,
             time,
             last_dt: 0.0,
@@ -318,11 +320,18 @@ impl World {
         &self.bodies
     }
 
-    /// Overrides the solver settings (tests and benchmarks).
+    /// Overrides the solver settings (tests and benchmarks): a fixed ω = `relaxation`.
     pub fn set_solver(&mut self, tolerance: f64, max_sweeps: u32, relaxation: f64) {
         self.tolerance = tolerance;
         self.max_sweeps = max_sweeps;
         self.relaxation = relaxation;
+        self.relaxation_rule = RelaxationRule::Fixed;
+    }
+
+    /// Overrides the relaxation rule (tests and benchmarks; [`set_solver`](Self::set_solver)
+    /// sets the fixed rule).
+    pub fn set_relaxation_rule(&mut self, rule: RelaxationRule) {
+        self.relaxation_rule = rule;
     }
 
     /// The current state and the last step's contacts, as handed to sinks.
@@ -560,13 +569,26 @@ impl World {
                 inv_mass: self.inv_mass[k],
                 pad: 0.0,
             }));
-            let s = solver::solve(
-                &mut self.rows,
-                &mut self.bodies,
-                self.relaxation,
-                self.tolerance,
-                self.max_sweeps,
-            );
+            let s = match self.relaxation_rule {
+                RelaxationRule::Fixed => solver::solve(
+                    &mut self.rows,
+                    &mut self.bodies,
+                    self.relaxation,
+                    self.tolerance,
+                    self.max_sweeps,
+                ),
+                RelaxationRule::Adaptive => {
+                    solver::solve_adaptive(
+                        &mut self.rows,
+                        &mut self.bodies,
+                        self.tolerance,
+                        self.max_sweeps,
+                        solver::ADAPTIVE_DELAY,
+                        true,
+                    )
+                    .0
+                }
+            };
             for (k, b) in self.bodies.iter().enumerate() {
                 self.vx[k] = b.vx;
                 self.vy[k] = b.vy;

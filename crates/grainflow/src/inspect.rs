@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use grainflow_format::{DataCrc, Inspection, Recording, Verification};
+use grainflow_format::{DataCrc, Inspection, Recording, Verification, proto};
 use serde_json::json;
 
 /// Arguments of `grainflow inspect`.
@@ -127,7 +127,8 @@ fn to_json(path: &std::path::Path, i: &Inspection) -> serde_json::Value {
             "total_steps": s.total_steps,
             "warmup_steps": s.warmup_steps,
             "solver": {"tolerance": solver.tolerance, "max_sweeps": solver.max_sweeps,
-                       "relaxation": solver.relaxation, "norm": solver.norm},
+                       "relaxation": solver.relaxation,
+                       "relaxation_rule": relaxation_rule_name(&solver), "norm": solver.norm},
         },
         "topics": i.topics.iter().map(|(t, s)| json!({"topic": t, "schema": s})).collect::<Vec<_>>(),
         "attachments": i.attachments,
@@ -196,7 +197,13 @@ fn print_table(path: &std::path::Path, i: &Inspection) {
             "solver",
             format!(
                 "{} norm, tolerance {:e}, max {} sweeps, relaxation {}",
-                solver.norm, solver.tolerance, solver.max_sweeps, solver.relaxation
+                solver.norm,
+                solver.tolerance,
+                solver.max_sweeps,
+                match solver.relaxation_rule() {
+                    proto::RelaxationRule::RelaxationFixed => format!("{}", solver.relaxation),
+                    proto::RelaxationRule::RelaxationAdaptive => "adaptive".to_owned(),
+                }
             ),
         );
     }
@@ -242,4 +249,12 @@ fn print_table(path: &std::path::Path, i: &Inspection) {
             format!("{:.0} (file bytes / recorded steps)", i.bytes_per_step())
         },
     );
+}
+
+/// The scene name of a recording's relaxation rule (`solver.relaxation_rule`).
+fn relaxation_rule_name(solver: &proto::SolverSettings) -> &'static str {
+    match solver.relaxation_rule() {
+        proto::RelaxationRule::RelaxationFixed => "fixed",
+        proto::RelaxationRule::RelaxationAdaptive => "adaptive",
+    }
 }

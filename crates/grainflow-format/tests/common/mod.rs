@@ -56,6 +56,7 @@ pub fn header(n: u32) -> proto::RunHeader {
                 relaxation: 1.0,
                 norm: "quad".into(),
                 activation: proto::Activation::Predictive as i32,
+                relaxation_rule: proto::RelaxationRule::RelaxationAdaptive as i32,
             }),
             stepping: Some(proto::AdaptiveStepping {
                 max_approach: 0.005,

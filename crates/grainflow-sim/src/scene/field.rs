@@ -360,6 +360,13 @@ pub const RELAXATION: Real = Real {
     default: Some(1.0),
     bounds: open(0.0, 2.0),
 };
+/// `solver.relaxation_rule`: "fixed" (ω = `solver.relaxation`) or "adaptive" (Hageman and
+/// Young's adaptive SOR, [`crate::solver::RelaxationRule::Adaptive`]).
+pub const RELAXATION_RULE: Choice = Choice {
+    key: "solver.relaxation_rule",
+    default: "fixed",
+    values: &["fixed", "adaptive"],
+};
 /// `solver.activation`.
 pub const ACTIVATION: Choice = Choice {
     key: "solver.activation",
@@ -443,4 +450,10 @@ pub const INTEGERS: &[Integer] = &[
     KEY_FRAME_INTERVAL,
 ];
 /// Every choice field, for the docs check.
-pub const CHOICES: &[Choice] = &[DISTRIBUTION, STEPPING, ACTIVATION, ENCODING];
+pub const CHOICES: &[Choice] = &[
+    DISTRIBUTION,
+    STEPPING,
+    RELAXATION_RULE,
+    ACTIVATION,
+    ENCODING,
+];
