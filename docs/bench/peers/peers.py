@@ -880,7 +880,9 @@ def main() -> None:
     ap.add_argument("--e0", type=float, default=0.01, help="restitution both codes run for the e = 0 scenes")
     ap.add_argument("--seeds", type=lambda s: [int(x) for x in s.split(",")], default=[1], help="seeds (initial packings)")
     ap.add_argument("--cpu", type=int, default=1, help="core every timed process is pinned to (taskset); -1 = none")
-    ap.add_argument("--gf", default="/tmp/gf", help="grainflow release binary")
+    ap.add_argument("--gf", default=str(ROOT / "target" / "release" / "grainflow"),
+                    help="grainflow release binary (default: the project's, built with "
+                         "`cargo build --release -p grainflow`)")
     ap.add_argument("--work", default="/tmp/peers/work", help="scratch directory for run outputs")
     ap.add_argument("--out", default=str(ROOT / "docs" / "bench"), help="directory of peers.md and peers.json")
     ap.add_argument("--keep", action="store_true", help="keep grainflow's recordings (default: deleted once analysed)")
@@ -898,6 +900,9 @@ def main() -> None:
         (out / "peers.md").write_text(render(data))
         print(f"peers: redrew {out / 'peers.md'} from {src}")
         return
+    if not (Path(args.gf).is_file() and os.access(args.gf, os.X_OK)):
+        sys.exit(f"peers: --gf {args.gf}: no grainflow binary there; build it with "
+                 "`cargo build --release -p grainflow` or name one with --gf")
     ensure_env(args.no_install)
     if args.quick:
         tmp = Path(tempfile.mkdtemp(prefix="peers-quick-"))
