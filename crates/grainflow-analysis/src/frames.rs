@@ -196,8 +196,6 @@ pub struct Batch {
     engaged_off: Vec<usize>,
     diameter: Arc<[f64]>,
     mass: Arc<[f64]>,
-    /// What the builder computed besides the recorded columns.
-    inputs: Inputs,
 }
 
 /// One step of a [`Batch`]: borrowed columns of the decoded step.
@@ -388,11 +386,6 @@ impl Batch {
             .get(1 + t)
             .and_then(|s| s.get(self.contact_off[k]..self.contact_off[k + 1]))
             .unwrap_or_default()
-    }
-
-    /// What the builder computed besides the recorded columns.
-    pub fn inputs(&self) -> Inputs {
-        self.inputs
     }
 
     /// The `steps` frame: one row per step (see the module table).
@@ -890,7 +883,6 @@ impl FrameBuilder {
             engaged_off,
             diameter,
             mass,
-            inputs: self.inputs,
         })
     }
 }

@@ -173,12 +173,11 @@ type Point = (&'static str, f64, f64, f64, u64);
 pub fn run(ctx: &Ctx, reuse: bool) -> Result<()> {
     let g = grid(ctx.quick);
     let tolerance = 1e-4;
-    let command = if reuse {
-        ctx.command("accuracy")
-            .replacen("accuracy", "accuracy --reuse", 1)
+    let command = ctx.command(if reuse {
+        "accuracy --reuse"
     } else {
-        ctx.command("accuracy")
-    };
+        "accuracy"
+    });
     let header = report::header(
         "Accuracy against Δt·γ̇ across the paper's range",
         &command,
