@@ -38,6 +38,7 @@ mod convergence;
 mod error;
 mod format;
 mod kernel;
+mod parallel;
 mod plot;
 mod probe;
 mod recorded;
@@ -100,6 +101,9 @@ enum What {
     /// Sweeps per step at matched per-step error: over-relaxation, symmetric sweeps and sweep
     /// order against the engine's Gauss–Seidel (ν ∈ {0.7, 0.8, 0.82} × e ∈ {0, 0.5, 0.9}).
     Sweeps,
+    /// The colour-parallel solve on 1 and 2 threads (N = 4000 and 16 000, dense): speed-up,
+    /// parallel fraction, scaling model, recording beside the solver threads.
+    Parallel,
     /// Everything above, in turn.
     All,
 }
@@ -195,6 +199,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         } else {
             sweeps::run(&ctx)?;
         }
+    }
+    if all || args.what == What::Parallel {
+        parallel::run(&ctx)?;
     }
     if all || args.what == What::Accuracy {
         if args.from_data {

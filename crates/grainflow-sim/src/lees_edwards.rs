@@ -30,6 +30,13 @@ pub struct CellList {
 }
 
 impl CellList {
+    /// The grains in cell order (row by row from the bottom, ascending id within a cell): a
+    /// spatial order of the last build's positions; `None` for the brute-force search of a
+    /// box too small for cells.
+    pub fn spatial_order(&self) -> Option<&[u32]> {
+        (!self.brute).then_some(&self.items[..])
+    }
+
     /// Builds the list for positions (x, y) (wrapped or slightly outside the cell), at offset
     /// `delta`, for pairs closer than `range` (centre distance).
     pub fn build(&mut self, bx: &LeesEdwardsBox, x: &[f64], y: &[f64], delta: f64, range: f64) {

@@ -4,13 +4,14 @@
 //!
 //! Layout: [`scene`] (TOML scenes and validation), [`rng`] (frozen PRNG), [`packing`] (initial
 //! configuration), [`lees_edwards`] (box, images, cell list), [`solver`] (NLGS over
-//! colour-ordered contact rows), [`world`] (contact detection, time stepping, stresses), [`sink`] (where steps go), [`record`] (MCAP sink,
+//! colour-ordered contact rows), [`parallel`] (the same sweeps on several threads), [`world`] (contact detection, time stepping, stresses), [`sink`] (where steps go), [`record`] (MCAP sink,
 //! header, resume), [`budget`] (recording size estimate, free space), [`run`] (driver and progress). See `docs/simulator.md` for the model, the units and the solver's exact laws.
 
 pub mod budget;
 mod contact;
 pub mod lees_edwards;
 pub mod packing;
+pub mod parallel;
 pub mod record;
 pub mod rng;
 pub mod run;

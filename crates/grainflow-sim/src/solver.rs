@@ -100,23 +100,112 @@ pub fn solve(
     tolerance: f64,
     max_sweeps: u32,
 ) -> SolveStats {
+    run(
+        rows,
+        bodies,
+        Controller::fixed(omega, tolerance, max_sweeps),
+    )
+    .stats()
+}
+
+/// Sweeps `rows` in order as `ctl` says (one [`sweep`] per call of
+/// [`Controller::after_sweep`]) and returns the controller as the solve left it.
+pub(crate) fn run(rows: &mut [Row], bodies: &mut [Body], mut ctl: Controller) -> Controller {
     if rows.is_empty() {
-        return SolveStats {
-            sweeps: 0,
-            residual: 0.0,
-            converged: true,
-        };
+        ctl.stats.converged = true;
+        return ctl;
     }
-    let mut s = SolveStats::default();
-    while s.sweeps < max_sweeps {
-        s.sweeps += 1;
-        s.residual = quad_norm(sweep(rows, bodies, omega));
-        if s.residual < tolerance {
-            s.converged = true;
-            break;
+    while ctl.wants_sweep() {
+        let r = quad_norm(sweep(rows, bodies, ctl.omega()));
+        ctl.after_sweep(r);
+    }
+    ctl
+}
+
+/// What a solve does after each sweep: stop at the tolerance or the sweep limit, and the ω of
+/// the next sweep ([`RelaxationRule`]). A function of the sweeps' residuals alone, so that
+/// every thread of a parallel solve ([`crate::parallel`]), fed the same residuals, takes the
+/// same decisions.
+#[derive(Clone, Copy, Debug)]
+pub struct Controller {
+    stats: SolveStats,
+    tolerance: f64,
+    max_sweeps: u32,
+    omega: f64,
+    /// `Some((delay, refine))` for the adaptive rule ([`solve_adaptive`]).
+    adaptive: Option<(u32, bool)>,
+    switched: bool,
+    since: u32,
+    last: f64,
+}
+
+impl Controller {
+    /// ω fixed at `omega` ([`solve`]).
+    pub fn fixed(omega: f64, tolerance: f64, max_sweeps: u32) -> Controller {
+        Controller {
+            stats: SolveStats::default(),
+            tolerance,
+            max_sweeps,
+            omega,
+            adaptive: None,
+            switched: false,
+            since: 0,
+            last: f64::NAN,
         }
     }
-    s
+
+    /// The adaptive rule with `delay` and `refine` ([`solve_adaptive`]).
+    pub fn adaptive(tolerance: f64, max_sweeps: u32, delay: u32, refine: bool) -> Controller {
+        Controller {
+            adaptive: Some((delay, refine)),
+            ..Controller::fixed(1.0, tolerance, max_sweeps)
+        }
+    }
+
+    /// Whether another sweep is due: not converged and below the sweep limit.
+    pub fn wants_sweep(&self) -> bool {
+        !self.stats.converged && self.stats.sweeps < self.max_sweeps
+    }
+
+    /// ω of the next sweep.
+    pub fn omega(&self) -> f64 {
+        self.omega
+    }
+
+    /// The statistics so far.
+    pub fn stats(&self) -> SolveStats {
+        self.stats
+    }
+
+    /// Takes the quad norm of the sweep just done: counts it, stops at the tolerance, and
+    /// (adaptive rule) sets the next ω.
+    pub fn after_sweep(&mut self, residual: f64) {
+        let before = self.last;
+        self.last = residual;
+        self.stats.sweeps += 1;
+        self.stats.residual = residual;
+        self.since += 1;
+        if residual < self.tolerance {
+            self.stats.converged = true;
+            return;
+        }
+        let Some((delay, refine)) = self.adaptive else {
+            return;
+        };
+        if !self.switched && self.stats.sweeps == delay {
+            self.omega = young(residual / before);
+            self.switched = true;
+            self.since = 0;
+        } else if self.switched && refine && self.since == delay {
+            let lambda = residual / before;
+            if lambda.is_finite() && lambda > 0.0 && lambda < 1.0 {
+                let omega = self.omega;
+                let rho = (lambda + omega - 1.0).powi(2) / (lambda * omega * omega);
+                self.omega = omega.max(young(rho));
+            }
+            self.since = 0;
+        }
+    }
 }
 
 /// How ω is chosen (`solver.relaxation_rule`, docs/simulator.md "Solver").
@@ -162,37 +251,12 @@ pub fn solve_adaptive(
     delay: u32,
     refine: bool,
 ) -> (SolveStats, f64) {
-    let mut s = SolveStats::default();
-    if rows.is_empty() {
-        s.converged = true;
-        return (s, 1.0);
-    }
-    let (mut omega, mut switched, mut since) = (1.0, false, 0);
-    let mut last = f64::NAN;
-    while s.sweeps < max_sweeps {
-        let before = last;
-        last = quad_norm(sweep(rows, bodies, omega));
-        s.sweeps += 1;
-        s.residual = last;
-        since += 1;
-        if last < tolerance {
-            s.converged = true;
-            break;
-        }
-        if !switched && s.sweeps == delay {
-            omega = young(last / before);
-            switched = true;
-            since = 0;
-        } else if switched && refine && since == delay {
-            let lambda = last / before;
-            if lambda.is_finite() && lambda > 0.0 && lambda < 1.0 {
-                let rho = (lambda + omega - 1.0).powi(2) / (lambda * omega * omega);
-                omega = omega.max(young(rho));
-            }
-            since = 0;
-        }
-    }
-    (s, omega)
+    let ctl = run(
+        rows,
+        bodies,
+        Controller::adaptive(tolerance, max_sweeps, delay, refine),
+    );
+    (ctl.stats(), ctl.omega())
 }
 
 /// Reusable buffers of the greedy edge colouring.
@@ -203,7 +267,14 @@ pub(crate) struct Colouring {
     colour: Vec<u8>,
     /// For each row in colour order, the index of its contact in (i, j) order.
     pub order: Vec<u32>,
+    /// Colour c holds the rows `starts[c]..starts[c + 1]` of `order` (65 entries; colour
+    /// [`OVERFLOW_COLOUR`] may hold contacts that share a grain).
+    pub starts: Vec<u32>,
 }
+
+/// The colour that more than 63 contacts at one grain share: the only colour class that may not
+/// be a matching.
+pub(crate) const OVERFLOW_COLOUR: usize = 63;
 
 impl Colouring {
     /// Colours the contacts `(i[k], j[k])` (given in (i, j) order) greedily with the smallest
@@ -217,7 +288,9 @@ impl Colouring {
         let mut count = [0u32; 65];
         for (&a, &b) in i.iter().zip(j) {
             let (a, b) = (a as usize, b as usize);
-            let c = (!(self.used[a] | self.used[b])).trailing_zeros().min(63);
+            let c = (!(self.used[a] | self.used[b]))
+                .trailing_zeros()
+                .min(OVERFLOW_COLOUR as u32);
             self.used[a] |= 1 << c;
             self.used[b] |= 1 << c;
             self.colour.push(c as u8);
@@ -226,6 +299,8 @@ impl Colouring {
         for c in 0..64 {
             count[c + 1] += count[c];
         }
+        self.starts.clear();
+        self.starts.extend_from_slice(&count);
         self.order.clear();
         self.order.resize(i.len(), 0);
         for (k, &c) in self.colour.iter().enumerate() {

@@ -30,10 +30,11 @@ use grainflow_format::kinematics::{self, ContactGeometry};
 use crate::contact::ContactSet;
 use crate::lees_edwards::{CellList, LeesEdwardsBox};
 use crate::packing::{self, PackingError};
+use crate::parallel::{self, Plan, Pool};
 use crate::rng::Rng;
 use crate::scene::{Activation, ResolvedScene, SceneError, Stepping};
 use crate::sink::{ContactsView, Diagnostics, GrainsView, SolverStats, StepView};
-use crate::solver::{self, Body, Colouring, RelaxationRule, Row};
+use crate::solver::{self, Body, Colouring, Controller, RelaxationRule, Row};
 
 /// Random stream of the initial positions.
 const STREAM_POSITIONS: u64 = 1;
@@ -107,6 +108,17 @@ pub struct World {
     candidates: Vec<Candidate>,
     system: ContactSet,
     colouring: Colouring,
+    /// Phases of the parallel solve (systems of at least [`parallel::PARALLEL_MIN_ROWS`] rows).
+    plan: Plan,
+    /// Solver threads (changes no bit of the result, [`crate::parallel`]).
+    threads: usize,
+    /// Body index of each grain in a parallel solve (its rank in the cell list); empty when
+    /// the last step solved sequentially (body index = grain).
+    rank: Vec<u32>,
+    /// The solver threads' pool (not shared with clones).
+    pool: Pool,
+    /// Wall time spent in the sweeps since the world was made (benchmarks).
+    solve_time: std::time::Duration,
     rows: Vec<Row>,
     bodies: Vec<Body>,
     /// Active contacts of the last step (recorded; warm start of the next step).
@@ -243,6 +255,11 @@ impl World {
             candidates: Vec::new(),
             system: ContactSet::default(),
             colouring: Colouring::default(),
+            plan: Plan::default(),
+            threads: parallel::threads(),
+            rank: Vec::new(),
+            pool: Pool::default(),
+            solve_time: std::time::Duration::ZERO,
             rows: Vec::new(),
             bodies: Vec::new(),
             active,
@@ -313,9 +330,17 @@ impl World {
         &self.rows
     }
 
+    /// The phases of the last step's parallel solve; `None` if the last step's system was below
+    /// [`parallel::PARALLEL_MIN_ROWS`] rows (solved sequentially).
+    pub fn solver_plan(&self) -> Option<&Plan> {
+        (self.rows.len() >= parallel::PARALLEL_MIN_ROWS).then_some(&self.plan)
+    }
+
     /// The last step's solver bodies (velocities as the sweeps left them, before the
     /// end-of-step wrap shifts the velocity of a grain crossing the sheared boundary), index =
-    /// grain; stale when the last step had no solver rows (benchmarks of the solver).
+    /// grain, or the grain's spatial rank when the step solved in parallel
+    /// ([`solver_plan`](Self::solver_plan) is `Some`; the rows index the same way); stale when
+    /// the last step had no solver rows (benchmarks of the solver).
     pub fn solver_bodies(&self) -> &[Body] {
         &self.bodies
     }
@@ -332,6 +357,24 @@ impl World {
     /// sets the fixed rule).
     pub fn set_relaxation_rule(&mut self, rule: RelaxationRule) {
         self.relaxation_rule = rule;
+    }
+
+    /// Sets the solver threads (at least 1; new worlds take [`parallel::threads`]). The result
+    /// is the same bits whatever the count ([`crate::parallel`]).
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.max(1);
+    }
+
+    /// Solver threads.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// Wall time spent in the sweeps (the solve of step 4) since this world was made or
+    /// cloned (a clone carries the sum on): the part of a step the solver threads share
+    /// (`grainflow bench parallel`).
+    pub fn solve_time(&self) -> std::time::Duration {
+        self.solve_time
     }
 
     /// The current state and the last step's contacts, as handed to sinks.
@@ -537,12 +580,40 @@ impl World {
 
         // 4. Non-linear Gauss–Seidel, rows in colour order (crate::solver).
         self.colouring.build(&sys.i, &sys.j, n);
+        // Large systems solve in the grains' spatial order (crate::parallel): grain g is body
+        // rank[g], the rank of g in the cell list, and each colour class is ordered by the
+        // rank of its contacts' first grain, so that a thread's contiguous share of a class is
+        // a band of the box and its bodies mostly stay in that thread's cache. A class is a
+        // matching, so neither order changes an impulse or a velocity.
+        let spatial = sys.len() >= parallel::PARALLEL_MIN_ROWS;
+        self.rank.clear();
+        if spatial {
+            self.rank.resize(n, 0);
+            match self.cells.spatial_order() {
+                Some(order) => {
+                    for (r, &g) in order.iter().enumerate() {
+                        self.rank[g as usize] = r as u32;
+                    }
+                }
+                None => self
+                    .rank
+                    .iter_mut()
+                    .enumerate()
+                    .for_each(|(g, r)| *r = g as u32),
+            }
+            let (rank, si) = (&self.rank, &sys.i);
+            parallel::order_by_key(&mut self.colouring.order, &self.colouring.starts, |k| {
+                rank[si[k as usize] as usize]
+            });
+        }
+        let rank = &self.rank;
+        let body_of = |g: u32| if spatial { rank[g as usize] } else { g };
         self.rows.clear();
         self.rows.extend(self.colouring.order.iter().map(|&k| {
             let k = k as usize;
             Row {
-                i: sys.i[k],
-                j: sys.j[k],
+                i: body_of(sys.i[k]),
+                j: body_of(sys.j[k]),
                 nx: sys.nx[k],
                 ny: sys.ny[k],
                 mu: sys.mu[k],
@@ -563,35 +634,48 @@ impl World {
             }
         } else {
             self.bodies.clear();
-            self.bodies.extend((0..n).map(|k| Body {
-                vx: self.vx[k],
-                vy: self.vy[k],
-                inv_mass: self.inv_mass[k],
-                pad: 0.0,
-            }));
-            let s = match self.relaxation_rule {
-                RelaxationRule::Fixed => solver::solve(
-                    &mut self.rows,
-                    &mut self.bodies,
-                    self.relaxation,
+            self.bodies.resize(n, Body::default());
+            for g in 0..n {
+                self.bodies[body_of(g as u32) as usize] = Body {
+                    vx: self.vx[g],
+                    vy: self.vy[g],
+                    inv_mass: self.inv_mass[g],
+                    pad: 0.0,
+                };
+            }
+            let ctl = match self.relaxation_rule {
+                RelaxationRule::Fixed => {
+                    Controller::fixed(self.relaxation, self.tolerance, self.max_sweeps)
+                }
+                RelaxationRule::Adaptive => Controller::adaptive(
                     self.tolerance,
                     self.max_sweeps,
+                    solver::ADAPTIVE_DELAY,
+                    true,
                 ),
-                RelaxationRule::Adaptive => {
-                    solver::solve_adaptive(
-                        &mut self.rows,
-                        &mut self.bodies,
-                        self.tolerance,
-                        self.max_sweeps,
-                        solver::ADAPTIVE_DELAY,
-                        true,
-                    )
-                    .0
-                }
             };
-            for (k, b) in self.bodies.iter().enumerate() {
-                self.vx[k] = b.vx;
-                self.vy[k] = b.vy;
+            // Large systems: the phases of the parallel solve, whatever the thread count
+            // (they fix how the residual is summed, so the bits).
+            let started = std::time::Instant::now();
+            let s = if self.rows.len() >= parallel::PARALLEL_MIN_ROWS {
+                self.plan.build(&self.colouring.starts);
+                parallel::solve(
+                    &self.plan,
+                    &mut self.rows,
+                    &mut self.bodies,
+                    ctl,
+                    self.threads,
+                    &mut self.pool,
+                )
+            } else {
+                solver::run(&mut self.rows, &mut self.bodies, ctl)
+            }
+            .stats();
+            self.solve_time += started.elapsed();
+            for g in 0..n {
+                let b = self.bodies[body_of(g as u32) as usize];
+                self.vx[g] = b.vx;
+                self.vy[g] = b.vy;
             }
             s
         };

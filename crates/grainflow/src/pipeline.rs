@@ -29,6 +29,9 @@ pub struct RunArgs {
     /// Override a field of the scene, `KEY=VALUE` (as `simulate --set`); repeatable.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    /// Solver threads (as `simulate --threads`): the same recording whatever the count.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub threads: u32,
 }
 
 /// Runs `grainflow run`.
@@ -50,6 +53,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         force: args.force,
         skip_damaged: false,
         sets: args.sets.clone(),
+        threads: args.threads,
     })?;
     outln!("\n== analyse");
     let analysis = args.out.join("analysis");

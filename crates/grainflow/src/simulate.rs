@@ -41,6 +41,10 @@ pub struct SimulateArgs {
     /// after it are left out of the resumed file.
     #[arg(long, requires = "resume")]
     pub skip_damaged: bool,
+    /// Solver threads. The recording is the same bits whatever the count (docs/simulator.md,
+    /// "Parallel solve"); systems below 4096 contacts solve on one thread anyway.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub threads: u32,
 }
 
 fn print_summary(s: &RunSummary, out: &Path) {
@@ -142,6 +146,7 @@ fn check_disk(scene: &ResolvedScene, out: &Path, quiet: bool, force: bool) -> an
 
 /// Runs `grainflow simulate`.
 pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
+    grainflow_sim::parallel::set_threads(args.threads as usize);
     let scene_text = match &args.scene {
         Some(p) => Some(
             std::fs::read_to_string(p).with_context(|| format!("reading scene {}", p.display()))?,
