@@ -398,7 +398,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         "\n## The solve alone\n\nOne step's rows (the step after the warm-up) swept 40 times from \
          its converged state with the velocities perturbed by 10⁻³ (as in `grainflow bench \
          kernel`), best of 15, nanoseconds of wall time per row update: the sequential sweep \
-         of smaller systems, the plan on one and on two threads, and two independent copies \
+         (as smaller systems run it) on the same rows, the plan on one and on two threads, and two independent copies \
          of the sequential sweep at once on two threads (the machine's ceiling for this \
          kernel: nothing shared but the machine).\n\n",
     );
