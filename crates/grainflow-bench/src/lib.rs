@@ -77,6 +77,10 @@ pub struct BenchArgs {
     /// convergence study).
     #[arg(long, default_value_t = 2, global = true, value_parser = clap::value_parser!(u32).range(1..=64))]
     jobs: u32,
+    /// `stability`: run every case with this `solver.relaxation_rule` instead of the scene
+    /// default (the suite a rule must pass before it becomes the default).
+    #[arg(long, global = true, value_parser = ["fixed", "adaptive"])]
+    relaxation_rule: Option<String>,
 }
 
 #[derive(Subcommand, Clone, Copy, PartialEq, Eq)]
@@ -174,7 +178,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         sim::run(&ctx)?;
     }
     if all || args.what == What::Stability {
-        stability::run(&ctx)?;
+        let rule = match args.relaxation_rule.as_deref() {
+            Some("fixed") => Some("fixed"),
+            Some("adaptive") => Some("adaptive"),
+            _ => None,
+        };
+        stability::run(&ctx, rule)?;
     }
     if all || args.what == What::Error {
         if args.from_data {

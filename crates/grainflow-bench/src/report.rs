@@ -30,6 +30,8 @@ pub struct Spec {
     pub relaxation: Option<f64>,
     /// `solver.relaxation_rule` (None: the scene default).
     pub relaxation_rule: Option<&'static str>,
+    /// `time.stepping` (None: the scene default, adaptive for sheared elastic grains).
+    pub stepping: Option<&'static str>,
 }
 
 impl Spec {
@@ -50,16 +52,20 @@ impl Spec {
             activation: None,
             relaxation: None,
             relaxation_rule: None,
+            stepping: None,
         }
     }
 
     /// The scene file text.
     pub fn toml(&self) -> String {
-        let length = if self.shear_rate > 0.0 {
+        let mut length = if self.shear_rate > 0.0 {
             format!("strain = {:e}", self.length)
         } else {
             format!("duration = {:e}", self.length)
         };
+        if let Some(s) = self.stepping {
+            length.push_str(&format!("\nstepping = \"{s}\""));
+        }
         format!(
             "seed = {}\n[grains]\ncount = {}\n{}\n[flow]\npacking_fraction = {}\nrestitution = {}\nshear_rate = {}\ninitial_temperature = {}\n[time]\ndt = {:e}\n{length}\n[solver]\ntolerance = {:e}\nmax_sweeps = {}\n{}{}{}",
             self.seed,

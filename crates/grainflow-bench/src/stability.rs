@@ -9,7 +9,7 @@
 use std::time::Instant;
 
 use anyhow::Result;
-use grainflow_sim::{FnSink, StepView, World, run_until};
+use grainflow_sim::{FnSink, StepView, World, run_scene};
 
 use super::Ctx;
 use super::report::{self, Spec, Table, sig};
@@ -55,6 +55,8 @@ fn cases(quick: bool) -> Vec<Case> {
     let mut elastic_box = sheared(0.8, 1.0, 1e-3, if quick { 0.2 } else { 5.0 });
     elastic_box.shear_rate = 0.0;
     elastic_box.initial_temperature = 1.0;
+    let mut elastic_fixed = sheared(0.8, 1.0, 1e-3, s);
+    elastic_fixed.stepping = Some("fixed");
     let mut long = Spec::sheared(100, 0.7, 0.9, 1e-3, if quick { 20.0 } else { 2000.0 });
     long.seed = 3;
     vec![
@@ -79,7 +81,12 @@ fn cases(quick: bool) -> Vec<Case> {
             drift: Drift::Temperature,
         },
         Case {
-            name: "e = 1, ν = 0.8, sheared",
+            name: "e = 1, ν = 0.8, sheared, fixed Δt",
+            spec: elastic_fixed,
+            drift: Drift::Temperature,
+        },
+        Case {
+            name: "e = 1, ν = 0.8, sheared, adaptive Δt (its default)",
             spec: sheared(0.8, 1.0, 1e-3, s),
             drift: Drift::Temperature,
         },
@@ -112,12 +119,12 @@ fn run_case(c: &Case) -> Result<Outcome> {
     let mut last_ke = e0;
     let mut degree = vec![0u32; n];
     let mut tenths = [(0.0, 0u64); 10];
-    let total = scene.total_steps;
+    // Tenths of the run by time (fixed and adaptive steps alike).
+    let end = scene.end_time;
     let t0 = Instant::now();
-    let r = run_until(
+    let r = run_scene(
         &mut world,
-        total,
-        0,
+        &scene,
         &mut FnSink(|s: &StepView<'_>| {
             o.steps += 1;
             o.converged += u64::from(s.solver.converged);
@@ -153,7 +160,7 @@ fn run_case(c: &Case) -> Result<Outcome> {
                 .map(|k| (gr.vx[k] - g * (gr.y[k] - h)).powi(2) + gr.vy[k].powi(2))
                 .sum::<f64>()
                 / n as f64;
-            let b = ((s.step - 1) * 10 / total).min(9) as usize;
+            let b = ((s.time / end * 10.0).ceil() as usize).clamp(1, 10) - 1;
             tenths[b].0 += dv2;
             tenths[b].1 += 1;
             last_ke = s.diagnostics.kinetic_energy;
@@ -164,7 +171,7 @@ fn run_case(c: &Case) -> Result<Outcome> {
     if let Err(e) = r {
         o.failure = Some(e.to_string());
     }
-    o.wraps = (g * scene.box_y * total as f64 * scene.dt) / scene.box_x;
+    o.wraps = (g * scene.box_y * end) / scene.box_x;
     o.drift = Some(match c.drift {
         Drift::Energy => (last_ke - e0) / e0,
         Drift::Temperature => {
@@ -176,8 +183,11 @@ fn run_case(c: &Case) -> Result<Outcome> {
 }
 
 /// Runs the suite and writes `stability.md`.
-pub fn run(ctx: &Ctx) -> Result<()> {
-    let cases = cases(ctx.quick);
+pub fn run(ctx: &Ctx, relaxation_rule: Option<&'static str>) -> Result<()> {
+    let mut cases = cases(ctx.quick);
+    for c in &mut cases {
+        c.spec.relaxation_rule = relaxation_rule;
+    }
     let t0 = Instant::now();
     let outcomes = super::parallel_map(ctx.jobs, &cases, |c| {
         let r = run_case(c);
@@ -191,11 +201,18 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     let mut md = report::header(
         "Stability on hard cases",
         &format!(
-            "grainflow bench stability{}",
-            if ctx.quick { " --quick" } else { "" }
+            "grainflow bench stability{}{}",
+            if ctx.quick { " --quick" } else { "" },
+            relaxation_rule.map_or(String::new(), |r| format!(" --relaxation-rule {r}"))
         ),
         ctx.quick,
     );
+    md.push_str(&format!(
+        "Relaxation rule: {}. ",
+        relaxation_rule.map_or("the scene default".to_owned(), |r| format!(
+            "`{r}` in every case"
+        ))
+    ));
     md.push_str(
         "Tolerance 10⁻⁴ (the default), at most 5000 sweeps per step, bidisperse 1.4 unless stated. Drift: for \
          the unsheared elastic box, the relative change of the kinetic energy over the run \
