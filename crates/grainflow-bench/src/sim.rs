@@ -321,9 +321,9 @@ fn threads(ctx: &Ctx) -> Result<String> {
                 .all(|(p, q)| p.to_bits() == q.to_bits())
     });
     Ok(format!(
-        "\n## Threads\n\nThe engine is single-threaded: one step's sweeps are sequential \
-         (Gauss–Seidel), and at N ≤ 16 000 the pair search is a few per cent of a dense step, so \
-         splitting it would not pay for the synchronisation on 2 cores. What parallelises is \
+        "\n## Threads\n\nA run uses one thread unless `--threads` divides the sweeps of a \
+         large system (at least 4096 contacts; `grainflow bench parallel` measures it, and on 2 \
+         cores it does not pay yet). What parallelises well is \
          independent runs (seeds, grid points of `grainflow bench error`, scenes of a study), \
          and analysis/compression next to a run. Two runs (N = {n}, {strain} strain, seeds 1 \
          and 2): sequential {} s, on two threads at once {} s, speed-up **{}** on this machine \

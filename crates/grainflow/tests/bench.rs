@@ -27,11 +27,27 @@ fn stability_report_has_every_case_and_nothing_non_finite() {
         .lines()
         .filter(|l| l.starts_with("| ") && !l.starts_with("| case"))
         .collect();
-    assert_eq!(rows.len(), 8, "eight hard cases:\n{md}");
+    assert_eq!(rows.len(), 9, "nine hard cases:\n{md}");
     for r in rows {
         let cells: Vec<&str> = r.split('|').map(str::trim).collect();
         assert_eq!(cells[10], "no", "non-finite values in: {r}");
+        // Every case ran (an adaptive-Δt scene once ran no step: its step count is not known
+        // in advance).
+        let steps: u64 = cells[5].parse().unwrap_or(0);
+        assert!(steps > 0, "no step ran in: {r}");
     }
+}
+
+#[test]
+fn parallel_report_runs_one_and_two_threads_to_the_same_bits() {
+    // The command fails if any block on two threads ends in other state bits than on one.
+    let dir = tempfile::tempdir().unwrap();
+    let md = bench("parallel", dir.path());
+    assert!(
+        md.contains("| 4000 | 0.8 | 0 |"),
+        "the dense scene's row:\n{md}"
+    );
+    assert!(md.contains("## Scaling model") && md.contains("## Recording beside"));
 }
 
 #[test]
