@@ -56,8 +56,9 @@ struct Point {
     /// shared (the ceiling of any division of one run).
     two_copies: f64,
     /// Seconds per row update of the solve alone: sequential sweep, plan on 1 and 2 threads,
-    /// two copies of the sequential sweep at once (per update of either).
-    kernel: [f64; 4],
+    /// two copies of the sequential sweep at once (per update of either), the twin system
+    /// ([`parallel::Plan::twin`]) on 1 and 2 threads (per update of the real rows).
+    kernel: [f64; 6],
 }
 
 impl Point {
@@ -198,11 +199,11 @@ fn measure(ctx: &Ctx, n: usize, nu: f64, e: f64) -> Result<std::result::Result<P
 /// The solve alone on one step's rows: seconds per row update of `SWEEPS` sweeps from the
 /// step's converged state (perturbed as in `grainflow bench kernel`), best of `REPS_ALONE`:
 /// the sequential [`solver::sweep`], the plan on one thread, the plan on two.
-fn solve_alone(world: &World) -> [f64; 4] {
+fn solve_alone(world: &World) -> [f64; 6] {
     const SWEEPS: u32 = 40;
     const REPS_ALONE: usize = 15;
     let Some(plan) = world.solver_plan() else {
-        return [f64::NAN; 4];
+        return [f64::NAN; 6];
     };
     let plan = plan.clone();
     let rows0 = world.solver_rows().to_vec();
@@ -213,7 +214,8 @@ fn solve_alone(world: &World) -> [f64; 4] {
         b.vy += 1e-3 * rng.normal();
     }
     let updates = f64::from(SWEEPS) * rows0.len() as f64;
-    let mut best = [f64::INFINITY; 4];
+    let (twin_plan, twin_rows, twin_bodies) = plan.twin(&rows0, &bodies0);
+    let mut best = [f64::INFINITY; 6];
     let mut pool = parallel::Pool::default();
     for _ in 0..REPS_ALONE {
         for (k, best) in best.iter_mut().enumerate() {
@@ -223,6 +225,14 @@ fn solve_alone(world: &World) -> [f64; 4] {
             match k {
                 0 => {
                     solver::solve(&mut rows, &mut bodies, 1.0, 0.0, SWEEPS);
+                }
+                4 | 5 => {
+                    // The twin system: twice the updates (padding rows aside), no body shared.
+                    let (mut r, mut b) = (twin_rows.clone(), twin_bodies.clone());
+                    let t0 = Instant::now();
+                    parallel::solve(&twin_plan, &mut r, &mut b, ctl, k - 3, &mut pool);
+                    *best = best.min(t0.elapsed().as_secs_f64() / (2.0 * updates));
+                    continue;
                 }
                 3 => {
                     let (mut r2, mut b2) = (rows0.clone(), bodies0.clone());
@@ -400,7 +410,11 @@ pub fn run(ctx: &Ctx) -> Result<()> {
          kernel`), best of 15, nanoseconds of wall time per row update: the sequential sweep \
          (as smaller systems run it) on the same rows, the plan on one and on two threads, and two independent copies \
          of the sequential sweep at once on two threads (the machine's ceiling for this \
-         kernel: nothing shared but the machine).\n\n",
+         kernel: nothing shared but the machine). *Twin*: two disjoint copies of the system in \
+         one plan, the same phases and barriers, each thread owning one copy, so no row \
+         crosses the threads' bands (`Plan::twin`; per update of the real rows, the padding \
+         rows that align the second copy to a chunk not counted): what the division costs \
+         without the border traffic.\n\n",
     );
     let mut k = Table::new(&[
         "N",
@@ -412,9 +426,12 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         "two copies at once",
         "plan 2 / 1 ×",
         "copies ×",
+        "twin, 1 thread",
+        "twin, 2 threads",
+        "twin 2 / 1 ×",
     ]);
     for p in &points {
-        let [seq, one, two, copies] = p.kernel;
+        let [seq, one, two, copies, twin1, twin2] = p.kernel;
         k.row(vec![
             p.n.to_string(),
             p.nu.to_string(),
@@ -425,6 +442,9 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             sig(copies * 1e9, 3),
             sig(one / two, 3),
             sig(seq / copies, 3),
+            sig(twin1 * 1e9, 3),
+            sig(twin2 * 1e9, 3),
+            sig(twin1 / twin2, 3),
         ]);
     }
     md.push_str(&k.markdown());

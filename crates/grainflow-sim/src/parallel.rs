@@ -158,6 +158,40 @@ impl Plan {
         (parallel, self.phases.len())
     }
 
+    /// Two disjoint copies of the system this plan is for (`rows`, `bodies`), for benchmarks of
+    /// the division without border traffic: each phase holds the first copy's rows, then
+    /// read-only padding rows up to a whole chunk, then the second copy's rows on bodies
+    /// `n..2n`. On two threads, the first thread owns the first copy and the second the
+    /// second (each chunk goes to the owner of its first body), so the threads share no body:
+    /// the same phases and barriers as the plan on its own system, without the rows across the
+    /// threads' bands.
+    pub fn twin(&self, rows: &[Row], bodies: &[Body]) -> (Plan, Vec<Row>, Vec<Body>) {
+        let n = bodies.len() as u32;
+        let pad = Row {
+            i: 0,
+            j: 0,
+            ..Row::default()
+        };
+        let (mut plan, mut out) = (Plan::default(), Vec::with_capacity(2 * rows.len() + 64));
+        for p in &self.phases {
+            let start = out.len();
+            let a = &rows[p.start..p.end];
+            out.extend_from_slice(a);
+            if p.parallel {
+                let padded = a.len().div_ceil(CHUNK_ROWS) * CHUNK_ROWS;
+                out.extend((a.len()..padded).map(|_| pad));
+            }
+            out.extend(a.iter().map(|r| Row {
+                i: r.i + n,
+                j: r.j + n,
+                ..*r
+            }));
+            plan.push(start, out.len(), p.parallel);
+        }
+        let twins = bodies.iter().chain(bodies).copied().collect();
+        (plan, out, twins)
+    }
+
     /// Rows in parallel phases.
     pub fn parallel_rows(&self) -> usize {
         self.phases
@@ -604,6 +638,35 @@ mod tests {
         .stats();
         assert_eq!(s1, s2);
         assert!(bits(&r1, &b1) == bits(&r2, &b2));
+    }
+
+    #[test]
+    fn each_copy_of_a_twin_is_solved_as_the_system_alone() {
+        // Two disjoint copies, 20 sweeps fixed: each copy's impulses and velocities are the
+        // system's own, on 1 and 2 threads (the padding rows change nothing).
+        let (rows0, bodies0, c) = system(3000, 9000, 10);
+        let mut plan = Plan::default();
+        plan.build(&c.starts);
+        let (mut r1, mut b1) = (rows0.clone(), bodies0.clone());
+        let ctl = Controller::fixed(1.0, 0.0, 20);
+        solve(&plan, &mut r1, &mut b1, ctl, 1, &mut Pool::default());
+        let (twin, tr, tb) = plan.twin(&rows0, &bodies0);
+        for threads in [1, 2] {
+            let (mut r2, mut b2) = (tr.clone(), tb.clone());
+            solve(&twin, &mut r2, &mut b2, ctl, threads, &mut Pool::default());
+            let n = bodies0.len();
+            assert!(bits(&[], &b2[..n]) == bits(&[], &b1) && bits(&[], &b2[n..]) == bits(&[], &b1));
+            let real: Vec<Row> = r2.iter().filter(|r| r.mu != 0.0).copied().collect();
+            let (a, b): (Vec<Row>, Vec<Row>) = real.iter().partition(|r| (r.i as usize) < n);
+            let p = |v: &[Row]| v.iter().map(|r| r.p.to_bits()).collect::<Vec<_>>();
+            let mut want = p(&r1);
+            want.sort_unstable();
+            for copy in [a, b] {
+                let mut got = p(&copy);
+                got.sort_unstable();
+                assert!(got == want, "{threads} threads: a copy's impulses differ");
+            }
+        }
     }
 
     #[test]
