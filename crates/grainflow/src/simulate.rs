@@ -148,9 +148,11 @@ fn check_disk(scene: &ResolvedScene, out: &Path, quiet: bool, force: bool) -> an
 pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     grainflow_sim::parallel::set_threads(args.threads as usize);
     let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
-    if args.threads as usize > cores && !args.quiet {
+    if args.threads as usize > cores {
         errln!(
-            "warning: --threads {} on {cores} cores: the solver's threads wait for each other at              every phase of a sweep, so more threads than cores slow the run (its recording is              the same)",
+            "warning: --threads {} on {cores} cores: the solver's threads wait for each other at \
+             every phase of a sweep, so more threads than cores slow the run (its recording is \
+             the same)",
             args.threads
         );
     }
