@@ -657,7 +657,7 @@ impl World {
             // Large systems: the phases of the parallel solve, whatever the thread count
             // (they fix how the residual is summed, so the bits).
             let started = std::time::Instant::now();
-            let s = if self.rows.len() >= parallel::PARALLEL_MIN_ROWS {
+            let s = if spatial {
                 self.plan.build(&self.colouring.starts);
                 parallel::solve(
                     &self.plan,

@@ -4,7 +4,23 @@
 
 mod common;
 
+use std::path::Path;
+use std::process::Output;
+
 use common::grainflow;
+
+/// `grainflow simulate SCENE --out OUT --quiet --threads THREADS`.
+fn simulate(scene: &Path, out: &Path, threads: &str) -> Output {
+    grainflow(&[
+        "simulate",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--threads",
+        threads,
+    ])
+}
 
 #[test]
 fn one_and_two_threads_write_the_same_recording() {
@@ -20,15 +36,7 @@ fn one_and_two_threads_write_the_same_recording() {
     let mut files = Vec::new();
     for threads in ["1", "2"] {
         let out = dir.path().join(format!("t{threads}.mcap"));
-        let o = grainflow(&[
-            "simulate",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--threads",
-            threads,
-        ]);
+        let o = simulate(&scene, &out, threads);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         files.push(std::fs::read(&out).unwrap());
     }
@@ -55,15 +63,7 @@ fn more_threads_than_cores_warn_and_still_run() {
     let scene = dir.path().join("small.toml");
     std::fs::write(&scene, common::small_scene(0.01, "")).unwrap();
     let out = dir.path().join("r.mcap");
-    let o = grainflow(&[
-        "simulate",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--threads",
-        "64",
-    ]);
+    let o = simulate(&scene, &out, "64");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let err = String::from_utf8_lossy(&o.stderr);
     let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
