@@ -3,6 +3,7 @@
 //! Python polars, DuckDB or pandas.
 
 use std::fs::File;
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use grainflow_format::{PartialFile, Recording};
@@ -57,7 +58,7 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
         .map(|n| dir.join(format!("{n}.parquet")))
         .collect();
     // Each file is written under its temporary name and published once all are complete.
-    let mut writers: Vec<Option<(PartialFile, polars::io::parquet::write::BatchedWriter<File>)>> =
+    let mut writers: Vec<Option<(PartialFile, polars::io::parquet::write::BatchedWriter<BufWriter<File>>)>> =
         vec![None, None, None];
     let mut builder = FrameBuilder::default();
     let (mut steps, mut grain_rows, mut contact_rows) = (0u64, 0u64, 0u64);
@@ -73,7 +74,9 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
                 let f = partial
                     .create()
                     .map_err(AnalysisError::io(partial.path()))?;
-                let w = ParquetWriter::new(f)
+                // Buffered: the Parquet writer issues a system call per page otherwise; its
+                // `finish` flushes the buffer and reports a failed flush.
+                let w = ParquetWriter::new(BufWriter::new(f))
                     .with_key_value_metadata(Some(column_metadata(df)))
                     .batched(df.schema().as_ref())
                     .map_err(AnalysisError::polars(format!(

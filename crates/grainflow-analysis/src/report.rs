@@ -3,6 +3,7 @@
 
 use std::fmt::Write as _;
 use std::fs::File;
+use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
 
 use grainflow_format::PartialFile;
@@ -196,13 +197,25 @@ pub struct Written {
 }
 
 /// Writes `path` atomically ([`PartialFile`]): under its temporary name, renamed onto `path`
-/// once `write` succeeded; on error the temporary file is removed and `path` is untouched.
-pub(crate) fn write_file(path: &Path, write: impl FnOnce(File) -> Result<()>) -> Result<()> {
+/// once `write` succeeded and its buffer was flushed; on error the temporary file is removed and
+/// `path` is untouched.
+///
+/// `write` receives a buffered file: polars' Parquet writer issues one `write` call per page
+/// header and buffer, 8 001 system calls for a 9 kB summary table unbuffered (`strace -c` of
+/// `grainflow analyze`).
+pub(crate) fn write_file(
+    path: &Path,
+    write: impl FnOnce(&mut BufWriter<File>) -> Result<()>,
+) -> Result<()> {
     let partial = PartialFile::new(path);
     let f = partial
         .create()
         .map_err(AnalysisError::io(partial.path()))?;
-    write(f)?;
+    let mut f = BufWriter::new(f);
+    write(&mut f)?;
+    // A flush error is data lost: report it rather than let the drop swallow it.
+    f.flush().map_err(AnalysisError::io(partial.path()))?;
+    drop(f);
     partial.publish().map_err(AnalysisError::io(path))
 }
 
@@ -519,7 +532,7 @@ mod tests {
     fn a_table_that_fails_half_way_leaves_nothing_under_its_name() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("summary.csv");
-        let r = write_file(&p, |mut f| {
+        let r = write_file(&p, |f| {
             f.write_all(b"column,unit\nhalf").unwrap();
             Err(AnalysisError::io(&p)(std::io::Error::other("disk full")))
         });
