@@ -601,6 +601,22 @@ fn first_difference(a: &proto::ResolvedScene, b: &proto::ResolvedScene) -> Optio
         })
 }
 
+/// `scene` with the defaults of the run recorded under `header`, where they have changed
+/// since: a scene naming neither `solver.relaxation_rule` nor `solver.relaxation` was run with
+/// the fixed rule before the adaptive rule became the default (2026-12-21), and its header
+/// records that rule; it continues with it. (Whatever a scene leaves unset resolves to the
+/// default of the day otherwise, and the comparison with the header then refuses the resume.)
+fn recorded_defaults(mut scene: Scene, header: &proto::ResolvedScene) -> Scene {
+    let solver = &mut scene.solver;
+    let recorded_fixed = header.solver.as_ref().is_some_and(|s| {
+        s.relaxation_rule() == proto::RelaxationRule::RelaxationFixed
+    });
+    if solver.relaxation_rule.is_none() && solver.relaxation.is_none() && recorded_fixed {
+        solver.relaxation_rule = Some("fixed".into());
+    }
+    scene
+}
+
 /// Continues the run recorded in `path` from its last complete step, to the scene's total
 /// steps. `scene_toml` overrides the scene text stored in the header (it must resolve to the
 /// same scene). The resumed recording is bitwise identical, step for step, to an
@@ -634,9 +650,9 @@ pub fn resume_with(
             "the header holds no scene text (programmatic scene); give the scene file".into(),
         ));
     }
-    let scene = Scene::from_toml(text)?.resolve()?;
-    let want = resolved_scene_proto(&scene);
     let have = header.scene.clone().unwrap_or_default();
+    let scene = recorded_defaults(Scene::from_toml(text)?, &have).resolve()?;
+    let want = resolved_scene_proto(&scene);
     if let Some(d) = first_difference(&have, &want) {
         return Err(bad(format!(
             "the scene does not match the recording's header: {d}"

@@ -749,6 +749,20 @@ fn resolve_time(t: &TimeScene, shear_rate: f64, restitution: f64) -> Result<Time
     })
 }
 
+/// The relaxation rule a scene gets when it does not name one: the adaptive rule, which takes
+/// a third of the sweeps per step in dense flow at the same observables (docs/performance.md,
+/// "Fewer sweeps per step"), unless the scene gives ω (`solver.relaxation`), which only the
+/// fixed rule uses. Scenes written before the adaptive rule became the default (2026-12-21)
+/// and giving neither were run with the fixed rule; `--resume` continues them with the rule
+/// their header records ([`crate::record::resume`]).
+pub fn default_relaxation_rule(relaxation_given: bool) -> &'static str {
+    if relaxation_given {
+        "fixed"
+    } else {
+        field::RELAXATION_RULE.default
+    }
+}
+
 fn resolve_solver(s: &SolverScene) -> Result<SolverSettings, SceneError> {
     let SolverScene {
         tolerance,
@@ -758,7 +772,10 @@ fn resolve_solver(s: &SolverScene) -> Result<SolverSettings, SceneError> {
         activation,
     } = s;
     let max_sweeps = field::MAX_SWEEPS.resolve(*max_sweeps)?;
-    let relaxation_rule = match field::RELAXATION_RULE.resolve(relaxation_rule.as_deref())? {
+    let rule = relaxation_rule
+        .as_deref()
+        .unwrap_or(default_relaxation_rule(relaxation.is_some()));
+    let relaxation_rule = match field::RELAXATION_RULE.resolve(Some(rule))? {
         "fixed" => RelaxationRule::Fixed,
         _ => RelaxationRule::Adaptive,
     };

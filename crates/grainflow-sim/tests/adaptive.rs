@@ -180,11 +180,12 @@ fn adaptive_kill_and_resume_equals_uninterrupted() {
     let full = dir.path().join("full.mcap");
     record_to_file(&scene, &text, &full, None).unwrap();
     let rec = Recording::open(&full).unwrap();
-    // Compact by default: major 2, whose minor 0 includes the adaptive fields of 1.1.
+    // Compact by default: major 2, whose minor 0 includes the adaptive-stepping fields of 1.1;
+    // minor 1 for the relaxation rule the scene takes by default (adaptive).
     let h = rec.header();
     assert_eq!(
         (h.schema_major, h.schema_minor),
-        (grainflow_format::SCHEMA_MAJOR_COMPACT, 0)
+        (grainflow_format::SCHEMA_MAJOR_COMPACT, 1)
     );
     let st = rec.header().scene.clone().unwrap().stepping.unwrap();
     assert_eq!((st.max_approach, st.end_time), (0.005, 1.0));

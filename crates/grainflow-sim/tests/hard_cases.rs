@@ -48,8 +48,12 @@ fn perfectly_inelastic_dense_shear_converges_with_small_overlaps() {
 #[test]
 fn large_time_step_degrades_gracefully() {
     // Δtγ̇ = 0.05 (50× the default) at ν = 0.8, e = 0.5: no blow-up (finite state, every
-    // step still converged); the overlap grows with Δt (measured and reported) but stays
-    // below 0.2σ; compare with the same scene at Δtγ̇ = 10⁻³.
+    // step still converged); the overlap grows with Δt (measured and reported) but stays of
+    // the order of one step's approach, far below a grain's size; compare with the same scene
+    // at Δtγ̇ = 10⁻³. The largest overlap of the run is an extreme of a chaotic trajectory:
+    // over seeds 1–8 (2026-12-21) it was 0.177–0.223 σ with the fixed rule and 0.181–0.270 σ
+    // with the adaptive one (the default; equal in 5 of 8 seeds to 0.01 σ), so the bound is
+    // 0.35 σ (a blow-up reaches σ).
     let mut ovs = Vec::new();
     for dt in [1e-3, 0.05] {
         let scene = common::sheared(150, 0.8, 0.5, 2.0, dt, 6);
@@ -65,7 +69,7 @@ fn large_time_step_degrades_gracefully() {
         ovs.push(max_ov);
     }
     assert!(ovs[1] > ovs[0]);
-    assert!(ovs[1] < 0.2, "max overlap at Δtγ̇ = 0.05: {}", ovs[1]);
+    assert!(ovs[1] < 0.35, "max overlap at Δtγ̇ = 0.05: {}", ovs[1]);
 }
 
 #[test]

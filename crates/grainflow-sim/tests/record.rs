@@ -87,6 +87,37 @@ fn kill_and_resume_equals_uninterrupted() {
     }
 }
 
+/// A run recorded before the adaptive rule became the default, from a scene naming neither
+/// `solver.relaxation_rule` nor `solver.relaxation`, was solved with the fixed rule, which its
+/// header records. `--resume` continues it with that rule, bit for bit, instead of resolving
+/// the scene text to today's default and refusing it as a different scene.
+#[test]
+fn a_run_of_the_former_default_rule_resumes_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.mcap");
+    assert!(!SCENE.contains("relaxation"));
+    let fixed = Scene::from_toml(&format!("{SCENE}[solver]\nrelaxation_rule = \"fixed\"\n"))
+        .unwrap()
+        .resolve()
+        .unwrap();
+    // The header stores the scene text as the former default left it: without the rule.
+    record_to_file(&fixed, SCENE, &full, None).unwrap();
+    let reference = encoded_steps(&full);
+    let bytes = std::fs::read(&full).unwrap();
+    let part = dir.path().join("part.mcap");
+    std::fs::write(&part, &bytes[..bytes.len() / 2]).unwrap();
+    let r = resume(&part, None, None).unwrap();
+    assert!(r.resumed_from > 0 && r.resumed_from < 400);
+    let resumed = encoded_steps(&part);
+    assert_eq!(resumed.len(), reference.len());
+    for (k, (a, b)) in resumed.iter().zip(&reference).enumerate() {
+        assert!(a == b, "step {k} differs from the uninterrupted run");
+    }
+    // Today's default for the same text is the adaptive rule: a different run.
+    let today = Scene::from_toml(SCENE).unwrap().resolve().unwrap();
+    assert_ne!(today.solver.relaxation_rule, fixed.solver.relaxation_rule);
+}
+
 #[test]
 fn resume_refuses_a_different_scene() {
     let dir = tempfile::tempdir().unwrap();

@@ -8,7 +8,7 @@ use grainflow_sim::solver::RelaxationRule;
 use grainflow_sim::{Scene, World};
 
 /// N = 400, ν = 0.8, e = 0 (dense, the regime of the 105 sweeps per step of issue 13), sheared
-/// 0.3 strain with the default solver to a steady-looking dense state.
+/// 0.3 strain with the default (adaptive) solver to a steady-looking dense state.
 fn dense_world() -> World {
     let scene = common::scene(
         "seed = 2\n[grains]\ncount = 400\n[flow]\npacking_fraction = 0.8\nrestitution = 0.0\n\
@@ -58,6 +58,7 @@ fn adaptive_relaxation_reaches_the_gauss_seidel_solution_in_fewer_sweeps() {
     // N = 1000, ν = 0.8, e = 0 over 3 strain; 0.35 × here); the bound 0.6 × fails if the rule
     // never leaves ω = 1.
     let (mut gs, mut ad) = (w.clone(), w);
+    gs.set_relaxation_rule(RelaxationRule::Fixed);
     ad.set_relaxation_rule(RelaxationRule::Adaptive);
     let (mut sweeps_gs, mut sweeps_ad) = (0u64, 0u64);
     for _ in 0..100 {
@@ -81,8 +82,16 @@ fn the_relaxation_rule_is_checked_and_recorded() {
     let rule = |extra: &str| {
         Scene::from_toml(&format!("{base}[solver]\n{extra}\n")).and_then(|s| s.resolve())
     };
+    // The default is adaptive; a scene that gives ω gets the fixed rule, which uses it.
     assert_eq!(
         rule("").unwrap().solver.relaxation_rule,
+        RelaxationRule::Adaptive
+    );
+    let given = rule("relaxation = 1.5").unwrap();
+    assert_eq!(given.solver.relaxation_rule, RelaxationRule::Fixed);
+    assert_eq!(given.solver.relaxation, 1.5);
+    assert_eq!(
+        rule("relaxation_rule = \"fixed\"").unwrap().solver.relaxation_rule,
         RelaxationRule::Fixed
     );
     let adaptive = rule("relaxation_rule = \"adaptive\"").unwrap();
@@ -108,6 +117,6 @@ fn the_relaxation_rule_is_checked_and_recorded() {
         grainflow_format::proto::RelaxationRule::RelaxationAdaptive
     );
     assert_eq!((h.schema_major, h.schema_minor), (2, 1));
-    let h = grainflow_sim::record::run_header(&rule("").unwrap(), "");
+    let h = grainflow_sim::record::run_header(&rule("relaxation_rule = \"fixed\"").unwrap(), "");
     assert_eq!((h.schema_major, h.schema_minor), (2, 0));
 }

@@ -361,10 +361,11 @@ pub const RELAXATION: Real = Real {
     bounds: open(0.0, 2.0),
 };
 /// `solver.relaxation_rule`: "fixed" (ω = `solver.relaxation`) or "adaptive" (Hageman and
-/// Young's adaptive SOR, [`crate::solver::RelaxationRule::Adaptive`]).
+/// Young's adaptive SOR, [`crate::solver::RelaxationRule::Adaptive`]). The default is
+/// adaptive unless the scene gives ω ([`crate::scene::default_relaxation_rule`]).
 pub const RELAXATION_RULE: Choice = Choice {
     key: "solver.relaxation_rule",
-    default: "fixed",
+    default: "adaptive",
     values: &["fixed", "adaptive"],
 };
 /// `solver.activation`.
