@@ -45,6 +45,10 @@ fn column_metadata(df: &DataFrame) -> KeyValueMetadata {
     KeyValueMetadata::from_static(kv)
 }
 
+/// One exported table's Parquet writer, over a buffered file (the writer issues a system call
+/// per page otherwise; its `finish` flushes the buffer and reports a failed flush).
+type TableWriter = polars::io::parquet::write::BatchedWriter<BufWriter<File>>;
+
 /// Writes the `steps`, `grains` and `contacts` frames of the selected steps of `path`
 /// (selection and warm-up cut as in the analysis) into `dir`.
 pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result<Exported> {
@@ -58,8 +62,7 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
         .map(|n| dir.join(format!("{n}.parquet")))
         .collect();
     // Each file is written under its temporary name and published once all are complete.
-    let mut writers: Vec<Option<(PartialFile, polars::io::parquet::write::BatchedWriter<BufWriter<File>>)>> =
-        vec![None, None, None];
+    let mut writers: Vec<Option<(PartialFile, TableWriter)>> = vec![None, None, None];
     let mut builder = FrameBuilder::default();
     let (mut steps, mut grain_rows, mut contact_rows) = (0u64, 0u64, 0u64);
     for batch in rec.step_batches(ctx.range, opts.decode_window()) {
@@ -74,8 +77,6 @@ pub fn export_parquet(path: &Path, opts: &AnalysisOptions, dir: &Path) -> Result
                 let f = partial
                     .create()
                     .map_err(AnalysisError::io(partial.path()))?;
-                // Buffered: the Parquet writer issues a system call per page otherwise; its
-                // `finish` flushes the buffer and reports a failed flush.
                 let w = ParquetWriter::new(BufWriter::new(f))
                     .with_key_value_metadata(Some(column_metadata(df)))
                     .batched(df.schema().as_ref())

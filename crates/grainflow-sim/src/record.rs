@@ -608,9 +608,10 @@ fn first_difference(a: &proto::ResolvedScene, b: &proto::ResolvedScene) -> Optio
 /// default of the day otherwise, and the comparison with the header then refuses the resume.)
 fn recorded_defaults(mut scene: Scene, header: &proto::ResolvedScene) -> Scene {
     let solver = &mut scene.solver;
-    let recorded_fixed = header.solver.as_ref().is_some_and(|s| {
-        s.relaxation_rule() == proto::RelaxationRule::RelaxationFixed
-    });
+    let recorded_fixed = header
+        .solver
+        .as_ref()
+        .is_some_and(|s| s.relaxation_rule() == proto::RelaxationRule::RelaxationFixed);
     if solver.relaxation_rule.is_none() && solver.relaxation.is_none() && recorded_fixed {
         solver.relaxation_rule = Some("fixed".into());
     }

@@ -91,7 +91,10 @@ fn the_relaxation_rule_is_checked_and_recorded() {
     assert_eq!(given.solver.relaxation_rule, RelaxationRule::Fixed);
     assert_eq!(given.solver.relaxation, 1.5);
     assert_eq!(
-        rule("relaxation_rule = \"fixed\"").unwrap().solver.relaxation_rule,
+        rule("relaxation_rule = \"fixed\"")
+            .unwrap()
+            .solver
+            .relaxation_rule,
         RelaxationRule::Fixed
     );
     let adaptive = rule("relaxation_rule = \"adaptive\"").unwrap();
