@@ -526,7 +526,6 @@ impl AnalysisReport {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::io::Write as _;
 
     #[test]
     fn a_table_that_fails_half_way_leaves_nothing_under_its_name() {
