@@ -21,8 +21,7 @@ export WARMUP="${WARMUP:-1.0}" STRAIN="${STRAIN:-4.0}"
 echo "# $(date -u '+%Y-%m-%d %H:%M UTC'), $(git -C "$root" rev-parse --short HEAD), load $(cut -d' ' -f1 /proc/loadavg); ν = $NU, e = $E, Δt·γ̇ = $DT, N = $N, $SEEDS seeds, $WARMUP + $STRAIN strain"
 run() {
   local rule=$1 seed=$2 out="$work/$1-$2"
-  local x=()
-  [ "$rule" = adaptive ] && x=(--set solver.relaxation_rule=adaptive)
+  local x=(--set solver.relaxation_rule="$rule")
   "$g" simulate "$root/workflow/template.toml" --set flow.packing_fraction="$NU" \
     --set flow.restitution="$E" --set time.dt="$DT" --set grains.count="$N" \
     --set time.strain="$(python3 -c "print($WARMUP + $STRAIN)")" \

@@ -20,7 +20,7 @@ for r in 1 2 3; do
     line="rep=$r nu=$1 e=$2"
     for v in fixed sor adaptive; do
       case $v in
-        fixed) x=() ;;
+        fixed) x=(--set solver.relaxation_rule=fixed) ;;
         sor) x=(--set solver.relaxation=1.6) ;;
         adaptive) x=(--set solver.relaxation_rule=adaptive) ;;
       esac

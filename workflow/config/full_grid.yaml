@@ -19,6 +19,10 @@ dt_rules:
 warmup_strain: 2.0
 strain: 12.0                  # total, warm-up included
 tolerance: 1.0e-4
+# The rule the committed grid was run with (the default before 2026-12-21), so that it
+# regenerates bit for bit; without it, grainflow's default (adaptive, 1.5-1.7x faster in
+# dense flow at the same observables).
+relaxation_rule: fixed
 analyze_options: "--force-window 0.03"
 keep_recordings: false
 figures: false

@@ -15,6 +15,10 @@ dt_overrides:
 warmup_strain: 2.0
 strain: 10.0
 tolerance: 1.0e-4
+# The rule the committed grid was run with (the default before 2026-12-21), so that it
+# regenerates bit for bit; without it, grainflow's default (adaptive, 1.5-1.7x faster in
+# dense flow at the same observables).
+relaxation_rule: fixed
 keep_recordings: false
 figures: false
 nc_reference: {packing_fraction: 0.5, restitution: 0.92, seed: 1}
