@@ -62,9 +62,11 @@ const OMEGAS: [(&str, f64); 3] = [
     ("omega_eps_1e_2", 1e-2),
 ];
 
-/// The solver variants compared ("laws"): the contact activation laws, the first the default
-/// and the reference's, then the default law with the adaptive relaxation rule
-/// (`solver.relaxation_rule = "adaptive"`, docs/simulator.md "Solver").
+/// The solver variants compared ("laws"): the contact activation laws with the fixed
+/// relaxation rule (ω = 1, Gauss–Seidel: the engine's default until 2026-12-21), the first the
+/// default law and the reference's, then the default law with the adaptive relaxation rule
+/// (`solver.relaxation_rule = "adaptive"`, the default since; docs/simulator.md "Solver"). The
+/// rule is named in every variant, so that runs reused from an earlier report mean the same.
 const LAWS: [&str; 3] = ["overlap", "predictive", ADAPTIVE_LAW];
 /// The name of the default activation law with the adaptive relaxation rule.
 const ADAPTIVE_LAW: &str = "overlap, adaptive ω";
@@ -76,6 +78,7 @@ fn apply_law(spec: &mut Spec, law: &'static str) {
         spec.relaxation_rule = Some("adaptive");
     } else {
         spec.activation = Some(law);
+        spec.relaxation_rule = Some("fixed");
     }
 }
 

@@ -256,15 +256,20 @@ fn observables() -> Vec<(&'static str, &'static str)> {
 }
 
 /// The solver settings of the second stage: (label, ω, tolerance, relaxation rule); the first
-/// is the default, the second a tighter solve of the same method (how far the default itself
+/// is Gauss–Seidel, the baseline (the default until 2026-12-21), the second a tighter solve of the same method (how far the baseline itself
 /// is from the converged dynamics). ω is the fixed rule's (unset with the adaptive rule).
 const VARIANTS: [(&str, f64, f64, Option<&str>); 6] = [
-    ("Gauss–Seidel, tolerance 10⁻⁴ (default)", 1.0, 1e-4, None),
+    (
+        "Gauss–Seidel, tolerance 10⁻⁴ (the default until 2026-12-21)",
+        1.0,
+        1e-4,
+        None,
+    ),
     ("Gauss–Seidel, tolerance 10⁻⁶ (tight)", 1.0, 1e-6, None),
     ("SOR ω = 1.6, tolerance 10⁻⁴", 1.6, 1e-4, None),
     ("SOR ω = 1.6, tolerance 5·10⁻⁴", 1.6, 5e-4, None),
     (
-        "adaptive rule (`relaxation_rule = \"adaptive\"`), tolerance 10⁻⁴",
+        "adaptive rule (`relaxation_rule = \"adaptive\"`, the default), tolerance 10⁻⁴",
         1.0,
         1e-4,
         Some("adaptive"),
@@ -350,8 +355,8 @@ fn render_long(long: &[LongRun]) -> String {
          analysed as a user's run (`simulate_and_analyse`, N and strain below, Δt·γ̇ = 10⁻³) with \
          each solver setting, for each seed; the variants of one seed ran one after the \
          other. Cost: wall seconds per unit strain of simulation + recording, summed over the \
-         seeds, and its ratio to the default's. Observables: the seed mean of each against the \
-         default's, relative difference ± its statistical uncertainty (blocking errors of both, \
+         seeds, and its ratio to the first row's (Gauss–Seidel). Observables: the seed mean of each against the \
+         first row's, relative difference ± its statistical uncertainty (blocking errors of both, \
          combined); in parentheses when within twice that (not resolved).\n\n",
     );
     let mut head = vec!["scene", "solver", "s / strain", "× faster", "sweeps / step"];
@@ -408,7 +413,7 @@ fn render_long(long: &[LongRun]) -> String {
     }
     md.push_str(&t.markdown());
     md.push_str(
-        "\nThe default's row gives the values (seed mean ± error); the others their relative \
+        "\nThe first row (Gauss–Seidel, the baseline) gives the values (seed mean ± error); the others their relative \
          difference from it.\n",
     );
     md
@@ -543,6 +548,10 @@ fn solve_with(m: &Method, pb: &Problem, tolerance: f64) -> Solved {
 fn study_scene(spec: &Spec, warmup: f64, window: f64, samples: usize) -> Result<SceneResult> {
     let scene = spec.resolve()?;
     let mut world = World::new(&scene)?;
+    // The trajectory sampled is Gauss–Seidel's (the fixed rule, ω = 1): the methods are
+    // compared on its problems, and its own solve must reproduce the engine's impulses bit for
+    // bit (checked below). The engine's default is the adaptive rule since 2026-12-21.
+    world.set_relaxation_rule(grainflow_sim::solver::RelaxationRule::Fixed);
     let warm_steps = (warmup / spec.dt).round() as u64;
     for _ in 0..warm_steps {
         world.step()?;
@@ -710,7 +719,7 @@ fn render(study: &Study) -> String {
          sampled steps: **p** = |Δp| / p, **s** = |Δs| / p (static stress of the step's \
          impulses, Eq. 3), **v** = velocity error over the fluctuating velocity, (Σ m|Δv|² / \
          2E)^½. A method is compared at **matched error**: the loosest tolerance at which its \
-         three errors are all no larger than those of the engine's default (Gauss–Seidel, \
+         three errors are all no larger than those of Gauss–Seidel (the engine's default until 2026-12-21: \
          colour order, ω = 1, tolerance 10⁻⁴); cost = sweeps (every sweep is one pass with the \
          same update; a symmetric pass counts two). Module documentation: \
          crates/grainflow-bench/src/sweeps.rs.\n\n",
@@ -776,7 +785,7 @@ fn render(study: &Study) -> String {
         best_speedups.iter().map(|b| b.0).max_by(f64::total_cmp),
     ) {
         md.push_str(&format!(
-            "\nBest method per scene: {} … {} × fewer sweeps than the engine's default at \
+            "\nBest method per scene: {} … {} × fewer sweeps than Gauss–Seidel (the baseline) at \
              matched per-step error.\n",
             sig(lo, 3),
             sig(hi, 3)
@@ -784,7 +793,7 @@ fn render(study: &Study) -> String {
     }
     md.push_str(&render_long(&study.long));
     // Every method at matched error, per scene.
-    md.push_str("\n## Every method at matched error\n\nSweeps at the loosest tolerance matching the engine default's errors (× = fewer sweeps than the default; — = no tolerance down to 10⁻⁶ matches).\n\n");
+    md.push_str("\n## Every method at matched error\n\nSweeps at the loosest tolerance matching Gauss–Seidel's errors (× = fewer sweeps than Gauss–Seidel; — = no tolerance down to 10⁻⁶ matches).\n\n");
     let mut head = vec!["method".to_string()];
     head.extend(
         study
