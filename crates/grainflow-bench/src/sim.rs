@@ -120,7 +120,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     let (ns, warm, meas): (Vec<usize>, f64, f64) = if q {
         (vec![100, 200, 400], 0.01, 0.01)
     } else {
-        (vec![250, 1000, 4000, 16000], 0.2, 0.05)
+        (vec![250, 1000, 4000, 16000, 64000], 0.2, 0.05)
     };
     md.push_str(&format!(
         "\n## Scaling with N\n\nν = 0.8, e = 0.5, Δt·γ̇ = 10⁻³, warm-up strain {warm}, {meas} \
