@@ -73,6 +73,60 @@ struct Candidate {
     image_y: i32,
 }
 
+/// Sorts `cands` by (i, j) in time linear in their number and `n` (the grains): a counting
+/// sort by i, then each grain's few partners by j (insertion sort; ≈ 1.2 per grain in dense
+/// flow). The pairs are distinct, so the order is the one `sort_unstable_by_key(|c| (c.i,
+/// c.j))` gives, and the contact system's rows with it: bit for bit the same runs. That sort
+/// took 7 % of a dense step (perf, N = 1000, ν = 0.8, e = 0). `sorted` and `counts` are
+/// scratch; `cands` holds the result.
+fn sort_by_pair(
+    cands: &mut Vec<Candidate>,
+    sorted: &mut Vec<Candidate>,
+    counts: &mut Vec<u32>,
+    n: usize,
+) {
+    counts.clear();
+    counts.resize(n + 1, 0);
+    for c in cands.iter() {
+        counts[c.i as usize + 1] += 1;
+    }
+    for k in 1..=n {
+        counts[k] += counts[k - 1];
+    }
+    // counts[i] is now where grain i's pairs begin; it advances as they are placed.
+    sorted.clear();
+    sorted.resize(
+        cands.len(),
+        Candidate {
+            i: 0,
+            j: 0,
+            dx: 0.0,
+            dy: 0.0,
+            image_x: 0,
+            image_y: 0,
+        },
+    );
+    for c in cands.iter() {
+        let at = &mut counts[c.i as usize];
+        sorted[*at as usize] = *c;
+        *at += 1;
+    }
+    // Each grain's run, [end of the previous grain's run, counts[i]), by j.
+    let mut start = 0;
+    for &end in &counts[..n] {
+        let run = &mut sorted[start..end as usize];
+        for a in 1..run.len() {
+            let mut b = a;
+            while b > 0 && run[b - 1].j > run[b].j {
+                run.swap(b - 1, b);
+                b -= 1;
+            }
+        }
+        start = end as usize;
+    }
+    std::mem::swap(cands, sorted);
+}
+
 /// The simulated system and its reusable buffers.
 #[derive(Clone, Debug)]
 pub struct World {
@@ -106,6 +160,9 @@ pub struct World {
     ym: Vec<f64>,
     cells: CellList,
     candidates: Vec<Candidate>,
+    /// Scratch of [`sort_by_pair`]: the candidates in (i, j) order, and the counts per i.
+    sorted: Vec<Candidate>,
+    per_grain: Vec<u32>,
     system: ContactSet,
     colouring: Colouring,
     /// Phases of the parallel solve (systems of at least [`parallel::PARALLEL_MIN_ROWS`] rows).
@@ -253,6 +310,8 @@ impl World {
             ym: vec![0.0; n],
             cells: CellList::default(),
             candidates: Vec::new(),
+            sorted: Vec::new(),
+            per_grain: Vec::new(),
             system: ContactSet::default(),
             colouring: Colouring::default(),
             plan: Plan::default(),
@@ -512,7 +571,12 @@ impl World {
             });
         }
         // Order from the state alone (not from cell order or history).
-        self.candidates.sort_unstable_by_key(|c| (c.i, c.j));
+        sort_by_pair(
+            &mut self.candidates,
+            &mut self.sorted,
+            &mut self.per_grain,
+            n,
+        );
 
         // 3. Build the system, with warm start from the previous active contacts (sorted).
         let sys = &mut self.system;
@@ -808,4 +872,55 @@ fn initial_velocities(scene: &ResolvedScene, y: &[f64]) -> (Vec<f64>, Vec<f64>) 
     }
     let vx = (0..n).map(|k| g * (y[k] - h) + nx[k]).collect();
     (vx, ny)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The linear sort gives the order of the comparison sort on distinct pairs, including
+    /// grains without pairs and pairs listed in any order (as the cell list emits them).
+    #[test]
+    fn sort_by_pair_is_the_comparison_sort() {
+        let n = 50;
+        let mut rng = crate::rng::Rng::new(7, 0);
+        let mut pairs = std::collections::BTreeSet::new();
+        while pairs.len() < 300 {
+            let a = (rng.uniform() * n as f64) as u32;
+            let b = (rng.uniform() * n as f64) as u32;
+            if a != b {
+                pairs.insert((a.min(b), a.max(b)));
+            }
+        }
+        let mut cands: Vec<Candidate> = pairs
+            .iter()
+            .enumerate()
+            .map(|(k, &(i, j))| Candidate {
+                i,
+                j,
+                dx: k as f64,
+                dy: -(k as f64),
+                image_x: (k % 3) as i32 - 1,
+                image_y: 0,
+            })
+            .collect();
+        // A deterministic shuffle.
+        for k in (1..cands.len()).rev() {
+            let m = (rng.uniform() * (k + 1) as f64) as usize;
+            cands.swap(k, m.min(k));
+        }
+        let mut want = cands.clone();
+        want.sort_unstable_by_key(|c| (c.i, c.j));
+        let (mut scratch, mut counts) = (Vec::new(), Vec::new());
+        sort_by_pair(&mut cands, &mut scratch, &mut counts, n);
+        let key = |c: &Candidate| (c.i, c.j, c.dx.to_bits(), c.image_x);
+        assert_eq!(
+            cands.iter().map(key).collect::<Vec<_>>(),
+            want.iter().map(key).collect::<Vec<_>>()
+        );
+        // Empty input.
+        let mut none = Vec::new();
+        sort_by_pair(&mut none, &mut scratch, &mut counts, n);
+        assert!(none.is_empty());
+    }
 }
