@@ -255,6 +255,7 @@ mod tests {
         }
         assert!(!bx.is_wrapped(&[-1e-300], &[0.0], 0.0));
         assert!(!bx.is_wrapped(&[0.0], &[0.0], bx.lx * 1.5));
+        assert!(!bx.is_wrapped(&[0.5, f64::NAN], &[0.0, 0.0], 0.0));
     }
 
     #[test]
