@@ -208,11 +208,11 @@ impl Controller {
     }
 }
 
-/// How ω is chosen (`solver.relaxation_rule`, docs/simulator.md "Solver").
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// How ω is chosen (`solver.relaxation_rule`, docs/simulator.md "Solver"; the scene's default
+/// is [`crate::scene::default_relaxation_rule`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RelaxationRule {
     /// ω = `solver.relaxation` for every sweep.
-    #[default]
     Fixed,
     /// Adaptive SOR of Hageman and Young: [`ADAPTIVE_DELAY`] sweeps at ω = 1, then Young's ω
     /// for the Gauss–Seidel rate ρ the last two residuals show, raised (never lowered) every
