@@ -256,8 +256,9 @@ fn observables() -> Vec<(&'static str, &'static str)> {
 }
 
 /// The solver settings of the second stage: (label, ω, tolerance, relaxation rule); the first
-/// is Gauss–Seidel, the baseline (the default until 2026-12-21), the second a tighter solve of the same method (how far the baseline itself
-/// is from the converged dynamics). ω is the fixed rule's (unset with the adaptive rule).
+/// is Gauss–Seidel, the baseline (the default until 2026-12-21), the second a tighter solve of
+/// the same method (how far the baseline itself is from the converged dynamics). ω is the
+/// fixed rule's (unset with the adaptive rule).
 const VARIANTS: [(&str, f64, f64, Option<&str>); 6] = [
     (
         "Gauss–Seidel, tolerance 10⁻⁴ (the default until 2026-12-21)",

@@ -74,8 +74,8 @@ struct Candidate {
 }
 
 /// Sorts `cands` by (i, j) in time linear in their number and `n` (the grains): a counting
-/// sort by i, then each grain's few partners by j (insertion sort; ≈ 1.2 per grain in dense
-/// flow). The pairs are distinct, so the order is the one `sort_unstable_by_key(|c| (c.i,
+/// sort by i, then each grain's few partners by j (insertion sort; 0.6–1.2 per grain in dense
+/// flow: `bench sim` counts 584 and 1 197 contacts per 1000 grains at ν = 0.8 and 0.82, e = 0). The pairs are distinct, so the order is the one `sort_unstable_by_key(|c| (c.i,
 /// c.j))` gives, and the contact system's rows with it: bit for bit the same runs. In the
 /// profile of a dense run (perf, N = 1000, ν = 0.8, e = 0) that sort held 4.8–6.8 % of the
 /// samples, this one ≈ 2.4 %; five interleaved runs of each did not resolve the difference in
