@@ -547,12 +547,16 @@ fn solve_with(m: &Method, pb: &Problem, tolerance: f64) -> Solved {
 
 /// The study of one scene.
 fn study_scene(spec: &Spec, warmup: f64, window: f64, samples: usize) -> Result<SceneResult> {
-    let scene = spec.resolve()?;
+    // The trajectory sampled is Gauss–Seidel's (the fixed rule, ω = 1, named in the scene as
+    // `bench accuracy` names it): the methods are compared on its problems, and its own solve
+    // must reproduce the engine's impulses bit for bit (checked below). The engine's default
+    // is the adaptive rule since 2026-12-21.
+    let scene = Spec {
+        relaxation_rule: Some("fixed"),
+        ..spec.clone()
+    }
+    .resolve()?;
     let mut world = World::new(&scene)?;
-    // The trajectory sampled is Gauss–Seidel's (the fixed rule, ω = 1): the methods are
-    // compared on its problems, and its own solve must reproduce the engine's impulses bit for
-    // bit (checked below). The engine's default is the adaptive rule since 2026-12-21.
-    world.set_relaxation_rule(grainflow_sim::solver::RelaxationRule::Fixed);
     let warm_steps = (warmup / spec.dt).round() as u64;
     for _ in 0..warm_steps {
         world.step()?;
