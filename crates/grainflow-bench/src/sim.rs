@@ -27,12 +27,15 @@ struct Timed {
     contacts: u64,
     unconverged: u64,
     max_overlap: f64,
+    /// Searches from scratch of the contact search (the Verlet list's builds).
+    builds: u64,
 }
 
 /// Warms `world` up to step `warm` untimed, then times it to step `until`.
 fn timed(world: &mut World, warm: u64, until: u64) -> Result<Timed> {
     run_until(world, warm, 0, &mut NullSink, None)?;
     let mut t = Timed::default();
+    let builds = world.search_builds();
     let start = Instant::now();
     run_until(
         world,
@@ -49,6 +52,7 @@ fn timed(world: &mut World, warm: u64, until: u64) -> Result<Timed> {
         None,
     )?;
     t.wall = start.elapsed().as_secs_f64();
+    t.builds = world.search_builds() - builds;
     Ok(t)
 }
 
@@ -75,7 +79,8 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     md.push_str(&format!(
         "## Throughput at N = {n}\n\nBidisperse 1.4, Δt·γ̇ = 10⁻³, tolerance 10⁻⁴ (the defaults), one thread, no \
          recording. Warm-up strain {warm} (untimed), then {meas} strain timed. Contact updates = \
-         Σ sweeps × contacts in the solver's system.\n\n"
+         Σ sweeps × contacts in the solver's system; *steps per list build*: steps over searches \
+         from scratch of the contact search's Verlet list (docs/simulator.md).\n\n"
     ));
     let mut t = Table::new(&[
         "ν",
@@ -86,6 +91,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         "contact updates/s",
         "sweeps/step",
         "contacts/step",
+        "steps per list build",
         "s per unit strain",
         "max overlap (σ)",
     ]);
@@ -109,6 +115,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
                 sig(r.updates as f64 / r.wall, 3),
                 sig(r.sweeps as f64 / r.steps as f64, 3),
                 sig(r.contacts as f64 / r.steps as f64, 3),
+                sig(r.steps as f64 / r.builds.max(1) as f64, 3),
                 sig(r.wall / meas, 3),
                 sig(r.max_overlap, 2),
             ]);

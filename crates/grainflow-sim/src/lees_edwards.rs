@@ -5,6 +5,24 @@
 
 pub use grainflow_format::lees_edwards::{LeesEdwardsBox, PairVector};
 
+/// A pair i < j within contact range, with j's nearest image seen from i
+/// ([`LeesEdwardsBox::pair_vector`]): what [`CellList::close_pairs`] yields.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ClosePair {
+    /// The grain of lower index.
+    pub i: u32,
+    /// The grain of higher index.
+    pub j: u32,
+    /// x component of r_j' − r_i.
+    pub dx: f64,
+    /// y component of r_j' − r_i.
+    pub dy: f64,
+    /// x image index of j.
+    pub image_x: i32,
+    /// y image index of j (±1 = across the sheared boundary).
+    pub image_y: i32,
+}
+
 /// A cell list over the primary cell with Lees–Edwards-aware neighbour search.
 ///
 /// Rebuilt from scratch every step from the positions alone (no history), so that the pairs it
@@ -26,6 +44,10 @@ pub struct CellList {
     cxy: Vec<(u32, u32)>,
     wx: Vec<f64>,
     wy: Vec<f64>,
+    /// Scratch of [`close_pairs`](Self::close_pairs): positions and diameters in cell order.
+    sx: Vec<f64>,
+    sy: Vec<f64>,
+    sd: Vec<f64>,
     brute: bool,
 }
 
@@ -150,6 +172,121 @@ impl CellList {
     }
 }
 
+impl CellList {
+    /// Appends to `out` every pair i < j with |r_j' − r_i| ≤ (D_i + D_j)/2 + `margin` at
+    /// offset `delta`, in no particular order: exactly the pairs, and bit for bit the vectors,
+    /// of [`for_each_candidate`](Self::for_each_candidate) filtered with
+    /// [`LeesEdwardsBox::pair_vector`]`(x[i], y[i], x[j], y[j], delta)` (tested). `x`, `y` are
+    /// the positions of the last [`build`](Self::build), `d` the diameters, and
+    /// max (D_i + D_j)/2 + `margin` at most its range.
+    ///
+    /// Why not that filter itself: this walks the cells, not the grains, over copies of the
+    /// positions in cell order, so that a cell pair's grains are adjacent in memory whatever
+    /// the grains' numbering (the grains are never renumbered: at N = 64 000 the filter's
+    /// partners were cache misses), and it stores every tested pair and advances the end of
+    /// `out` by the test's outcome instead of branching on it (about a third of the tested
+    /// pairs pass, an unpredictable branch).
+    pub fn close_pairs(
+        &mut self,
+        bx: &LeesEdwardsBox,
+        (x, y, d): (&[f64], &[f64], &[f64]),
+        delta: f64,
+        margin: f64,
+        out: &mut Vec<ClosePair>,
+    ) {
+        let n = x.len();
+        let test =
+            |i: usize, j: usize, (xi, yi, di): (f64, f64, f64), (xj, yj, dj): (f64, f64, f64)| {
+                let p = bx.pair_vector(xi, yi, xj, yj, delta);
+                let s = 0.5 * (di + dj) + margin;
+                let pair = ClosePair {
+                    i: i as u32,
+                    j: j as u32,
+                    dx: p.dx,
+                    dy: p.dy,
+                    image_x: p.image_x,
+                    image_y: p.image_y,
+                };
+                (p.dx * p.dx + p.dy * p.dy <= s * s, pair)
+            };
+        if self.brute {
+            for i in 0..n {
+                for j in i + 1..n {
+                    let (hit, pair) = test(i, j, (x[i], y[i], d[i]), (x[j], y[j], d[j]));
+                    if hit {
+                        out.push(pair);
+                    }
+                }
+            }
+            return;
+        }
+        self.sx.clear();
+        self.sy.clear();
+        self.sd.clear();
+        for &g in &self.items {
+            let g = g as usize;
+            self.sx.push(x[g]);
+            self.sy.push(y[g]);
+            self.sd.push(d[g]);
+        }
+        let (sx, sy, sd, ids) = (&self.sx, &self.sy, &self.sd, &self.items);
+        let at = |p: usize| (sx[p], sy[p], sd[p]);
+        // The pairs of slots a × b (a < b within one cell when `same`), lower id first.
+        let mut block = |a: std::ops::Range<usize>, b: std::ops::Range<usize>, same: bool| {
+            let base = out.len();
+            out.resize(base + a.len() * b.len(), ClosePair::default());
+            let mut w = base;
+            for p in a {
+                let from = if same { p + 1 } else { b.start };
+                for q in from..b.end {
+                    let (gp, gq) = (ids[p] as usize, ids[q] as usize);
+                    let (hit, pair) = if gp < gq {
+                        test(gp, gq, at(p), at(q))
+                    } else {
+                        test(gq, gp, at(q), at(p))
+                    };
+                    out[w] = pair;
+                    w += usize::from(hit);
+                }
+            }
+            out.truncate(w);
+        };
+        let (ncx, ncy) = (self.ncx, self.ncy);
+        let shift = delta / self.hx;
+        let range = |c: usize| self.start[c] as usize..self.start[c + 1] as usize;
+        // The stencil of `for_each_candidate`, cell by cell.
+        for cy in 0..ncy {
+            let row = cy * ncx;
+            let (above, count) = if cy + 1 == ncy {
+                (0, 4)
+            } else {
+                ((cy + 1) * ncx, 3)
+            };
+            for cx in 0..ncx {
+                let own = range(row + cx);
+                if own.is_empty() {
+                    continue;
+                }
+                block(own.clone(), own.clone(), true);
+                block(own.clone(), range(row + (cx + 1) % ncx), false);
+                let lo = if cy + 1 == ncy {
+                    floor_i64(cx as f64 - shift) - 1
+                } else {
+                    cx as i64 - 1
+                };
+                let mut k = lo.rem_euclid(ncx as i64) as usize;
+                for _ in 0..count {
+                    block(own.clone(), range(above + k), false);
+                    k += 1;
+                    if k == ncx {
+                        k = 0;
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// ⌊x⌋ as an integer, without a libm call.
 #[inline]
 fn floor_i64(x: f64) -> i64 {
@@ -251,6 +388,93 @@ mod tests {
             total += a.len();
         }
         assert!(total > 100 * offsets.len());
+    }
+
+    /// The pairs of `for_each_candidate` filtered as the engine filtered them before
+    /// `close_pairs` existed (the reference: its bits are those of every older recording).
+    fn filtered_candidates(
+        bx: &LeesEdwardsBox,
+        (x, y, d): (&[f64], &[f64], &[f64]),
+        delta: f64,
+        margin: f64,
+    ) -> Vec<ClosePair> {
+        let range = d.iter().copied().fold(0.0, f64::max) + margin;
+        let mut cl = CellList::default();
+        cl.build(bx, x, y, delta, range);
+        let mut out = Vec::new();
+        cl.for_each_candidate(x.len(), delta, |i, j| {
+            let p = bx.pair_vector(x[i], y[i], x[j], y[j], delta);
+            let s = 0.5 * (d[i] + d[j]) + margin;
+            if p.dx * p.dx + p.dy * p.dy <= s * s {
+                out.push(ClosePair {
+                    i: i as u32,
+                    j: j as u32,
+                    dx: p.dx,
+                    dy: p.dy,
+                    image_x: p.image_x,
+                    image_y: p.image_y,
+                });
+            }
+        });
+        out
+    }
+
+    #[test]
+    fn close_pairs_are_the_filtered_candidates_bit_for_bit() {
+        // Bidisperse grains in sheared boxes (wide enough for cells, and one too small for
+        // them), positions slightly outside the primary cell as at mid-step, at offsets on
+        // and next to cell boundaries, with and without a margin.
+        let key = |c: &ClosePair| {
+            (
+                c.i,
+                c.j,
+                c.dx.to_bits(),
+                c.dy.to_bits(),
+                c.image_x,
+                c.image_y,
+            )
+        };
+        let mut checked = 0;
+        for (lx, ly, n) in [(13.7, 11.3, 150), (31.0, 29.5, 900), (4.1, 3.3, 12)] {
+            let bx = LeesEdwardsBox {
+                lx,
+                ly,
+                shear_rate: 1.0,
+            };
+            let mut rng = Rng::new(11, n as u64);
+            let x: Vec<f64> = (0..n).map(|_| rng.uniform() * (lx + 0.4) - 0.2).collect();
+            let y: Vec<f64> = (0..n).map(|_| rng.uniform() * (ly + 0.4) - 0.2).collect();
+            let d: Vec<f64> = (0..n)
+                .map(|k| if k % 2 == 0 { 1.0 / 1.2 } else { 1.4 / 1.2 })
+                .collect();
+            let mut offsets = vec![0.0, lx - 1e-12, 0.5 * lx, bx.offset(98765.4321)];
+            offsets.extend((0..8).map(|_| rng.uniform() * lx));
+            for delta in offsets {
+                for margin in [0.0, 0.05] {
+                    let mut want = filtered_candidates(&bx, (&x, &y, &d), delta, margin);
+                    let range = 1.4 / 1.2 + margin;
+                    let mut cl = CellList::default();
+                    cl.build(&bx, &x, &y, delta, range);
+                    let mut got = vec![ClosePair::default(); 3]; // appends
+                    got.clear();
+                    cl.close_pairs(&bx, (&x, &y, &d), delta, margin, &mut got);
+                    let mut got: Vec<_> = got.iter().map(key).collect();
+                    let mut want: Vec<_> = want.drain(..).map(|c| key(&c)).collect();
+                    got.sort_unstable();
+                    want.sort_unstable();
+                    let first = got.iter().zip(&want).position(|(a, b)| a != b);
+                    assert!(
+                        got == want,
+                        "box {lx}×{ly}, δ {delta}, margin {margin}: {} pairs, want {}; first \
+                         difference at {first:?}",
+                        got.len(),
+                        want.len()
+                    );
+                    checked += got.len();
+                }
+            }
+        }
+        assert!(checked > 10_000, "{checked} pairs");
     }
 
     #[test]

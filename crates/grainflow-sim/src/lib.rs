@@ -10,6 +10,7 @@
 pub mod budget;
 mod contact;
 pub mod lees_edwards;
+pub mod neighbours;
 pub mod packing;
 pub mod parallel;
 pub mod record;

@@ -343,15 +343,71 @@ fn sweep_piece(
 /// of the state: a class is a matching, so its order changes no impulse or velocity; with the
 /// spatial rank of a grain as key, the threads' contiguous shares of a class become regions of
 /// the box, which keeps most grains in the cache of one thread. `order` and `starts` as
-/// [`crate::solver::Colouring`] fills them; `key(k)` is the key of contact `k`.
-pub(crate) fn order_by_key(order: &mut [u32], starts: &[u32], key: impl Fn(u32) -> u32) {
-    for c in 0..starts.len().saturating_sub(1) {
-        if c == OVERFLOW_COLOUR {
-            continue;
-        }
-        let (a, b) = (starts[c] as usize, starts[c + 1] as usize);
-        order[a..b].sort_unstable_by_key(|&k| (key(k), k));
+/// [`crate::solver::Colouring`] fills them (each class in increasing contact index); `key(k)`
+/// is the key of contact `k`, below `keys`. The overflow colour keeps its order.
+///
+/// In time linear in the rows and `keys`: one counting sort of all the classes' rows by key,
+/// then each row back to its class in that order, so each class comes out by (key, contact),
+/// the order of `sort_unstable_by_key(|&k| (key(k), k))` on each class (tested). That sort held
+/// ≈ 4.7 % of a dense step's samples at N = 4000 (perf, ν = 0.8, e = 0).
+pub(crate) fn order_by_key(
+    order: &mut [u32],
+    starts: &[u32],
+    key: impl Fn(u32) -> u32,
+    keys: usize,
+    scratch: &mut OrderScratch,
+) {
+    // Colouring::build's 65 entries: classes 0..=62 sortable, 63 the overflow colour.
+    if starts.len() <= OVERFLOW_COLOUR {
+        return;
     }
+    let sortable = starts[OVERFLOW_COLOUR] as usize;
+    let OrderScratch {
+        counts,
+        by_key,
+        class,
+        sorted,
+    } = scratch;
+    counts.clear();
+    counts.resize(keys + 1, 0);
+    for &k in &order[..sortable] {
+        counts[key(k) as usize + 1] += 1;
+    }
+    for q in 1..=keys {
+        counts[q] += counts[q - 1];
+    }
+    // Positions in `order` by key, ascending within a key (stable).
+    by_key.clear();
+    by_key.resize(sortable, 0);
+    for (pos, &k) in order[..sortable].iter().enumerate() {
+        let at = &mut counts[key(k) as usize];
+        by_key[*at as usize] = pos as u32;
+        *at += 1;
+    }
+    // Each position's class, then every row back to its class in key order.
+    class.clear();
+    for (c, w) in starts[..=OVERFLOW_COLOUR].windows(2).enumerate() {
+        class.extend(std::iter::repeat_n(c as u8, (w[1] - w[0]) as usize));
+    }
+    let mut next = [0u32; OVERFLOW_COLOUR];
+    next.iter_mut().zip(starts).for_each(|(n, &s)| *n = s);
+    sorted.clear();
+    sorted.resize(sortable, 0);
+    for &pos in by_key.iter() {
+        let slot = &mut next[class[pos as usize] as usize];
+        sorted[*slot as usize] = order[pos as usize];
+        *slot += 1;
+    }
+    order[..sortable].copy_from_slice(sorted);
+}
+
+/// Scratch of [`order_by_key`], kept between steps.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct OrderScratch {
+    counts: Vec<u32>,
+    by_key: Vec<u32>,
+    class: Vec<u8>,
+    sorted: Vec<u32>,
 }
 
 /// Solves `rows` (which `plan` was built for) on `threads` threads as `ctl` says and returns
@@ -501,6 +557,41 @@ fn divide<'a>(
 mod tests {
     use super::*;
     use crate::solver::Colouring;
+
+    /// The linear ordering is the per-class comparison sort it replaced, on a coloured random
+    /// system with many keys shared across classes (a grain is the first grain of several
+    /// contacts) and with the overflow colour left as it is.
+    #[test]
+    fn order_by_key_is_the_per_class_sort() {
+        let (rows, _, c) = system(900, 2500, 4);
+        let (i, _): (Vec<u32>, Vec<u32>) = rows.iter().map(|r| (r.i, r.j)).unzip();
+        // Keys: a permutation of the grains (as the spatial rank is).
+        let mut rank: Vec<u32> = (0..900).collect();
+        let mut rng = crate::rng::Rng::new(5, 1);
+        for k in (1..rank.len()).rev() {
+            let m = ((rng.uniform() * (k + 1) as f64) as usize).min(k);
+            rank.swap(k, m);
+        }
+        let key = |k: u32| rank[i[k as usize] as usize];
+        for starts in [c.starts.clone(), {
+            // The same rows with the last third moved into the overflow colour.
+            let mut s = c.starts.clone();
+            let cut = s[64] - s[64] / 3;
+            for e in s.iter_mut().skip(1).take(63) {
+                *e = (*e).min(cut);
+            }
+            s
+        }] {
+            let mut want = c.order.clone();
+            for cl in 0..OVERFLOW_COLOUR {
+                let (a, b) = (starts[cl] as usize, starts[cl + 1] as usize);
+                want[a..b].sort_unstable_by_key(|&k| (key(k), k));
+            }
+            let mut got = c.order.clone();
+            order_by_key(&mut got, &starts, key, 900, &mut OrderScratch::default());
+            assert_eq!(got, want);
+        }
+    }
 
     /// A random dense-ish contact system: `n` grains, each in contact with a few random
     /// others, approaching so that impulses are needed.

@@ -28,9 +28,10 @@
 use grainflow_format::kinematics::{self, ContactGeometry};
 
 use crate::contact::ContactSet;
-use crate::lees_edwards::{CellList, LeesEdwardsBox};
+use crate::lees_edwards::{CellList, ClosePair, LeesEdwardsBox};
+use crate::neighbours::{NeighbourList, SearchInput};
 use crate::packing::{self, PackingError};
-use crate::parallel::{self, Plan, Pool};
+use crate::parallel::{self, OrderScratch, Plan, Pool};
 use crate::rng::Rng;
 use crate::scene::{Activation, ResolvedScene, SceneError, Stepping};
 use crate::sink::{ContactsView, Diagnostics, GrainsView, SolverStats, StepView};
@@ -61,72 +62,6 @@ pub enum SimError {
         /// Which quantity.
         what: &'static str,
     },
-}
-
-#[derive(Clone, Copy, Debug)]
-struct Candidate {
-    i: u32,
-    j: u32,
-    dx: f64,
-    dy: f64,
-    image_x: i32,
-    image_y: i32,
-}
-
-/// Sorts `cands` by (i, j) in time linear in their number and `n` (the grains): a counting
-/// sort by i, then each grain's few partners by j (insertion sort; 0.6–1.2 per grain in dense
-/// flow: `bench sim` counts 584 and 1 197 contacts per 1000 grains at ν = 0.8 and 0.82, e = 0). The pairs are distinct, so the order is the one `sort_unstable_by_key(|c| (c.i,
-/// c.j))` gives, and the contact system's rows with it: bit for bit the same runs. In the
-/// profile of a dense run (perf, N = 1000, ν = 0.8, e = 0) that sort held 4.8–6.8 % of the
-/// samples, this one ≈ 2.4 %; five interleaved runs of each did not resolve the difference in
-/// run time (medians 0.91 and 0.92 CPU s, spread ± 5 %). `sorted` and `counts` are scratch;
-/// `cands` holds the result.
-fn sort_by_pair(
-    cands: &mut Vec<Candidate>,
-    sorted: &mut Vec<Candidate>,
-    counts: &mut Vec<u32>,
-    n: usize,
-) {
-    counts.clear();
-    counts.resize(n + 1, 0);
-    for c in cands.iter() {
-        counts[c.i as usize + 1] += 1;
-    }
-    for k in 1..=n {
-        counts[k] += counts[k - 1];
-    }
-    // counts[i] is now where grain i's pairs begin; it advances as they are placed.
-    sorted.clear();
-    sorted.resize(
-        cands.len(),
-        Candidate {
-            i: 0,
-            j: 0,
-            dx: 0.0,
-            dy: 0.0,
-            image_x: 0,
-            image_y: 0,
-        },
-    );
-    for c in cands.iter() {
-        let at = &mut counts[c.i as usize];
-        sorted[*at as usize] = *c;
-        *at += 1;
-    }
-    // Each grain's run, [end of the previous grain's run, counts[i]), by j.
-    let mut start = 0;
-    for &end in &counts[..n] {
-        let run = &mut sorted[start..end as usize];
-        for a in 1..run.len() {
-            let mut b = a;
-            while b > 0 && run[b - 1].j > run[b].j {
-                run.swap(b - 1, b);
-                b -= 1;
-            }
-        }
-        start = end as usize;
-    }
-    std::mem::swap(cands, sorted);
 }
 
 /// The simulated system and its reusable buffers.
@@ -160,11 +95,12 @@ pub struct World {
     // Buffers.
     xm: Vec<f64>,
     ym: Vec<f64>,
+    /// The contact search ([`crate::neighbours`]).
+    neighbours: NeighbourList,
+    /// The cell list of the grains' spatial order (large systems, [`crate::parallel`]).
     cells: CellList,
-    candidates: Vec<Candidate>,
-    /// Scratch of [`sort_by_pair`]: the candidates in (i, j) order, and the counts per i.
-    sorted: Vec<Candidate>,
-    per_grain: Vec<u32>,
+    /// The step's pairs within contact range, in (i, j) order.
+    candidates: Vec<ClosePair>,
     system: ContactSet,
     colouring: Colouring,
     /// Phases of the parallel solve (systems of at least [`parallel::PARALLEL_MIN_ROWS`] rows).
@@ -174,6 +110,8 @@ pub struct World {
     /// Body index of each grain in a parallel solve (its rank in the cell list); empty when
     /// the last step solved sequentially (body index = grain).
     rank: Vec<u32>,
+    /// Scratch of [`parallel::order_by_key`].
+    order_scratch: OrderScratch,
     /// The solver threads' pool (not shared with clones).
     pool: Pool,
     /// Wall time spent in the sweeps since the world was made (benchmarks).
@@ -310,10 +248,10 @@ impl World {
             vy,
             xm: vec![0.0; n],
             ym: vec![0.0; n],
+            neighbours: NeighbourList::default(),
+            order_scratch: OrderScratch::default(),
             cells: CellList::default(),
             candidates: Vec::new(),
-            sorted: Vec::new(),
-            per_grain: Vec::new(),
             system: ContactSet::default(),
             colouring: Colouring::default(),
             plan: Plan::default(),
@@ -429,6 +367,12 @@ impl World {
     /// Solver threads.
     pub fn threads(&self) -> usize {
         self.threads
+    }
+
+    /// Searches from scratch of the contact search since this world was made (the steps
+    /// between them reuse its Verlet list, [`crate::neighbours`]).
+    pub fn search_builds(&self) -> u64 {
+        self.neighbours.builds()
     }
 
     /// Wall time spent in the sweeps (the solve of step 4) since this world was made or
@@ -550,34 +494,23 @@ impl World {
             self.ym[k] = kinematics::mid_step(self.y[k], half, self.vy[k]);
         }
 
-        // 2. Contact detection at q_m.
-        self.cells
-            .build(&self.bx, &self.xm, &self.ym, delta_mid, self.dmax + margin);
-        self.candidates.clear();
-        {
-            let (xm, ym, d, bx) = (&self.xm, &self.ym, &self.diameter, &self.bx);
-            let cands = &mut self.candidates;
-            self.cells.for_each_candidate(n, delta_mid, |i, j| {
-                let p = bx.pair_vector(xm[i], ym[i], xm[j], ym[j], delta_mid);
-                let s = 0.5 * (d[i] + d[j]) + margin;
-                if p.dx * p.dx + p.dy * p.dy <= s * s {
-                    cands.push(Candidate {
-                        i: i as u32,
-                        j: j as u32,
-                        dx: p.dx,
-                        dy: p.dy,
-                        image_x: p.image_x,
-                        image_y: p.image_y,
-                    });
-                }
-            });
-        }
-        // Order from the state alone (not from cell order or history).
-        sort_by_pair(
+        // 2. Contact detection at q_m: every pair within (D_i + D_j)/2 + margin, in (i, j)
+        // order (from the state alone, not from the list's history: crate::neighbours).
+        self.neighbours.close_pairs(
+            &self.bx,
+            &SearchInput {
+                xm: &self.xm,
+                ym: &self.ym,
+                diameter: &self.diameter,
+                dmax: self.dmax,
+                vx: &self.vx,
+                vy: &self.vy,
+                y: &self.y,
+                t_mid,
+                delta_mid,
+                margin,
+            },
             &mut self.candidates,
-            &mut self.sorted,
-            &mut self.per_grain,
-            n,
         );
 
         // 3. Build the system, with warm start from the previous active contacts (sorted).
@@ -654,6 +587,8 @@ impl World {
         let spatial = sys.len() >= parallel::PARALLEL_MIN_ROWS;
         self.rank.clear();
         if spatial {
+            self.cells
+                .build(&self.bx, &self.xm, &self.ym, delta_mid, self.dmax + margin);
             self.rank.resize(n, 0);
             match self.cells.spatial_order() {
                 Some(order) => {
@@ -668,9 +603,13 @@ impl World {
                     .for_each(|(g, r)| *r = g as u32),
             }
             let (rank, si) = (&self.rank, &sys.i);
-            parallel::order_by_key(&mut self.colouring.order, &self.colouring.starts, |k| {
-                rank[si[k as usize] as usize]
-            });
+            parallel::order_by_key(
+                &mut self.colouring.order,
+                &self.colouring.starts,
+                |k| rank[si[k as usize] as usize],
+                n,
+                &mut self.order_scratch,
+            );
         }
         let rank = &self.rank;
         let body_of = |g: u32| if spatial { rank[g as usize] } else { g };
@@ -874,55 +813,4 @@ fn initial_velocities(scene: &ResolvedScene, y: &[f64]) -> (Vec<f64>, Vec<f64>) 
     }
     let vx = (0..n).map(|k| g * (y[k] - h) + nx[k]).collect();
     (vx, ny)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The linear sort gives the order of the comparison sort on distinct pairs, including
-    /// grains without pairs and pairs listed in any order (as the cell list emits them).
-    #[test]
-    fn sort_by_pair_is_the_comparison_sort() {
-        let n = 50;
-        let mut rng = crate::rng::Rng::new(7, 0);
-        let mut pairs = std::collections::BTreeSet::new();
-        while pairs.len() < 300 {
-            let a = (rng.uniform() * n as f64) as u32;
-            let b = (rng.uniform() * n as f64) as u32;
-            if a != b {
-                pairs.insert((a.min(b), a.max(b)));
-            }
-        }
-        let mut cands: Vec<Candidate> = pairs
-            .iter()
-            .enumerate()
-            .map(|(k, &(i, j))| Candidate {
-                i,
-                j,
-                dx: k as f64,
-                dy: -(k as f64),
-                image_x: (k % 3) as i32 - 1,
-                image_y: 0,
-            })
-            .collect();
-        // A deterministic shuffle.
-        for k in (1..cands.len()).rev() {
-            let m = (rng.uniform() * (k + 1) as f64) as usize;
-            cands.swap(k, m.min(k));
-        }
-        let mut want = cands.clone();
-        want.sort_unstable_by_key(|c| (c.i, c.j));
-        let (mut scratch, mut counts) = (Vec::new(), Vec::new());
-        sort_by_pair(&mut cands, &mut scratch, &mut counts, n);
-        let key = |c: &Candidate| (c.i, c.j, c.dx.to_bits(), c.image_x);
-        assert_eq!(
-            cands.iter().map(key).collect::<Vec<_>>(),
-            want.iter().map(key).collect::<Vec<_>>()
-        );
-        // Empty input.
-        let mut none = Vec::new();
-        sort_by_pair(&mut none, &mut scratch, &mut counts, n);
-        assert!(none.is_empty());
-    }
 }
