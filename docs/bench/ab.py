@@ -50,12 +50,14 @@ def machine() -> str:
     return f"{platform.processor() or platform.machine()}, {os.cpu_count()} logical cores"
 
 
-def run(binary: str, scene: tuple, out: Path, cpu: int) -> float:
+def run(binary: str, scene: tuple, out: Path, cpu: int, extra: list[str]) -> float:
     n, nu, e, strain, warm = scene
     cmd = [binary, "simulate", str(ROOT / "workflow" / "template.toml"), "--quiet", "--overwrite",
            "--out", str(out), "--set", f"grains.count={n}", "--set", f"flow.packing_fraction={nu}",
            "--set", f"flow.restitution={e}", "--set", f"time.strain={strain}",
            "--set", f"time.warmup_strain={warm}"]
+    for kv in extra:
+        cmd += ["--set", kv]
     if cpu >= 0:
         cmd = ["taskset", "-c", str(cpu)] + cmd
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -70,12 +72,24 @@ def main() -> None:
     ap.add_argument("--new", required=True, help="the build under test")
     ap.add_argument("--label-old", default="old")
     ap.add_argument("--label-new", default="new")
+    ap.add_argument("--old-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scene override for the old build's runs only (repeatable), e.g. "
+                         "solver.relaxation_rule=fixed to compare against a former default")
+    ap.add_argument("--new-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scene override for the new build's runs only (repeatable)")
+    ap.add_argument("--scenes", default=None,
+                    help="N:nu:e:strain:warmup,... instead of the default six")
     ap.add_argument("--reps", type=int, default=5, help="repetitions per build and scene, interleaved")
     ap.add_argument("--cpu", type=int, default=0, help="core every process is pinned to (-1: none)")
     ap.add_argument("--quick", action="store_true", help="one small scene, two repetitions")
     ap.add_argument("--out", required=True, help="directory of ab.md and ab.json")
     args = ap.parse_args()
-    scenes = [(400, 0.8, 0.5, 0.3, 0.1)] if args.quick else DEFAULT_SCENES
+    scenes = DEFAULT_SCENES
+    if args.scenes:
+        scenes = [tuple(t(v) for t, v in zip((int, float, float, float, float), s.split(":")))
+                  for s in args.scenes.split(",")]
+    if args.quick:
+        scenes = [(400, 0.8, 0.5, 0.3, 0.1)]
     reps = 2 if args.quick else args.reps
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -87,14 +101,19 @@ def main() -> None:
                   f"{k} {v!r}" if " " in str(v) else f"{k} {v}" for k, v in [
                       ("--old", args.old), ("--new", args.new), ("--label-old", args.label_old),
                       ("--label-new", args.label_new), ("--reps", reps), ("--cpu", args.cpu),
-                      ("--out", args.out)]) + (" --quick" if args.quick else "")}
+                      ("--out", args.out)]
+                  + [("--old-set", kv) for kv in args.old_set] + [("--new-set", kv) for kv in args.new_set]
+                  + ([("--scenes", args.scenes)] if args.scenes else []))
+                  + (" --quick" if args.quick else "")}
+    header["old"]["set"] = args.old_set
+    header["new"]["set"] = args.new_set
     rows = []
     with tempfile.TemporaryDirectory(prefix="gf-ab-") as tmp:
         for scene in scenes:
             times = {"old": [], "new": []}
             for _ in range(reps):
-                for which, binary in (("old", args.old), ("new", args.new)):
-                    times[which].append(run(binary, scene, Path(tmp) / f"{which}.mcap", args.cpu))
+                for which, binary, extra in (("old", args.old, args.old_set), ("new", args.new, args.new_set)):
+                    times[which].append(run(binary, scene, Path(tmp) / f"{which}.mcap", args.cpu, extra))
             identical = subprocess.run(["cmp", "-s", f"{tmp}/old.mcap", f"{tmp}/new.mcap"]).returncode == 0
             rows.append({"scene": scene, "old_s": times["old"], "new_s": times["new"], "identical": identical})
             print(f"ab: {scene}: old {statistics.median(times['old']):.3f} s, new "
@@ -106,7 +125,8 @@ def main() -> None:
           f"average {header['load_start']} at the start, {header['load_end']} at the end. Each process pinned to "
           f"core {args.cpu}; {reps} repetitions per build, interleaved; CPU time (user + system, the recorder's "
           "threads included) of `grainflow simulate workflow/template.toml` with the row's flow, strain and "
-          "warm-up. *Identical*: the two builds' recordings are byte for byte the same (`cmp`).", "",
+          "warm-up" + "".join(f"; {w} build's runs also `--set {kv}`" for w, sets in (("the old", args.old_set), ("the new", args.new_set)) for kv in sets)
+          + ". *Identical*: the two builds' recordings are byte for byte the same (`cmp`).", "",
           f"| N | ν | e | strain (+ warm-up) | {args.label_old}: median (range) s | {args.label_new}: median (range) s "
           f"| {args.label_old} / {args.label_new} | identical |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:

@@ -23,6 +23,45 @@ pub struct ClosePair {
     pub image_y: i32,
 }
 
+impl ClosePair {
+    /// The contact-range test of a step, in the one form every search uses (so that they
+    /// yield the same bits): the pair vector of [`LeesEdwardsBox::pair_vector`] from grain i at
+    /// (xi, yi) to grain j at (xj, yj), and whether |r_j' − r_i| ≤ (D_i + D_j)/2 + `margin`.
+    #[inline]
+    pub fn test(
+        bx: &LeesEdwardsBox,
+        (i, xi, yi, di): (usize, f64, f64, f64),
+        (j, xj, yj, dj): (usize, f64, f64, f64),
+        delta: f64,
+        margin: f64,
+    ) -> (bool, ClosePair) {
+        let p = bx.pair_vector(xi, yi, xj, yj, delta);
+        let s = 0.5 * (di + dj) + margin;
+        let pair = ClosePair {
+            i: i as u32,
+            j: j as u32,
+            dx: p.dx,
+            dy: p.dy,
+            image_x: p.image_x,
+            image_y: p.image_y,
+        };
+        (p.dx * p.dx + p.dy * p.dy <= s * s, pair)
+    }
+
+    /// Every field as bits (exact comparisons of searches).
+    pub fn bits(&self) -> (u32, u32, u64, u64, i32, i32) {
+        let ClosePair {
+            i,
+            j,
+            dx,
+            dy,
+            image_x,
+            image_y,
+        } = *self;
+        (i, j, dx.to_bits(), dy.to_bits(), image_x, image_y)
+    }
+}
+
 /// A cell list over the primary cell with Lees–Edwards-aware neighbour search.
 ///
 /// Rebuilt from scratch every step from the positions alone (no history), so that the pairs it
@@ -195,20 +234,9 @@ impl CellList {
         out: &mut Vec<ClosePair>,
     ) {
         let n = x.len();
-        let test =
-            |i: usize, j: usize, (xi, yi, di): (f64, f64, f64), (xj, yj, dj): (f64, f64, f64)| {
-                let p = bx.pair_vector(xi, yi, xj, yj, delta);
-                let s = 0.5 * (di + dj) + margin;
-                let pair = ClosePair {
-                    i: i as u32,
-                    j: j as u32,
-                    dx: p.dx,
-                    dy: p.dy,
-                    image_x: p.image_x,
-                    image_y: p.image_y,
-                };
-                (p.dx * p.dx + p.dy * p.dy <= s * s, pair)
-            };
+        let test = |i: usize, j: usize, (xi, yi, di): (f64, f64, f64), (xj, yj, dj)| {
+            ClosePair::test(bx, (i, xi, yi, di), (j, xj, yj, dj), delta, margin)
+        };
         if self.brute {
             for i in 0..n {
                 for j in i + 1..n {
@@ -424,16 +452,7 @@ mod tests {
         // Bidisperse grains in sheared boxes (wide enough for cells, and one too small for
         // them), positions slightly outside the primary cell as at mid-step, at offsets on
         // and next to cell boundaries, with and without a margin.
-        let key = |c: &ClosePair| {
-            (
-                c.i,
-                c.j,
-                c.dx.to_bits(),
-                c.dy.to_bits(),
-                c.image_x,
-                c.image_y,
-            )
-        };
+        let key = ClosePair::bits;
         let mut checked = 0;
         for (lx, ly, n) in [(13.7, 11.3, 150), (31.0, 29.5, 900), (4.1, 3.3, 12)] {
             let bx = LeesEdwardsBox {
@@ -455,8 +474,7 @@ mod tests {
                     let range = 1.4 / 1.2 + margin;
                     let mut cl = CellList::default();
                     cl.build(&bx, &x, &y, delta, range);
-                    let mut got = vec![ClosePair::default(); 3]; // appends
-                    got.clear();
+                    let mut got = Vec::new();
                     cl.close_pairs(&bx, (&x, &y, &d), delta, margin, &mut got);
                     let mut got: Vec<_> = got.iter().map(key).collect();
                     let mut want: Vec<_> = want.drain(..).map(|c| key(&c)).collect();

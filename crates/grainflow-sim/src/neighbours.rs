@@ -27,9 +27,12 @@
 use crate::lees_edwards::{CellList, ClosePair, LeesEdwardsBox};
 
 /// The skin s of the list, as a fraction of the largest diameter: the list holds the pairs
-/// within (D_i + D_j)/2 + m + s. In dense flow (ν = 0.8, e = 0, Δt γ̇ = 10⁻³, N = 1000) a
-/// skin of 0.15 D_max rebuilds every ≈ 10 steps (`grainflow bench sim` reports the rebuilds):
-/// a larger skin tests more pairs every step, a smaller one rebuilds more often.
+/// within (D_i + D_j)/2 + m + s. A larger skin tests more pairs every step, a smaller one
+/// rebuilds more often; the choice changes no result. Measured (2026-12-21, N = 1000, Δt γ̇ =
+/// 10⁻³, 3 strain recorded, CPU time on one core, four interleaved repetitions at load ≈ 2):
+/// skins of 0.08, 0.15 and 0.3 D_max were not resolved from one another (medians within 7 %
+/// at ν = 0.8, e = 0 and 0.5 and ν = 0.7, e = 0.92, ranges overlapping). `tests/neighbours.rs`
+/// counts 33 builds in 600 steps of dense shear (N = 300, ν = 0.8, e = 0) at this skin.
 pub const SKIN_PER_DMAX: f64 = 0.15;
 
 /// Absolute allowance (in σ) for the rounding of positions in the completeness bound.
@@ -127,19 +130,18 @@ impl NeighbourList {
         if !keep {
             self.build(bx, s, skin);
         }
+        let (x, y, d) = (s.xm, s.ym, s.diameter);
         for &(i, j) in &self.pairs {
             let (i, j) = (i as usize, j as usize);
-            let p = bx.pair_vector(s.xm[i], s.ym[i], s.xm[j], s.ym[j], s.delta_mid);
-            let r = 0.5 * (s.diameter[i] + s.diameter[j]) + s.margin;
-            if p.dx * p.dx + p.dy * p.dy <= r * r {
-                out.push(ClosePair {
-                    i: i as u32,
-                    j: j as u32,
-                    dx: p.dx,
-                    dy: p.dy,
-                    image_x: p.image_x,
-                    image_y: p.image_y,
-                });
+            let (hit, pair) = ClosePair::test(
+                bx,
+                (i, x[i], y[i], d[i]),
+                (j, x[j], y[j], d[j]),
+                s.delta_mid,
+                s.margin,
+            );
+            if hit {
+                out.push(pair);
             }
         }
         // Every test (they run with debug assertions) checks the list at every step it takes.
@@ -187,17 +189,11 @@ fn check_against_scratch(bx: &LeesEdwardsBox, s: &SearchInput<'_>, got: &[CloseP
         &mut want,
     );
     sort_by_pair(&mut want, &mut Vec::new(), &mut Vec::new(), s.xm.len());
-    let key = |c: &ClosePair| {
-        (
-            c.i,
-            c.j,
-            c.dx.to_bits(),
-            c.dy.to_bits(),
-            c.image_x,
-            c.image_y,
-        )
-    };
-    if !got.iter().map(key).eq(want.iter().map(key)) {
+    if !got
+        .iter()
+        .map(ClosePair::bits)
+        .eq(want.iter().map(ClosePair::bits))
+    {
         let missing: Vec<_> = want
             .iter()
             .filter(|w| !got.iter().any(|g| (g.i, g.j) == (w.i, w.j)))
