@@ -17,7 +17,8 @@
 //! and r_y the pair's y separation at the end of step n (the affine shear of the pair; the
 //! boundary's image velocity γ̇ L_y cancels the offset's motion). A pair that is outside the
 //! list and comes within range has closed at least s + m_b − m_t while it was within
-//! L + 2s (L = D_max + m_b + s, the list's range; one step moves a pair by far less than s),
+//! L + 2s (L = D_max + m_b + s, the list's range; one step moves a pair by at most s/2, or the
+//! list is rebuilt),
 //! hence by at most 2 max_k A_k + γ̇ T (L + 2s), with A_k = Σ h_n |δv_k| the distance grain k
 //! has moved against the affine flow since the build and T = Σ h_n the time since. The list is
 //! rebuilt before a step at which that bound reaches the skin left, s + m_b − m_t (a margin
@@ -109,13 +110,14 @@ impl NeighbourList {
             // Advance the drifts over the motion since the last step's mid-step.
             let h = s.t_mid - self.t_last;
             let g = bx.shear_rate;
-            let (mut far, mut fastest) = (0.0f64, 0.0f64);
+            let (mut far, mut fastest, mut total) = (0.0f64, 0.0f64, 0.0f64);
             for (k, a) in self.drift.iter_mut().enumerate() {
                 let ux = s.vx[k] - bx.affine_vx(s.y[k]);
                 let speed = (ux * ux + s.vy[k] * s.vy[k]).sqrt();
                 *a += h * speed;
                 far = far.max(*a);
                 fastest = fastest.max(speed);
+                total += speed;
             }
             let range = s.dmax + self.margin_built + skin;
             let bound = 2.0 * far + g * (s.t_mid - self.t_built) * (range + 2.0 * skin);
@@ -124,7 +126,12 @@ impl NeighbourList {
             // pairs it follows are far from half a box (their minimum images are continuous).
             let one_step = h * (2.0 * fastest + g * (range + 2.0 * skin));
             let fits = 4.0 * (range + 2.0 * skin) <= bx.lx.min(bx.ly);
-            h >= 0.0 && one_step <= 0.5 * skin && fits && bound + ROUNDING < room
+            // (`max` passes over a NaN speed; their sum does not: a blown-up state rebuilds.)
+            total.is_finite()
+                && h >= 0.0
+                && one_step <= 0.5 * skin
+                && fits
+                && bound + ROUNDING < room
         };
         self.t_last = s.t_mid;
         if !keep {
