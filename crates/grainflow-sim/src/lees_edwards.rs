@@ -221,10 +221,11 @@ impl CellList {
     ///
     /// Why not that filter itself: this walks the cells, not the grains, over copies of the
     /// positions in cell order, so that a cell pair's grains are adjacent in memory whatever
-    /// the grains' numbering (the grains are never renumbered: at N = 64 000 the filter's
-    /// partners were cache misses), and it stores every tested pair and advances the end of
-    /// `out` by the test's outcome instead of branching on it (about a third of the tested
-    /// pairs pass, an unpredictable branch).
+    /// the grains' numbering (the grains are never renumbered), and it stores every tested
+    /// pair and advances the end of `out` by the test's outcome instead of branching on it.
+    /// Measured by perf against the sweeps of the same run (which it does not touch): a fifth
+    /// less of the samples than the filter at N = 64 000 (ν = 0.8, e = 0.5), the same at
+    /// N = 1000 (ν = 0.8, e = 0); a variant that branches on the outcome was no faster.
     pub fn close_pairs(
         &mut self,
         bx: &LeesEdwardsBox,
