@@ -20,7 +20,7 @@ pub struct LeesEdwardsBox {
 }
 
 /// Relative position of j's nearest image seen from i, with the image indices.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairVector {
     /// x component of r_j' − r_i.
     pub dx: f64,

@@ -13,14 +13,8 @@ pub struct ClosePair {
     pub i: u32,
     /// The grain of higher index.
     pub j: u32,
-    /// x component of r_j' − r_i.
-    pub dx: f64,
-    /// y component of r_j' − r_i.
-    pub dy: f64,
-    /// x image index of j.
-    pub image_x: i32,
-    /// y image index of j (±1 = across the sheared boundary).
-    pub image_y: i32,
+    /// r_j' − r_i and the image indices of j.
+    pub vector: PairVector,
 }
 
 impl ClosePair {
@@ -35,17 +29,14 @@ impl ClosePair {
         delta: f64,
         margin: f64,
     ) -> (bool, ClosePair) {
-        let p = bx.pair_vector(xi, yi, xj, yj, delta);
+        let vector = bx.pair_vector(xi, yi, xj, yj, delta);
         let s = 0.5 * (di + dj) + margin;
         let pair = ClosePair {
             i: i as u32,
             j: j as u32,
-            dx: p.dx,
-            dy: p.dy,
-            image_x: p.image_x,
-            image_y: p.image_y,
+            vector,
         };
-        (p.dx * p.dx + p.dy * p.dy <= s * s, pair)
+        (vector.dx * vector.dx + vector.dy * vector.dy <= s * s, pair)
     }
 
     /// Every field as bits (exact comparisons of searches).
@@ -53,10 +44,13 @@ impl ClosePair {
         let ClosePair {
             i,
             j,
-            dx,
-            dy,
-            image_x,
-            image_y,
+            vector:
+                PairVector {
+                    dx,
+                    dy,
+                    image_x,
+                    image_y,
+                },
         } = *self;
         (i, j, dx.to_bits(), dy.to_bits(), image_x, image_y)
     }
@@ -438,10 +432,7 @@ mod tests {
                 out.push(ClosePair {
                     i: i as u32,
                     j: j as u32,
-                    dx: p.dx,
-                    dy: p.dy,
-                    image_x: p.image_x,
-                    image_y: p.image_y,
+                    vector: p,
                 });
             }
         });

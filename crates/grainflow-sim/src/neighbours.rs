@@ -263,6 +263,7 @@ pub(crate) fn sort_by_pair(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lees_edwards::PairVector;
 
     /// The linear sort gives the order of the comparison sort on distinct pairs, including
     /// grains without pairs and pairs listed in any order (as the cell list emits them).
@@ -284,10 +285,12 @@ mod tests {
             .map(|(k, &(i, j))| ClosePair {
                 i,
                 j,
-                dx: k as f64,
-                dy: -(k as f64),
-                image_x: (k % 3) as i32 - 1,
-                image_y: 0,
+                vector: PairVector {
+                    dx: k as f64,
+                    dy: -(k as f64),
+                    image_x: (k % 3) as i32 - 1,
+                    image_y: 0,
+                },
             })
             .collect();
         // A deterministic shuffle.
@@ -299,7 +302,7 @@ mod tests {
         want.sort_unstable_by_key(|c| (c.i, c.j));
         let (mut scratch, mut counts) = (Vec::new(), Vec::new());
         sort_by_pair(&mut cands, &mut scratch, &mut counts, n);
-        let key = |c: &ClosePair| (c.i, c.j, c.dx.to_bits(), c.image_x);
+        let key = ClosePair::bits;
         assert_eq!(
             cands.iter().map(key).collect::<Vec<_>>(),
             want.iter().map(key).collect::<Vec<_>>()

@@ -28,7 +28,7 @@
 use grainflow_format::kinematics::{self, ContactGeometry};
 
 use crate::contact::ContactSet;
-use crate::lees_edwards::{CellList, ClosePair, LeesEdwardsBox};
+use crate::lees_edwards::{CellList, ClosePair, LeesEdwardsBox, PairVector};
 use crate::neighbours::{NeighbourList, SearchInput};
 use crate::packing::{self, PackingError};
 use crate::parallel::{self, OrderScratch, Plan, Pool};
@@ -523,9 +523,15 @@ impl World {
             let (i, j) = (c.i as usize, c.j as usize);
             // The recording's contact geometry (compact recordings derive it with the same
             // function from the recorded images).
-            let geometry = ContactGeometry::of(c.dx, c.dy, self.diameter[i], self.diameter[j]);
+            let PairVector {
+                dx,
+                dy,
+                image_x,
+                image_y,
+            } = c.vector;
+            let geometry = ContactGeometry::of(dx, dy, self.diameter[i], self.diameter[j]);
             let ContactGeometry { nx, ny, gap } = geometry;
-            let svx = f64::from(c.image_y) * u_image;
+            let svx = f64::from(image_y) * u_image;
             let u =
                 geometry.normal_velocity((self.vx[i], self.vy[i]), (self.vx[j], self.vy[j]), svx);
             while k_prev < prev.len() && (prev.i[k_prev], prev.j[k_prev]) < (c.i, c.j) {
@@ -559,8 +565,8 @@ impl World {
             sys.gap.push(gap);
             sys.impulse.push(warm);
             sys.normal_velocity_pre.push(u);
-            sys.image_x.push(c.image_x);
-            sys.image_y.push(c.image_y);
+            sys.image_x.push(image_x);
+            sys.image_y.push(image_y);
             sys.mu.push(1.0 / (self.inv_mass[i] + self.inv_mass[j]));
             sys.target.push(target);
             sys.svx.push(svx);
