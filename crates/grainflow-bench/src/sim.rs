@@ -181,6 +181,8 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         }],
     )?;
 
+    md.push_str(&label_order(ctx)?);
+
     // 3. Recording overhead.
     md.push_str(&recording_overhead(ctx)?);
 
@@ -191,6 +193,144 @@ pub fn run(ctx: &Ctx) -> Result<()> {
     md.push_str(&pipeline(ctx)?);
     report::write(&ctx.out, "sim.md", &md)?;
     Ok(())
+}
+
+/// The world in `w`'s state with the grains relabelled: label k takes grain `from[k]`
+/// (positions, velocities, warm-start impulses). Built by `World::from_state` also for the
+/// identity, so that every variant starts from the same kind of world.
+fn relabelled(scene: &ResolvedScene, w: &World, from: &[usize]) -> Result<World> {
+    let v = w.view();
+    let pick = |a: &[f64]| from.iter().map(|&f| a[f]).collect::<Vec<f64>>();
+    let mut to = vec![0u32; from.len()];
+    for (k, &f) in from.iter().enumerate() {
+        to[f] = k as u32;
+    }
+    let warm: Vec<(u32, u32, f64)> = w
+        .warm_start()
+        .into_iter()
+        .map(|(i, j, p)| {
+            let (a, b) = (to[i as usize], to[j as usize]);
+            (a.min(b), a.max(b), p)
+        })
+        .collect();
+    let g = v.grains;
+    Ok(World::from_state(
+        scene,
+        w.step_index(),
+        w.time(),
+        pick(g.x),
+        pick(g.y),
+        pick(g.vx),
+        pick(g.vy),
+        &warm,
+    )?)
+}
+
+/// A random relabelling within each class (the labels of uniformly placed grains).
+fn shuffled(class: &[u64], seed: u64) -> Vec<usize> {
+    let mut rng = grainflow_sim::rng::Rng::new(seed, 0);
+    let mut from: Vec<usize> = (0..class.len()).collect();
+    let mut members: std::collections::BTreeMap<u64, Vec<usize>> = Default::default();
+    for (i, &c) in class.iter().enumerate() {
+        members.entry(c).or_default().push(i);
+    }
+    for ids in members.values() {
+        let mut perm = ids.clone();
+        for k in (1..perm.len()).rev() {
+            let r = (rng.uniform() * (k + 1) as f64) as usize;
+            perm.swap(k, r.min(k));
+        }
+        for (&to, &f) in ids.iter().zip(&perm) {
+            from[to] = f;
+        }
+    }
+    from
+}
+
+/// How much the grains' labels in space order (`packing::space_order`, given at packing
+/// time) are worth, and how a long run wears them: from one state, the run's own labels,
+/// the labels put in space order afresh, and random labels within each size (what the
+/// packing gave before it ordered them), timed in turn.
+fn label_order(ctx: &Ctx) -> Result<String> {
+    let dt = 1e-3;
+    let (cases, meas, reps): (Vec<(usize, f64)>, f64, usize) = if ctx.quick {
+        (vec![(400, 0.05)], 0.01, 1)
+    } else {
+        (vec![(4000, 0.2), (16000, 10.0), (64000, 0.2)], 0.05, 3)
+    };
+    let mut md = format!(
+        "\n### Grain labels in space order\n\nν = 0.8, e = 0.5, Δt·γ̇ = 10⁻³. From {} grains on, \
+         the packing labels the grains of each size in space order (strips of one largest \
+         diameter, then x; `packing::space_order`); below, at random. From the state after the strain given, three copies that \
+         differ only in the labels are timed over {meas} strain each, in turn, {reps} times: the \
+         run's own labels (worn by the run), the labels put in space order again, and random \
+         labels within each size (the order before 2026-12-21). Contact updates per second, \
+         medians.\n\n",
+        grainflow_sim::packing::SPACE_ORDER_MIN_GRAINS
+    );
+    let mut t = Table::new(&[
+        "N",
+        "after strain",
+        "run's labels",
+        "space order afresh",
+        "random labels",
+        "run's / afresh",
+        "random / afresh",
+    ]);
+    for &(n, strain) in &cases {
+        let scene = Spec::sheared(n, 0.8, 0.5, dt, strain + meas * (reps as f64 + 1.0)).resolve()?;
+        let mut w = World::new(&scene)?;
+        run_until(&mut w, steps(strain, dt), 0, &mut NullSink, None)?;
+        let class = scene.distribution.exchange_classes(&scene.diameter);
+        let v = w.view();
+        let strip = scene.max_diameter();
+        let orders = [
+            (0..n).collect::<Vec<usize>>(),
+            grainflow_sim::packing::space_order(v.grains.x, v.grains.y, &class, strip),
+            shuffled(&class, 5),
+        ];
+        let worlds: Vec<World> = orders
+            .iter()
+            .map(|from| relabelled(&scene, &w, from))
+            .collect::<Result<_>>()?;
+        let mut rate: Vec<Vec<f64>> = vec![Vec::new(); worlds.len()];
+        let start = w.step_index();
+        for _ in 0..reps {
+            for (k, base) in worlds.iter().enumerate() {
+                let mut c = base.clone();
+                let r = timed(&mut c, start, start + steps(meas, dt))?;
+                rate[k].push(r.updates as f64 / r.wall);
+            }
+        }
+        let med: Vec<f64> = rate.iter_mut().map(|r| median(r)).collect();
+        errln!(
+            "sim: labels at N = {n} after {strain} strain: run's {:.3e}, afresh {:.3e}, random {:.3e} updates/s",
+            med[0],
+            med[1],
+            med[2]
+        );
+        t.row(vec![
+            n.to_string(),
+            format!("{strain}"),
+            sig(med[0], 3),
+            sig(med[1], 3),
+            sig(med[2], 3),
+            format!("{:.2}", med[0] / med[1]),
+            format!("{:.2}", med[2] / med[1]),
+        ]);
+    }
+    md.push_str(&t.markdown());
+    Ok(md)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
 }
 
 /// Least-squares slope of log y against log x.

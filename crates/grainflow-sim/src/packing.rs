@@ -10,6 +10,13 @@
 use crate::lees_edwards::{CellList, LeesEdwardsBox};
 use crate::rng::Rng;
 
+/// Systems of at least this many grains are labelled in space order
+/// ([`random_configuration`]). Below it the solver's data (32 bytes per grain, 56 per
+/// contact row) fit in a core's L2 cache and the order buys nothing measurable (`grainflow
+/// bench sim`, "Grain labels in space order"), and smaller scenes keep the recordings they
+/// gave before the order was introduced, bit for bit.
+pub const SPACE_ORDER_MIN_GRAINS: usize = 8192;
+
 /// Relative inflation of the diameters during the minimisation.
 pub const INFLATION: f64 = 1e-4;
 /// The minimisation stops when no inflated overlap exceeds this fraction of the inflation.
@@ -37,8 +44,20 @@ pub struct PackingError {
 
 /// Random overlap-free positions for `diameter` in box `lx × ly` (packing fraction `nu`).
 /// `limit` is only used in the error message.
+///
+/// `class` says which grains are interchangeable: grains of one class have diameters drawn
+/// independently of their index (one class for monodisperse and polydisperse grains, one per
+/// size for bidisperse ones, whose sizes are assigned by index). In systems of at least
+/// [`SPACE_ORDER_MIN_GRAINS`] grains, within each class the grains
+/// are labelled in space order ([`label_in_space_order`]) before the minimisation. The
+/// positions are i.i.d. uniform and independent of the index: within a class of one diameter
+/// the set of (position, diameter) pairs is exactly the one without relabelling (the
+/// minimisation then differs only in the order of its sums), and i.i.d. diameters paired with
+/// the positions in another order keep the pairs' joint distribution. After it, grains of equal diameter are labelled in
+/// space order again, which changes no position's diameter.
 pub fn random_configuration(
     diameter: &[f64],
+    class: &[u64],
     lx: f64,
     ly: f64,
     nu: f64,
@@ -51,6 +70,11 @@ pub fn random_configuration(
     for _ in 0..n {
         x.push(rng.uniform() * lx);
         y.push(rng.uniform() * ly);
+    }
+    let strip = diameter.iter().copied().fold(0.0, f64::max);
+    let space_order = n >= SPACE_ORDER_MIN_GRAINS;
+    if space_order {
+        label_in_space_order(&mut x, &mut y, class, strip);
     }
     let bx = LeesEdwardsBox {
         lx,
@@ -83,7 +107,57 @@ pub fn random_configuration(
             }
         }
     }
+    // After the minimisation the positions fit their grains' diameters: only grains of
+    // the same diameter may trade them now.
+    if space_order {
+        let same_size: Vec<u64> = diameter.iter().map(|d| d.to_bits()).collect();
+        label_in_space_order(&mut x, &mut y, &same_size, strip);
+    }
     Ok((x, y))
+}
+
+/// The grains of each class (`class[i]`) in space order: by horizontal strip of height
+/// `strip` (y ≥ 0), then by x, ties by index. Returns `from`: label k is to take the state
+/// of grain `from[k]`, where the grain of the m-th smallest index of a class takes the m-th
+/// place of that class in this order (so `from` maps each class onto itself).
+///
+/// Why: the solver, the contact search and the recorder read the grains by index; with
+/// indices in space order, the grains one contact or one cell touches sit together in
+/// memory. Strips keep that under shear: the affine flow moves a strip's grains along x
+/// together, so a grain's neighbours stay in its own strip and the two beside it, and only
+/// the grains' diffusion across strips wears the order down (measured in `grainflow bench
+/// sim`, "Scaling with N").
+pub fn space_order(x: &[f64], y: &[f64], class: &[u64], strip: f64) -> Vec<usize> {
+    let n = x.len();
+    debug_assert!(y.len() == n && class.len() == n && strip > 0.0);
+    let row = |i: usize| (y[i] / strip).floor() as u64;
+    let mut by_space: Vec<usize> = (0..n).collect();
+    by_space.sort_unstable_by(|&a, &b| {
+        class[a]
+            .cmp(&class[b])
+            .then(row(a).cmp(&row(b)))
+            .then(x[a].total_cmp(&x[b]))
+            .then(a.cmp(&b))
+    });
+    let mut by_label: Vec<usize> = (0..n).collect();
+    by_label.sort_unstable_by_key(|&i| (class[i], i));
+    // Both orders list the classes in the same order with the same counts, so the m-th
+    // entries of the two are grains of one class.
+    let mut from = vec![0; n];
+    for (&to, &src) in by_label.iter().zip(&by_space) {
+        from[to] = src;
+    }
+    from
+}
+
+/// Relabels the positions of each class in space order ([`space_order`]).
+pub fn label_in_space_order(x: &mut [f64], y: &mut [f64], class: &[u64], strip: f64) {
+    let from = space_order(x, y, class, strip);
+    let (x0, y0) = (x.to_vec(), y.to_vec());
+    for (k, &f) in from.iter().enumerate() {
+        x[k] = x0[f];
+        y[k] = y0[f];
+    }
 }
 
 struct Fire {
@@ -205,5 +279,48 @@ impl Fire {
             }
         }
         Err((max_iter, overlaps))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The relabelling moves positions only between grains of one class, keeps every
+    /// position, and leaves each class's labels in strip-then-x order.
+    #[test]
+    fn space_order_permutes_within_classes() {
+        let mut rng = Rng::new(7, 0);
+        let n = 500;
+        let (lx, ly, strip) = (20.0, 15.0, 1.4);
+        let mut x: Vec<f64> = (0..n).map(|_| rng.uniform() * lx).collect();
+        let mut y: Vec<f64> = (0..n).map(|_| rng.uniform() * ly).collect();
+        // Bidisperse by index (small first), as the scene assigns them.
+        let class: Vec<u64> = (0..n).map(|i| u64::from(i >= 300)).collect();
+        let before = |c: u64, x: &[f64], y: &[f64]| {
+            let mut p: Vec<(u64, u64)> = (0..n)
+                .filter(|&i| class[i] == c)
+                .map(|i| (x[i].to_bits(), y[i].to_bits()))
+                .collect();
+            p.sort_unstable();
+            p
+        };
+        let (s0, l0) = (before(0, &x, &y), before(1, &x, &y));
+        label_in_space_order(&mut x, &mut y, &class, strip);
+        assert_eq!(before(0, &x, &y), s0, "small grains' positions changed");
+        assert_eq!(before(1, &x, &y), l0, "large grains' positions changed");
+        for c in 0..2 {
+            let ids: Vec<usize> = (0..n).filter(|&i| class[i] == c).collect();
+            for w in ids.windows(2) {
+                let key = |i: usize| ((y[i] / strip).floor(), x[i]);
+                let (a, b) = (key(w[0]), key(w[1]));
+                assert!(
+                    a.0 < b.0 || (a.0 == b.0 && a.1 <= b.1),
+                    "grains {} and {} of class {c} out of space order: {a:?} then {b:?}",
+                    w[0],
+                    w[1]
+                );
+            }
+        }
     }
 }

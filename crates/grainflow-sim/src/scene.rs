@@ -181,6 +181,20 @@ impl SizeDistribution {
         }
     }
 
+    /// The class of each grain for [`crate::packing::random_configuration`]: grains of one
+    /// class are interchangeable, their diameters drawn independently of their index. The
+    /// diameters of [`diameters`] are all alike (monodisperse), i.i.d. (polydisperse), or
+    /// assigned by index (bidisperse: small first), so bidisperse grains have one class per
+    /// size and the others one class in all.
+    pub fn exchange_classes(&self, diameter: &[f64]) -> Vec<u64> {
+        match self {
+            SizeDistribution::Monodisperse | SizeDistribution::Polydisperse { .. } => {
+                vec![0; diameter.len()]
+            }
+            SizeDistribution::Bidisperse { .. } => diameter.iter().map(|d| d.to_bits()).collect(),
+        }
+    }
+
     /// Short text as recorded in the header, e.g. `bidisperse(ratio=1.4,large_fraction=0.5)`.
     pub fn describe(&self) -> String {
         match self {

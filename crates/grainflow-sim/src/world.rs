@@ -128,8 +128,10 @@ impl World {
     /// A fresh world: random overlap-free configuration, affine velocities plus thermal noise.
     pub fn new(scene: &ResolvedScene) -> Result<World, SimError> {
         let mut rng = Rng::new(scene.seed, STREAM_POSITIONS);
+        let class = scene.distribution.exchange_classes(&scene.diameter);
         let (x, y) = packing::random_configuration(
             &scene.diameter,
+            &class,
             scene.box_x,
             scene.box_y,
             scene.packing_fraction,
