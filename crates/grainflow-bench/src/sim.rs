@@ -278,7 +278,8 @@ fn label_order(ctx: &Ctx) -> Result<String> {
         "random / afresh",
     ]);
     for &(n, strain) in &cases {
-        let scene = Spec::sheared(n, 0.8, 0.5, dt, strain + meas * (reps as f64 + 1.0)).resolve()?;
+        let scene =
+            Spec::sheared(n, 0.8, 0.5, dt, strain + meas * (reps as f64 + 1.0)).resolve()?;
         let mut w = World::new(&scene)?;
         run_until(&mut w, steps(strain, dt), 0, &mut NullSink, None)?;
         let class = scene.distribution.exchange_classes(&scene.diameter);

@@ -129,7 +129,13 @@ impl LeesEdwardsBox {
     /// −k γ̇ L_y in x).
     #[inline]
     pub fn wrap(&self, x: &mut f64, y: &mut f64, delta: f64) -> i32 {
-        let ky = (*y / self.ly).floor();
+        let q = *y / self.ly;
+        // A position already in the cell, the usual case: floor(q) = 0 and x mod L_x = x, so
+        // this is the general path's result bit for bit, without its two libm calls.
+        if (0.0..1.0).contains(&q) && (0.0..self.lx).contains(x) {
+            return 0;
+        }
+        let ky = q.floor();
         let mut k = 0;
         if ky != 0.0 {
             *y -= ky * self.ly;
@@ -168,6 +174,73 @@ fn nearest_image(d: f64, l: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `wrap`'s fast path for positions already in the cell gives the general path's bits:
+    /// against the general path alone (the function as it was before the fast path) on
+    /// positions inside, on the edges (±0, one ulp below L, where y/L_y rounds to 1), and
+    /// outside the cell.
+    #[test]
+    fn wrap_fast_path_is_the_general_path() {
+        fn general(bx: &LeesEdwardsBox, x: &mut f64, y: &mut f64, delta: f64) -> i32 {
+            let ky = (*y / bx.ly).floor();
+            let mut k = 0;
+            if ky != 0.0 {
+                *y -= ky * bx.ly;
+                if *y >= bx.ly {
+                    *y -= bx.ly;
+                }
+                if *y < 0.0 {
+                    *y = 0.0;
+                }
+                *x -= ky * delta;
+                k = ky as i32;
+            }
+            *x = x.rem_euclid(bx.lx);
+            if *x >= bx.lx {
+                *x = 0.0;
+            }
+            k
+        }
+        let below = |v: f64| f64::from_bits(v.to_bits() - 1);
+        for (lx, ly) in [(10.0, 10.0), (3.0, 7.1), (28.7, 31.3)] {
+            let bx = LeesEdwardsBox {
+                lx,
+                ly,
+                shear_rate: 1.0,
+            };
+            let edges = [
+                0.0,
+                -0.0,
+                1e-300,
+                below(lx),
+                below(ly),
+                lx,
+                ly,
+                -1e-12,
+                0.5 * lx,
+            ];
+            let mut values: Vec<f64> = edges.to_vec();
+            let mut u = 0.3_f64;
+            for _ in 0..2000 {
+                u = (u * 3.7 + 0.11).fract();
+                values.push((u - 0.2) * 1.4 * lx.max(ly));
+            }
+            for &x0 in &values {
+                for &y0 in &values {
+                    let (mut xa, mut ya, mut xb, mut yb) = (x0, y0, x0, y0);
+                    let (ka, kb) = (
+                        bx.wrap(&mut xa, &mut ya, 1.3),
+                        general(&bx, &mut xb, &mut yb, 1.3),
+                    );
+                    assert_eq!(
+                        (ka, xa.to_bits(), ya.to_bits()),
+                        (kb, xb.to_bits(), yb.to_bits()),
+                        "({x0:e}, {y0:e}) in {lx} × {ly}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn offset_is_periodic_and_in_range() {
