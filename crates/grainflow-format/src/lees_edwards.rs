@@ -129,13 +129,14 @@ impl LeesEdwardsBox {
     /// −k γ̇ L_y in x).
     #[inline]
     pub fn wrap(&self, x: &mut f64, y: &mut f64, delta: f64) -> i32 {
-        let q = *y / self.ly;
-        // A position already in the cell, the usual case: floor(q) = 0 and x mod L_x = x, so
-        // this is the general path's result bit for bit, without its two libm calls.
-        if (0.0..1.0).contains(&q) && (0.0..self.lx).contains(x) {
+        // A position already in the cell, the usual case: for 0 ≤ y < L_y the rounded y/L_y
+        // lies in [0, 1) (rounding is monotonic and y/L_y < 1 exactly), so ⌊y/L_y⌋ = 0, and
+        // x mod L_x = x: this is the general path's result bit for bit, without its division
+        // and its two libm calls.
+        if (0.0..self.ly).contains(y) && (0.0..self.lx).contains(x) {
             return 0;
         }
-        let ky = q.floor();
+        let ky = (*y / self.ly).floor();
         let mut k = 0;
         if ky != 0.0 {
             *y -= ky * self.ly;
