@@ -178,8 +178,7 @@ mod tests {
 
     /// `wrap`'s fast path for positions already in the cell gives the general path's bits:
     /// against the general path alone (the function as it was before the fast path) on
-    /// positions inside, on the edges (±0, one ulp below L, where y/L_y rounds to 1), and
-    /// outside the cell.
+    /// positions inside, on the edges (±0, one ulp below L, L itself), and outside the cell.
     #[test]
     fn wrap_fast_path_is_the_general_path() {
         fn general(bx: &LeesEdwardsBox, x: &mut f64, y: &mut f64, delta: f64) -> i32 {

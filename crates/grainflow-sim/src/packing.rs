@@ -12,9 +12,10 @@ use crate::rng::Rng;
 
 /// Systems of at least this many grains are labelled in space order
 /// ([`random_configuration`]). Below it the solver's data (32 bytes per grain, 56 per
-/// contact row) fit in a core's L2 cache and the order buys nothing measurable (`grainflow
-/// bench sim`, "Grain labels in space order"), and smaller scenes keep the recordings they
-/// gave before the order was introduced, bit for bit.
+/// contact row: ≈ 0.6 MB at 8192 grains in dense flow) fit in this machine's 1 MB L2 cache
+/// per core, and at 4000 grains the order measured nothing beyond the runs' noise (`grainflow
+/// bench sim`, "Grain labels in space order"); smaller scenes keep the recordings they gave
+/// before the order was introduced, bit for bit.
 pub const SPACE_ORDER_MIN_GRAINS: usize = 8192;
 
 /// Relative inflation of the diameters during the minimisation.
@@ -48,12 +49,12 @@ pub struct PackingError {
 /// `class` says which grains are interchangeable: grains of one class have diameters drawn
 /// independently of their index (one class for monodisperse and polydisperse grains, one per
 /// size for bidisperse ones, whose sizes are assigned by index). In systems of at least
-/// [`SPACE_ORDER_MIN_GRAINS`] grains, within each class the grains
-/// are labelled in space order ([`label_in_space_order`]) before the minimisation. The
-/// positions are i.i.d. uniform and independent of the index: within a class of one diameter
-/// the set of (position, diameter) pairs is exactly the one without relabelling (the
-/// minimisation then differs only in the order of its sums), and i.i.d. diameters paired with
-/// the positions in another order keep the pairs' joint distribution. After it, grains of equal diameter are labelled in
+/// [`SPACE_ORDER_MIN_GRAINS`] grains, within each class the grains are labelled in space
+/// order ([`label_in_space_order`]) before the minimisation. The positions are i.i.d. uniform
+/// and independent of the index: within a class of one diameter the set of (position,
+/// diameter) pairs is exactly the one without relabelling (the minimisation then differs only
+/// in the order of its sums), and i.i.d. diameters paired with the positions in another order
+/// keep the pairs' joint distribution. After it, grains of equal diameter are labelled in
 /// space order again, which changes no position's diameter.
 pub fn random_configuration(
     diameter: &[f64],
@@ -125,8 +126,8 @@ pub fn random_configuration(
 /// indices in space order, the grains one contact or one cell touches sit together in
 /// memory. Strips keep that under shear: the affine flow moves a strip's grains along x
 /// together, so a grain's neighbours stay in its own strip and the two beside it, and only
-/// the grains' diffusion across strips wears the order down (measured in `grainflow bench
-/// sim`, "Scaling with N").
+/// the grains' diffusion across strips wears the order down (`grainflow bench sim`, "Grain
+/// labels in space order", times the order fresh, worn and random).
 pub fn space_order(x: &[f64], y: &[f64], class: &[u64], strip: f64) -> Vec<usize> {
     let n = x.len();
     debug_assert!(y.len() == n && class.len() == n && strip > 0.0);
