@@ -136,6 +136,12 @@ impl LeesEdwardsBox {
         if (0.0..self.ly).contains(y) && (0.0..self.lx).contains(x) {
             return 0;
         }
+        self.wrap_general(x, y, delta)
+    }
+
+    /// [`wrap`](Self::wrap) for any position: the floor of y/L_y cells crossed, the
+    /// Lees–Edwards shift of x by each, then x modulo L_x, with the round-up to L folded to 0.
+    fn wrap_general(&self, x: &mut f64, y: &mut f64, delta: f64) -> i32 {
         let ky = (*y / self.ly).floor();
         let mut k = 0;
         if ky != 0.0 {
@@ -176,31 +182,11 @@ fn nearest_image(d: f64, l: f64) -> f64 {
 mod tests {
     use super::*;
 
-    /// `wrap`'s fast path for positions already in the cell gives the general path's bits:
-    /// against the general path alone (the function as it was before the fast path) on
-    /// positions inside, on the edges (±0, one ulp below L, L itself), and outside the cell.
+    /// `wrap`'s fast path for positions already in the cell gives the general path's bits
+    /// (`wrap_general`, the function as it was before the fast path), on positions inside, on
+    /// the edges (±0, one ulp below L, L itself), and outside the cell.
     #[test]
     fn wrap_fast_path_is_the_general_path() {
-        fn general(bx: &LeesEdwardsBox, x: &mut f64, y: &mut f64, delta: f64) -> i32 {
-            let ky = (*y / bx.ly).floor();
-            let mut k = 0;
-            if ky != 0.0 {
-                *y -= ky * bx.ly;
-                if *y >= bx.ly {
-                    *y -= bx.ly;
-                }
-                if *y < 0.0 {
-                    *y = 0.0;
-                }
-                *x -= ky * delta;
-                k = ky as i32;
-            }
-            *x = x.rem_euclid(bx.lx);
-            if *x >= bx.lx {
-                *x = 0.0;
-            }
-            k
-        }
         let below = |v: f64| f64::from_bits(v.to_bits() - 1);
         for (lx, ly) in [(10.0, 10.0), (3.0, 7.1), (28.7, 31.3)] {
             let bx = LeesEdwardsBox {
@@ -230,7 +216,7 @@ mod tests {
                     let (mut xa, mut ya, mut xb, mut yb) = (x0, y0, x0, y0);
                     let (ka, kb) = (
                         bx.wrap(&mut xa, &mut ya, 1.3),
-                        general(&bx, &mut xb, &mut yb, 1.3),
+                        bx.wrap_general(&mut xb, &mut yb, 1.3),
                     );
                     assert_eq!(
                         (ka, xa.to_bits(), ya.to_bits()),
