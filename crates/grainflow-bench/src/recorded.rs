@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use super::probe::Probe;
 use super::report::Spec;
+use super::sched::{steal_s, thread_on_cpu_s};
 
 /// A summary value of the analysis with its error bar (None = undefined).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -141,6 +142,15 @@ pub(crate) struct PairedOverhead {
     pub blocks: usize,
     /// Unrecorded seconds per step (Σ / steps).
     pub seconds_per_step: f64,
+    /// Σ of the simulating thread's time on a core in the recorded blocks / in the unrecorded
+    /// ones: what recording costs that thread itself (the copy of each step, and whatever
+    /// slows its instructions while the recorder runs beside it), without the hypervisor's
+    /// steal and the time it slept on a full channel.
+    pub thread_cpu_ratio: f64,
+    /// Steal of all CPUs during the recorded blocks, as a share of their wall time (1 = one
+    /// CPU's worth), and during the unrecorded blocks ([`crate::sched::steal_s`]).
+    pub steal_recorded: f64,
+    pub steal_unrecorded: f64,
     /// Bytes of the recording per step it holds (header and summary included).
     pub bytes_per_step: f64,
 }
@@ -180,23 +190,37 @@ pub(crate) fn paired_overhead(
     let mut sink = McapSink::new(writer)?;
     emit_current(&rec, &mut sink)?;
     let (mut with, mut without) = (Vec::new(), Vec::new());
+    // (thread CPU s, steal s) summed over the recorded and over the unrecorded blocks.
+    let (mut os_with, mut os_without) = ((0.0, 0.0), (0.0, 0.0));
+    let measured = |os: &mut (f64, f64), run: &mut dyn FnMut() -> Result<()>| -> Result<f64> {
+        pause();
+        let (cpu0, steal0) = (thread_on_cpu_s(), steal_s());
+        let t0 = Instant::now();
+        run()?;
+        let wall = t0.elapsed().as_secs_f64();
+        os.0 += thread_on_cpu_s() - cpu0;
+        os.1 += steal_s() - steal0;
+        Ok(wall)
+    };
     for b in 0..blocks {
         let until = rec.step_index() + block_steps;
         let mut bare = rec.clone();
-        let mut time_bare = || -> Result<f64> {
-            pause();
-            let t0 = Instant::now();
+        let mut run_bare = || -> Result<()> {
             run_until(&mut bare, until, 0, &mut NullSink, None)?;
-            Ok(t0.elapsed().as_secs_f64())
+            Ok(())
         };
-        let t_bare_first = if b % 2 == 1 { Some(time_bare()?) } else { None };
-        pause();
-        let t0 = Instant::now();
-        run_until(&mut rec, until, 0, &mut StepsOnly(&mut sink), None)?;
-        with.push(t0.elapsed().as_secs_f64());
+        let t_bare_first = if b % 2 == 1 {
+            Some(measured(&mut os_without, &mut run_bare)?)
+        } else {
+            None
+        };
+        with.push(measured(&mut os_with, &mut || {
+            run_until(&mut rec, until, 0, &mut StepsOnly(&mut sink), None)?;
+            Ok(())
+        })?);
         without.push(match t_bare_first {
             Some(t) => t,
-            None => time_bare()?,
+            None => measured(&mut os_without, &mut run_bare)?,
         });
     }
     sink.close()?;
@@ -208,8 +232,12 @@ pub(crate) fn paired_overhead(
     let mut sorted = ratios.clone();
     sorted.sort_by(f64::total_cmp);
     let sum_without = without.iter().sum::<f64>();
+    let sum_with = with.iter().sum::<f64>();
     Ok(PairedOverhead {
-        ratio: with.iter().sum::<f64>() / sum_without,
+        ratio: sum_with / sum_without,
+        thread_cpu_ratio: os_with.0 / os_without.0,
+        steal_recorded: os_with.1 / sum_with,
+        steal_unrecorded: os_without.1 / sum_without,
         error: (var / n).sqrt(),
         median: sorted[sorted.len() / 2],
         blocks,

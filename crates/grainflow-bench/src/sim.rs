@@ -389,7 +389,14 @@ fn recording_overhead(ctx: &Ctx) -> Result<String> {
          same block again without a sink, the two adjacent in time (which goes first \
          alternates; the method of `grainflow bench format`, docs/format.md \"Writer \
          overhead\"), at three compression levels. × = Σ recorded / Σ unrecorded block time, ± \
-         the standard error from the blocks' spread.\n\n"
+         the standard error from the blocks' spread. The simulating thread's CPU × is the same \
+         ratio of that thread's time on a core (what recording costs it itself: the copy of \
+         each step, and whatever slows its instructions while the recorder runs beside it); \
+         steal is the time the hypervisor took from the machine's CPUs during the blocks, as a \
+         share of their wall time (1 = one CPU's worth; `/proc/stat`, 10 ms ticks), which the \
+         thread's CPU time leaves out. Where the wall-time ratio exceeds the thread's CPU ratio, \
+         the thread was off its core for the rest: stolen by the hypervisor, waiting for a \
+         core, or blocked on a full channel to the recorder.\n\n"
     );
     let mut t = Table::new(&[
         "scene",
@@ -397,6 +404,8 @@ fn recording_overhead(ctx: &Ctx) -> Result<String> {
         "unrecorded (ms/step)",
         "× no recording",
         "median block ×",
+        "simulating thread's CPU ×",
+        "steal, recorded / unrecorded",
         "bytes/step",
     ]);
     for (nu, e) in [(0.8, 0.5), (0.7, 0.92)] {
@@ -418,6 +427,12 @@ fn recording_overhead(ctx: &Ctx) -> Result<String> {
                 sig(o.seconds_per_step * 1e3, 3),
                 format!("{} ± {}", sig(o.ratio, 3), sig(o.error, 1)),
                 sig(o.median, 3),
+                sig(o.thread_cpu_ratio, 3),
+                format!(
+                    "{} / {}",
+                    sig(o.steal_recorded, 2),
+                    sig(o.steal_unrecorded, 2)
+                ),
                 sig(o.bytes_per_step, 3),
             ]);
         }

@@ -1,0 +1,25 @@
+//! What the operating system says about a measurement: the calling thread's time on a core,
+//! and the time the hypervisor took from the machine's CPUs (steal). On a virtual machine a
+//! wall-time ratio mixes the code's own work with the host's: steal is time a CPU wanted to
+//! run and the host ran something else, which the guest's per-thread CPU time leaves out.
+//! Steal is zero where `/proc` is not there.
+
+/// The calling thread's CPU time so far, in seconds (`CLOCK_THREAD_CPUTIME_ID`, to the
+/// nanosecond): its time running on a core, without time waiting for one, sleeping, or lost
+/// to the hypervisor's steal (the kernel's task clock leaves steal out).
+pub(crate) fn thread_on_cpu_s() -> f64 {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+}
+
+/// Steal time of all CPUs together so far, in CPU seconds (`/proc/stat`, the `cpu` line's
+/// eighth value, in USER_HZ = 100 ticks per second: resolution 10 ms).
+pub(crate) fn steal_s() -> f64 {
+    std::fs::read_to_string("/proc/stat")
+        .ok()
+        .and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("cpu "))?;
+            line.split_whitespace().nth(8)?.parse::<f64>().ok()
+        })
+        .map_or(0.0, |ticks| ticks / 100.0)
+}
