@@ -5,7 +5,7 @@
 //! same steps collected, then written into memory with nothing else running.
 //!
 //! Beside each wall time: the CPU time of the whole process; the simulating thread's time on a
-//! core and waiting for one (`/proc/thread-self/schedstat`), its migrations, voluntary and
+//! core (`CLOCK_THREAD_CPUTIME_ID`) and waiting for one (`/proc/thread-self/schedstat`), its migrations, voluntary and
 //! involuntary switches, minor faults and system ticks (`/proc/thread-self/sched`, `stat`);
 //! and each CPU's steal ticks (`/proc/stat`: time the hypervisor ran something else while the
 //! CPU wanted to run). Wall time minus time on a core and in the run queue is time the thread
@@ -259,13 +259,11 @@ fn process_cpu_s() -> f64 {
         .map_or(0.0, |(u, s)| (u + s) / 100.0)
 }
 
-/// Time this thread has spent running on a core (`/proc/thread-self/schedstat`, first field,
-/// ns); 0 where /proc is not there.
+/// This thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`, to the nanosecond; without run-queue
+/// waits, sleep and the hypervisor's steal).
 fn on_cpu_s() -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
-        .map_or(0.0, |ns| ns * 1e-9)
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
 /// Time this thread has spent runnable but waiting for a core (`/proc/thread-self/schedstat`,
