@@ -5,8 +5,9 @@
 //! same steps collected, then written into memory with nothing else running.
 //!
 //! Beside each wall time: the CPU time of the whole process; the simulating thread's time on a
-//! core (`CLOCK_THREAD_CPUTIME_ID`) and waiting for one (`/proc/thread-self/schedstat`), its migrations, voluntary and
-//! involuntary switches, minor faults and system ticks (`/proc/thread-self/sched`, `stat`);
+//! core (`CLOCK_THREAD_CPUTIME_ID`) and waiting for one (`/proc/thread-self/schedstat`), its
+//! migrations, voluntary and involuntary switches, minor faults and system ticks
+//! (`/proc/thread-self/sched`, `stat`);
 //! and each CPU's steal ticks (`/proc/stat`: time the hypervisor ran something else while the
 //! CPU wanted to run). Wall time minus time on a core and in the run queue is time the thread
 //! slept (a full channel) or lost to steal; with `RC_PIN=1` the simulating thread runs on CPU
