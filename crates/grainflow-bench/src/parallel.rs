@@ -21,6 +21,7 @@ use serde::Serialize;
 use super::Ctx;
 use super::recorded::{TempPath, paired_overhead};
 use super::report::{self, Spec, Table, sig};
+use super::sched::steal_s;
 
 /// Blocks per thread count.
 const REPS: usize = 3;
@@ -51,6 +52,10 @@ struct Point {
     parallel_rows: f64,
     one: Block,
     two: Block,
+    /// Steal of all CPUs over every block on one and on two threads, as a share of the
+    /// blocks' wall time (1 = one CPU's worth; [`crate::sched::steal_s`]): what the hypervisor
+    /// took while the run wanted the cores.
+    steal: [f64; 2],
     /// Throughput of two one-thread copies of the block run at once on two threads, over one
     /// copy alone: what the machine's second core gives to this very work when nothing is
     /// shared (the ceiling of any division of one run).
@@ -127,6 +132,7 @@ fn measure(ctx: &Ctx, n: usize, nu: f64, e: f64) -> Result<std::result::Result<P
     let until = start.step_index() + steps;
     let mut best = [Block::default(); 2];
     let (mut rows, mut sweeps) = (0u64, 0u64);
+    let (mut steal, mut walls) = ([0.0; 2], [0.0; 2]);
     let mut reference: Option<Vec<u64>> = None;
     for rep in 0..REPS {
         for (k, threads) in [1usize, 2].into_iter().enumerate() {
@@ -138,9 +144,12 @@ fn measure(ctx: &Ctx, n: usize, nu: f64, e: f64) -> Result<std::result::Result<P
                 r += u64::from(v.solver.candidates);
                 s += u64::from(v.solver.sweeps);
             });
+            let steal0 = steal_s();
             let t0 = Instant::now();
             run_until(&mut w, until, 0, &mut sink, None)?;
             let wall = t0.elapsed().as_secs_f64();
+            steal[k] += steal_s() - steal0;
+            walls[k] += wall;
             let solve = (w.solve_time() - solve0).as_secs_f64();
             let b = Block {
                 threads,
@@ -191,6 +200,7 @@ fn measure(ctx: &Ctx, n: usize, nu: f64, e: f64) -> Result<std::result::Result<P
         parallel_rows,
         one: best[0],
         two: best[1],
+        steal: [steal[0] / walls[0], steal[1] / walls[1]],
         two_copies: 2.0 * alone / pair,
         kernel,
     }))
@@ -346,6 +356,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
         "step ×, 2 threads",
         "loss per phase (µs)",
         "two copies at once ×",
+        "steal, 1 / 2 threads",
     ]);
     for p in &points {
         t.row(vec![
@@ -362,6 +373,7 @@ pub fn run(ctx: &Ctx) -> Result<()> {
             format!("**{}**", sig(p.one.step_s / p.two.step_s, 3)),
             sig(p.loss_per_phase_s() * 1e6, 2),
             sig(p.two_copies, 3),
+            format!("{} / {}", sig(p.steal[0], 2), sig(p.steal[1], 2)),
         ]);
     }
     md.push_str(&t.markdown());
@@ -381,7 +393,10 @@ pub fn run(ctx: &Ctx) -> Result<()> {
          thread), per phase of a sweep: the barrier, the rows across the threads' bands whose \
          bodies move between the cores' caches, and whatever the machine's second core lacks \
          (below); *two copies at once*: throughput of two independent one-thread copies of the \
-         block run at once, over one copy alone.\n\n## Scaling model\n\nAmdahl's law with \
+         block run at once, over one copy alone; *steal*: the time the hypervisor took from \
+         the machine's CPUs during all blocks on one and on two threads, as a share of their \
+         wall time (1 = one CPU's worth, `/proc/stat` in 10 ms ticks): on a virtual machine \
+         whose host is busy, the second core's work can cost the first its time.\n\n## Scaling model\n\nAmdahl's law with \
          the measured parallel fraction (the solve's share f times its rows in shared phases): \
          a step on p threads with the solve divided at no cost, S(p) = 1/((1 − f) + f/p). It \
          is an upper bound: the measured two-thread step is below it by the loss per phase \
