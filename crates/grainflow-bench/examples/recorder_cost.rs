@@ -118,8 +118,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "compact, into memory",
         "compact, zstd on the recorder thread",
         "a closure doing nothing",
+        "no sink, a busy thread beside it",
     ];
-    let mut best = [(f64::INFINITY, 0.0, 0.0, 0.0, Counts::default()); 10];
+    let mut best = [(f64::INFINITY, 0.0, 0.0, 0.0, Counts::default()); 11];
     for rep in 0..reps {
         for i in 0..best.len() {
             let k = (i + rep) % best.len();
@@ -143,6 +144,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 9 => {
                     let mut sink = FnSink(|_: &StepView<'_>| {});
                     run_until(&mut w, scene.total_steps, 0, &mut sink, None)?;
+                }
+                10 => {
+                    // The control: no recording, but a thread that shares no data with the
+                    // simulation keeps the other core busy (floating-point work in registers):
+                    // what merely running something beside the simulation costs it here.
+                    let stop = std::sync::atomic::AtomicBool::new(false);
+                    std::thread::scope(|sc| -> Result<(), Box<dyn std::error::Error>> {
+                        let busy = sc.spawn(|| {
+                            let mut x = 1.0f64;
+                            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                                for i in 0..1000 {
+                                    x = (x * 1.000_000_1 + f64::from(i)).sqrt();
+                                }
+                            }
+                            std::hint::black_box(x);
+                        });
+                        pin_others();
+                        let r = run_until(&mut w, scene.total_steps, 0, &mut NullSink, None);
+                        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+                        let _ = busy.join();
+                        r?;
+                        Ok(())
+                    })?;
                 }
                 6 => {
                     // The recorder's channel pair, with a thread that only returns the buffers.
