@@ -22,7 +22,6 @@
 //! the bits it had before this module existed.
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Mutex, PoisonError};
 
 use crate::solver::{self, Body, Controller, OVERFLOW_COLOUR, Row};
 
@@ -48,16 +47,19 @@ pub fn threads() -> usize {
     THREADS.load(Ordering::Relaxed)
 }
 
-/// The solver threads of one world: a pool of exactly `threads` threads that only this world
-/// uses (its threads meet at barriers, so they must all run at once; a pool shared by two worlds
-/// stepping at the same time could deadlock), made at the first parallel solve and kept, so
-/// that the threads stay on their cores between steps. A clone of a world starts without one.
+/// The solver threads of one world besides the stepping thread: a pool of exactly `threads − 1`
+/// threads that only this world uses (its threads meet at barriers, so they must all run at
+/// once; a pool shared by two worlds stepping at the same time could deadlock), made at the
+/// first parallel solve and kept, so that the threads stay on their cores between steps. The
+/// stepping thread sweeps the first share itself, so its caches keep the rows it built. A
+/// clone of a world starts without one.
 #[derive(Default)]
 pub struct Pool(Option<rayon::ThreadPool>);
 
 impl Pool {
     /// The pool of `threads` threads (made, or remade for another count, here); `None` if the
-    /// system refuses the threads (the solve then runs on one, to the same bits).
+    /// system refuses the threads (the solve then runs on the stepping thread alone, to the
+    /// same bits).
     fn pool(&mut self, threads: usize) -> Option<&rayon::ThreadPool> {
         if self.0.as_ref().map(rayon::ThreadPool::current_num_threads) != Some(threads) {
             self.0 = rayon::ThreadPoolBuilder::new()
@@ -428,9 +430,10 @@ pub fn solve(
         return solver::run(rows, bodies, ctl);
     }
     let mut threads = threads.clamp(1, 64);
+    // The calling thread sweeps the first piece itself: the pool holds the others.
     let pool = match threads {
         1 => None,
-        _ => pool.pool(threads),
+        _ => pool.pool(threads - 1),
     };
     if pool.is_none() {
         threads = 1;
@@ -486,19 +489,23 @@ pub fn solve(
         }
         ctl
     };
-    // Each pool thread takes its pieces; the first thread's controller is returned (every
+    // The calling thread sweeps the first pieces and each pool thread takes the pieces of one
+    // other (the pool has exactly one thread per other piece list, and a job never yields to
+    // rayon, so no thread takes two); the calling thread's controller is returned (every
     // thread's reaches the same state: same residuals). A panicking thread would leave the
     // others at a barrier; the kernels index only grains the rows name, which the engine
     // builds in range.
-    let pieces: Vec<Mutex<Vec<Piece<'_>>>> = pieces.into_iter().map(Mutex::new).collect();
-    let results = pool.broadcast(|b| {
-        let mut mine = pieces[b.index()]
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner);
-        let mine = std::mem::take(&mut *mine);
-        worker(mine, ctl)
+    let mut pieces = pieces.into_iter();
+    let first = pieces.next().unwrap_or_default();
+    let worker = &worker;
+    pool.in_place_scope(|s| {
+        for mine in pieces {
+            s.spawn(move |_| {
+                worker(mine, ctl);
+            });
+        }
+        ctl = worker(first, ctl);
     });
-    ctl = results[0];
     for (b, s) in bodies.iter_mut().zip(&shared) {
         b.vx = f64::from_bits(s.vx.load(Ordering::Relaxed));
         b.vy = f64::from_bits(s.vy.load(Ordering::Relaxed));
