@@ -268,8 +268,10 @@ fn solve_alone(world: &World) -> [f64; 6] {
 /// recorded and unrecorded, adjacent in time) on 1 and 2 solver threads.
 fn recording(ctx: &Ctx) -> Result<String> {
     let n = if ctx.quick { 4000 } else { 16000 };
-    let (blocks, block_steps) = if ctx.quick { (2, 5) } else { (6, 20) };
-    let spec = Spec::sheared(n, 0.8, 0.5, 1e-3, if ctx.quick { 0.01 } else { 0.05 });
+    // 6 blocks of 20 steps after 0.05 strain (until 2026-12-21) gave two-thread steps of 0.94 ×
+    // and 2.0 × the one-thread step in two runs of the same build: too short to read.
+    let (blocks, block_steps) = if ctx.quick { (2, 5) } else { (10, 40) };
+    let spec = Spec::sheared(n, 0.8, 0.5, 1e-3, if ctx.quick { 0.01 } else { 0.1 });
     let text = spec.toml();
     let scene = spec.resolve()?;
     let mut world = World::new(&scene)?;
