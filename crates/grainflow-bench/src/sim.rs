@@ -485,8 +485,8 @@ fn threads(ctx: &Ctx) -> Result<String> {
     });
     Ok(format!(
         "\n## Threads\n\nA run uses one thread unless `--threads` divides the sweeps of a \
-         large system (at least 4096 contacts; `grainflow bench parallel` measures it, and on 2 \
-         cores it does not pay yet). What parallelises well is \
+         large system (at least 4096 contacts; `grainflow bench parallel` measures it; on 2 \
+         cores it gains little). What parallelises well is \
          independent runs (seeds, grid points of `grainflow bench error`, scenes of a study), \
          and analysis/compression next to a run. Two runs (N = {n}, {strain} strain, seeds 1 \
          and 2): sequential {} s, on two threads at once {} s, speed-up **{}** on this machine \
