@@ -5,8 +5,9 @@
 //! Steal is zero where `/proc` is not there.
 
 /// The calling thread's CPU time so far, in seconds (`CLOCK_THREAD_CPUTIME_ID`, to the
-/// nanosecond): its time running on a core, without time waiting for one, sleeping, or lost
-/// to the hypervisor's steal (the kernel's task clock leaves steal out).
+/// nanosecond): its time running on a core, without time waiting for one or sleeping. On a
+/// kernel built with `CONFIG_PARAVIRT_TIME_ACCOUNTING` (this machine's) the task clock also
+/// leaves out the hypervisor's steal.
 pub(crate) fn thread_on_cpu_s() -> f64 {
     let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
     t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
