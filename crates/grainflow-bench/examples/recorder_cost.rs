@@ -19,6 +19,7 @@
 
 use std::time::Instant;
 
+use grainflow_bench::sched::{cpu_steal_s, thread_on_cpu_s};
 use grainflow_format::{Encoding, RecordingWriter, StepView, WriterOptions, proto};
 use grainflow_sim::record::{McapSink, run_header, writer_options};
 use grainflow_sim::{FnSink, NullSink, Scene, World, emit_current, run_until};
@@ -128,7 +129,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let (cpu0, wait0, on0, mig0) = (
                 process_cpu_s(),
                 run_queue_wait_s(),
-                on_cpu_s(),
+                thread_on_cpu_s(),
                 sched_counts(),
             );
             let t0 = Instant::now();
@@ -228,7 +229,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     wall,
                     process_cpu_s() - cpu0,
                     run_queue_wait_s() - wait0,
-                    on_cpu_s() - on0,
+                    thread_on_cpu_s() - on0,
                     sched_counts().map2(mig0, |a, b| a - b),
                 );
             }
@@ -284,13 +285,6 @@ fn process_cpu_s() -> f64 {
         .map_or(0.0, |(u, s)| (u + s) / 100.0)
 }
 
-/// This thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`, to the nanosecond; without run-queue
-/// waits, sleep and the hypervisor's steal).
-fn on_cpu_s() -> f64 {
-    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
-    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
-}
-
 /// Time this thread has spent runnable but waiting for a core (`/proc/thread-self/schedstat`,
 /// second field, ns); 0 where /proc is not there.
 fn run_queue_wait_s() -> f64 {
@@ -334,25 +328,10 @@ fn sched_counts() -> Counts {
         get("nr_involuntary_switches"),
         rest.get(6).copied().unwrap_or(0),
         rest.get(11).copied().unwrap_or(0),
-        steal_ticks("cpu0"),
-        steal_ticks("cpu1"),
+        // Each CPU's steal, in ticks of 10 ms.
+        (cpu_steal_s(0) * 100.0).round() as i64,
+        (cpu_steal_s(1) * 100.0).round() as i64,
     ])
-}
-
-/// Ticks (10 ms) the hypervisor ran something else while one of this machine's CPUs wanted to
-/// run (`/proc/stat`, the `cpu` line's 8th value: steal), summed over the CPUs.
-fn steal_ticks(cpu: &str) -> i64 {
-    std::fs::read_to_string("/proc/stat")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.split_whitespace().next() == Some(cpu))?
-                .split_whitespace()
-                .nth(8)?
-                .parse()
-                .ok()
-        })
-        .unwrap_or(0)
 }
 
 /// With `RC_PIN=1`: the simulating thread on CPU 0, every other thread of the process on CPU 1

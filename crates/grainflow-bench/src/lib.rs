@@ -43,7 +43,7 @@ mod plot;
 mod probe;
 mod recorded;
 mod report;
-mod sched;
+pub mod sched;
 mod sim;
 mod stability;
 mod sweeps;
