@@ -109,11 +109,11 @@ impl NeighbourGrid {
         // for every candidate (the stores of the distances might alias them).
         let b = *bx;
         if bx.is_wrapped(x, y, delta) {
-            self.half_stencil(delta, r2, &mut f, move |dx0, dy0| {
+            self.half_stencil(delta, r2, true, &mut f, move |dx0, dy0| {
                 b.min_image_wrapped(dx0, dy0, delta)
             });
         } else {
-            self.half_stencil(delta, r2, &mut f, move |dx0, dy0| {
+            self.half_stencil(delta, r2, false, &mut f, move |dx0, dy0| {
                 let p = b.min_image(dx0, dy0, delta);
                 (p.dx, p.dy)
             });
@@ -121,30 +121,33 @@ impl NeighbourGrid {
     }
 
     /// The pairs of the half stencil; `min_image` maps a raw difference to the minimum image.
+    ///
+    /// With `wrapped` positions, interior cells (not in the first or last column nor in the
+    /// top row) skip it: their stencil cells are the raw neighbours, and in a grid at least
+    /// five cells wide and four high any other image of a pair is at least 3 h_x > range away
+    /// in x or 2 h_y > range in y, so a pair within range there is its raw difference, which
+    /// the minimum image maps to itself plus +0.0 (its image indices are 0): the same pairs
+    /// and vectors, bit for bit (tests `grid_finds_…` and
+    /// `simulator_and_analysis_pair_vectors_agree_bit_for_bit` cover both paths).
     fn half_stencil(
         &self,
         delta: f64,
         r2: f64,
+        wrapped: bool,
         f: &mut impl FnMut(usize, usize, f64, f64),
         min_image: impl Fn(f64, f64) -> (f64, f64),
     ) {
         let (ncx, ncy) = (self.ncx, self.ncy);
+        let raw_interior = wrapped && ncx >= 5 && ncy >= 4;
         let wrap = |c: isize| c.rem_euclid(ncx as isize) as usize;
         // Bottom-row cells seen above the top row through the image shifted by δ: a grain of
         // top cell c at x meets those at x − δ ± h, i.e. in columns c − 1 + ⌊−δ/h⌋ .. + 3.
         let shift = (-delta / self.hx).floor() as isize;
-        // Per cell: the entry ranges of its stencil cells, merged where consecutive (cells
-        // are row-major: the own and right cells are usually one run, the three above
-        // another); entry p of the cell meets the entries after it in the first run and all
-        // of the others. Distances of a run first, then its hits compacted without branches,
-        // then the calls.
-        let (mut dist, mut hit) = (Vec::new(), Vec::new());
-        let mut runs: Vec<(usize, usize)> = Vec::with_capacity(6);
+        let mut scratch = StencilScratch::default();
         for r in 0..ncy {
             for c in 0..ncx {
                 let k = r * ncx + c;
-                let (lo_k, hi_k) = (self.start[k], self.start[k + 1]);
-                if lo_k == hi_k {
+                if self.start[k] == self.start[k + 1] {
                     continue;
                 }
                 let mut cells = [0usize; 6];
@@ -161,50 +164,84 @@ impl NeighbourGrid {
                     }
                     6
                 };
-                runs.clear();
-                for &m in &cells[..n_cells] {
-                    let (lo, hi) = (self.start[m], self.start[m + 1]);
-                    match runs.last_mut() {
-                        Some(last) if last.1 == lo => last.1 = hi,
-                        _ if lo == hi => {}
-                        _ => runs.push((lo, hi)),
-                    }
+                let interior = raw_interior && r + 1 < ncy && c >= 1 && c + 1 < ncx;
+                if interior {
+                    self.cell_pairs(k, &cells[..n_cells], r2, f, &mut scratch, |dx0, dy0| {
+                        (dx0 + 0.0, dy0 + 0.0)
+                    });
+                } else {
+                    self.cell_pairs(k, &cells[..n_cells], r2, f, &mut scratch, &min_image);
                 }
-                for p in lo_k..hi_k {
-                    let (xp, yp, ip) = (self.sx[p], self.sy[p], self.id[p]);
-                    for (q, &(lo, hi)) in runs.iter().enumerate() {
-                        // The first run starts with the own cell: only the entries after p.
-                        let lo = if q == 0 { p + 1 } else { lo };
-                        if lo >= hi {
-                            continue;
-                        }
-                        dist.clear();
-                        dist.extend(
-                            self.sx[lo..hi]
-                                .iter()
-                                .zip(&self.sy[lo..hi])
-                                .map(|(&xe, &ye)| min_image(xe - xp, ye - yp)),
-                        );
-                        hit.clear();
-                        hit.resize(dist.len(), 0);
-                        let mut n_hit = 0;
-                        for (e, &(dx, dy)) in dist.iter().enumerate() {
-                            hit[n_hit] = e;
-                            n_hit += usize::from(dx * dx + dy * dy <= r2);
-                        }
-                        for &e in &hit[..n_hit] {
-                            let (ie, (dx, dy)) = (self.id[lo + e], dist[e]);
-                            if ip < ie {
-                                f(ip, ie, dx, dy);
-                            } else {
-                                f(ie, ip, -dx, -dy);
-                            }
-                        }
+            }
+        }
+    }
+
+    /// The pairs of cell `k`'s entries with those of its stencil `cells` (`cells[0] == k`).
+    ///
+    /// The entry ranges of the stencil cells are merged where consecutive (cells are
+    /// row-major: the own and right cells are usually one run, the three above another);
+    /// entry p of the cell meets the entries after it in the first run and all of the others.
+    /// Each candidate's vector is written to the next hit slot and the slot kept only if the
+    /// candidate is within range (no branch per candidate), then the hits are called.
+    #[inline(always)]
+    fn cell_pairs(
+        &self,
+        k: usize,
+        cells: &[usize],
+        r2: f64,
+        f: &mut impl FnMut(usize, usize, f64, f64),
+        s: &mut StencilScratch,
+        min_image: impl Fn(f64, f64) -> (f64, f64),
+    ) {
+        let StencilScratch { hits, runs } = s;
+        runs.clear();
+        let mut longest = 0;
+        for &m in cells {
+            let (lo, hi) = (self.start[m], self.start[m + 1]);
+            match runs.last_mut() {
+                Some(last) if last.1 == lo => last.1 = hi,
+                _ if lo == hi => continue,
+                _ => runs.push((lo, hi)),
+            }
+            longest = longest.max(runs[runs.len() - 1].1 - runs[runs.len() - 1].0);
+        }
+        if hits.len() < longest {
+            hits.resize(longest, (0, 0.0, 0.0));
+        }
+        for p in self.start[k]..self.start[k + 1] {
+            let (xp, yp, ip) = (self.sx[p], self.sy[p], self.id[p]);
+            for (q, &(lo, hi)) in runs.iter().enumerate() {
+                // The first run starts with the own cell: only the entries after p.
+                let lo = if q == 0 { p + 1 } else { lo };
+                if lo >= hi {
+                    continue;
+                }
+                let slots = &mut hits[..hi - lo];
+                let mut n_hit = 0;
+                for (e, (&xe, &ye)) in self.sx[lo..hi].iter().zip(&self.sy[lo..hi]).enumerate() {
+                    let (dx, dy) = min_image(xe - xp, ye - yp);
+                    slots[n_hit] = (lo + e, dx, dy);
+                    n_hit += usize::from(dx * dx + dy * dy <= r2);
+                }
+                for &(e, dx, dy) in &slots[..n_hit] {
+                    let ie = self.id[e];
+                    if ip < ie {
+                        f(ip, ie, dx, dy);
+                    } else {
+                        f(ie, ip, -dx, -dy);
                     }
                 }
             }
         }
     }
+}
+
+/// Buffers of [`NeighbourGrid::cell_pairs`], reused over the cells of one pass.
+#[derive(Default)]
+struct StencilScratch {
+    /// Entry and vector of each hit of one run (at least as long as the longest run).
+    hits: Vec<(usize, f64, f64)>,
+    runs: Vec<(usize, usize)>,
 }
 
 #[cfg(test)]
