@@ -8,16 +8,18 @@ whether every output file is byte-identical to the first build's.
 
 Recordings come from `grainflow simulate workflow/template.toml --set ...` (the re-analysis
 bench, docs/bench/reanalysis.py, makes the same three flows). Arguments after `--` go to every
-`analyze`. CPU time is user + system of the whole process (resource.getrusage of the children).
+`analyze`. CPU time is user + system of the whole process (`timed` of docs/bench/reanalysis.py,
+the re-analysis bench's own timer).
 """
 
 import argparse
 import filecmp
-import resource
+import shutil
 import statistics
-import subprocess
 import tempfile
 from pathlib import Path
+
+from reanalysis import timed  # docs/bench/reanalysis.py, beside this script
 
 
 def same_tree(a: Path, b: Path) -> bool:
@@ -40,7 +42,7 @@ def main() -> None:
     bins = args.bins.split(",")
     recs = [Path(r) for r in args.recordings.split(",")]
     obs = args.observables.split(",")
-    pin = [] if args.cpu < 0 else ["taskset", "-c", str(args.cpu)]
+    core = None if args.cpu < 0 else args.cpu
     scratch = Path(tempfile.mkdtemp(prefix="analyze_ab."))
     times: dict = {}
     for _ in range(args.reps):
@@ -49,12 +51,8 @@ def main() -> None:
                 for b, binary in enumerate(bins):
                     sel = [] if o == "all" else ["--observables", o]
                     out = scratch / f"{b}_{rec.stem}_{o}"
-                    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-                    subprocess.run([*pin, binary, "analyze", str(rec), "--no-figures", *sel, *args.extra,
-                                    "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                   check=True)
-                    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-                    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+                    _, cpu = timed([binary, "analyze", str(rec), "--no-figures", *sel, *args.extra,
+                                    "--out", str(out)], core)
                     times.setdefault((rec, o, b), []).append(cpu)
     print(f"| recording | observables | " + " | ".join(f"{Path(x).name} CPU s (× faster than the first)" for x in bins)
           + " | outputs identical |")
@@ -69,6 +67,7 @@ def main() -> None:
             same = all(same_tree(scratch / f"0_{rec.stem}_{o}", scratch / f"{b}_{rec.stem}_{o}")
                        for b in range(1, len(bins)))
             print(f"| {rec.name} | {o} | " + " | ".join(cells) + f" | {'yes' if same else 'NO'} |")
+    shutil.rmtree(scratch)
 
 
 if __name__ == "__main__":
