@@ -220,6 +220,56 @@ fn velocity_run(dir: &Path, name: &str, correlated: bool) -> RunResult {
     analyze_run(&path, &opts()).unwrap()
 }
 
+/// δv_x² splits exactly into the mean flow's part and the agitation about it: a box of
+/// 16 σ has four layers of 4 σ; the lower two flow at +A, the upper two at −A about the affine
+/// profile, and within each layer half the grains carry +c, half −c (on δv_x and δv_y), so
+/// the layer means are ±A exactly: dvx2_mean_flow = A², dv2_thermal = 2c², dv2 = A² + 2c².
+/// With one layer (the whole box) the ±A would cancel and dvx2_mean_flow would read 0.
+#[test]
+fn temperature_splits_into_the_mean_flow_and_the_agitation_about_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("secondary_flow.mcap");
+    let (l, a, c) = (16.0, 0.3, 0.7);
+    let per_layer = 8;
+    let n = 4 * per_layer;
+    let h = synthetic::header(vec![1.0; n], l, l, 0.9, 1.0, 1e-3, 3, 0);
+    let steps: Vec<proto::Step> = (0..3)
+        .map(|k| {
+            let (mut x, mut y, mut vx, mut vy) = (vec![], vec![], vec![], vec![]);
+            for b in 0..4 {
+                for j in 0..per_layer {
+                    let yy = 4.0 * b as f64 + 1.0 + 2.0 * (j % 2) as f64;
+                    let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+                    let flow = if b < 2 { a } else { -a };
+                    x.push(2.0 * j as f64);
+                    y.push(yy);
+                    vx.push((yy - 0.5 * l) + flow + sign * c);
+                    vy.push(sign * c);
+                }
+            }
+            synthetic::step(&h, k, x, y, vx, vy, &[])
+        })
+        .collect();
+    synthetic::write(&path, &h, steps, small_chunks()).unwrap();
+    let run = analyze_run(&path, &opts()).unwrap();
+    for k in 0..3 {
+        let mf = series(&run, "dvx2_mean_flow")[k].unwrap();
+        let th = series(&run, "dv2_thermal")[k].unwrap();
+        let dv2 = series(&run, "dv2")[k].unwrap();
+        assert!(
+            rel(mf, a * a) < 1e-12,
+            "dvx2_mean_flow {mf}, expected {}",
+            a * a
+        );
+        assert!(
+            rel(th, 2.0 * c * c) < 1e-12,
+            "dv2_thermal {th}, expected {}",
+            2.0 * c * c
+        );
+        assert!(rel(dv2, a * a + 2.0 * c * c) < 1e-12, "dv2 {dv2}");
+    }
+}
+
 #[test]
 fn uncorrelated_velocities_give_a_correlation_consistent_with_zero() {
     let dir = tempfile::tempdir().unwrap();

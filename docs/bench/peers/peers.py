@@ -67,9 +67,9 @@ CRITERIA = ("strict", "lenient")
 
 
 # ----------------------------------------------------------------------------- environment
-def ensure_env(skip_install: bool) -> None:
+def ensure_env(skip_install: bool, script: str = __file__) -> None:
     """Create the venv (tests/setup-python.sh) and install LAMMPS if `lmp` is missing, then
-    re-execute under the venv's Python."""
+    re-execute `script` (this one, or a script importing it) under the venv's Python."""
     if not (VENV / "bin" / "python").exists():
         print("peers: creating the project venv with tests/setup-python.sh", flush=True)
         subprocess.run([str(ROOT / "tests" / "setup-python.sh")], check=True)
@@ -78,7 +78,7 @@ def ensure_env(skip_install: bool) -> None:
         subprocess.run([str(VENV / "bin" / "pip"), "install", "--disable-pip-version-check",
                         "-r", str(HERE / "requirements.txt")], check=True)
     if Path(sys.prefix).resolve() != VENV.resolve():
-        os.execv(str(VENV / "bin" / "python"), [str(VENV / "bin" / "python"), __file__] + sys.argv[1:])
+        os.execv(str(VENV / "bin" / "python"), [str(VENV / "bin" / "python"), script] + sys.argv[1:])
 
 
 def sh(cmd: list[str]) -> str:
@@ -159,6 +159,26 @@ def batch_means(x: list[float], nb: int) -> tuple[float, float, int]:
     m = sum(bm) / nb
     var = sum((b - m) ** 2 for b in bm) / (nb - 1)
     return m, math.sqrt(var / nb), nb
+
+
+def drift(x: list[float], nb: int) -> tuple[float, float] | None:
+    """Stationarity check of a production series: the mean of its second half over that of its
+    first, minus one, and the first-order error of that ratio, each half's error from its own
+    nb/2 batches (the samples batch_means uses). A flow still relaxing from its start state reads
+    beyond its error here (grainflow and LAMMPS start differently: grainflow with thermal noise,
+    LAMMPS cold on the affine profile). None when nb < 4."""
+    h = nb // 2
+    n = len(x) // (2 * h) * (2 * h)
+    if h < 2 or n == 0:
+        return None
+    x = x[len(x) - n:]
+    m1, e1, _ = batch_means(x[:n // 2], h)
+    m2, e2, _ = batch_means(x[n // 2:], h)
+    d, e = ratio_err(m2, e2, m1, e1)
+    return None if d is None else (d, e)
+
+
+DRIFT_OBS = ("p", "T")                        # the series checked for stationarity
 
 
 def ratio_err(a, ea, b, eb):
@@ -247,13 +267,47 @@ def lammps_prep(work: Path, n: int, nu: float, seed: int, pin: list[str], quick:
     return {"data": data.name, "cached": False, **t}
 
 
+def zeta_limited(e: float) -> float:
+    """Damping ratio ζ of the *clamped* linear spring-dashpot (`limit_damping`: the normal force
+    max(0, k δ + c δ̇), c = 2 ζ √(k m_eff)) whose binary collision has restitution e.
+
+    Head-on, the overlap is δ(t) = v₀ e^{−ζω₀t} sin(ω_d t)/ω_d (ω_d = ω₀√(1 − ζ²)) until the force
+    first reaches zero, at t* < π/ω_d where δ is still positive; from then on the force stays zero
+    (k δ + c δ̇ only falls as δ shrinks at constant δ̇ < 0), so e = −δ̇(t*)/v₀. e falls
+    monotonically with ζ, to 0.1355 at ζ → 1 (critical damping): smaller e cannot be reached by
+    an underdamped clamped contact. Both roots by bisection (units ω₀ = v₀ = 1)."""
+    def e_of(z: float) -> float:
+        wd = math.sqrt(1.0 - z * z)
+        def ddot(t: float) -> float:
+            return math.exp(-z * t) * (math.cos(wd * t) - z * math.sin(wd * t) / wd)
+        def force(t: float) -> float:
+            return math.exp(-z * t) * math.sin(wd * t) / wd + 2.0 * z * ddot(t)
+        lo, hi = 1e-12, math.pi / wd          # force > 0 just after impact, < 0 at δ = 0
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if force(mid) > 0.0 else (lo, mid)
+        return -ddot(lo)
+    z_max = 0.999
+    if not e_of(z_max) < e < 1.0:
+        raise ValueError(f"--limit-damping: restitution e = {e:g} is outside ({e_of(z_max):.4f}, 1), the range "
+                         "an underdamped clamped linear spring-dashpot can reach")
+    lo, hi = 0.0, z_max
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if e_of(mid) > e else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, warmup: float, strain: float,
-               pin: list[str], nb: int) -> dict:
+               pin: list[str], nb: int, limit: bool = False, extra: tuple[str, ...] = ()) -> dict:
     d = work / "lammps"
-    tag = f"N{n}_nu{nu}_e{e}_kn{kn:g}_s{seed}"
+    tag = f"N{n}_nu{nu}_e{e}_kn{kn:g}_s{seed}" + ("_limited" if limit else "")
     cmd = pin + [str(LMP), "-in", "in.shear.lmp", "-var", "data", f"data.N{n}_nu{nu}_s{seed}",
                  "-var", "kn", f"{kn:g}", "-var", "e", f"{e}", "-var", "geq", f"{warmup}",
                  "-var", "gprod", f"{strain}", "-var", "ts", f"ts.{tag}", "-log", f"log.{tag}", "-screen", "none"]
+    if limit:
+        cmd += ["-var", "limit", "1", "-var", "zeta_limited", repr(zeta_limited(e))]
+    cmd += list(extra)
     t = timed(cmd, d, d / f"out.{tag}")
     log = (d / f"log.{tag}").read_text()
     dt = float(re.search(r"^CONTACT .* dt=([\d.eE+-]+)", log, re.M).group(1))
@@ -278,12 +332,13 @@ def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, wa
     for k, v in conv.items():
         mean, err, b = batch_means(v, nb)
         obs[k] = [mean, err]
+    drifts = {k: drift(conv[k], nb) for k in DRIFT_OBS}
     strain_total = (neq + nprod) * dt
     return {"code": "lammps", "level": f"kn={kn:g}", "kn": kn, "e_run": e, "seed": seed, "dt": dt,
             "steps_per_strain": nstrain, "steps": neq + nprod, "strain_total": strain_total,
             "strain_production": nprod * dt, "samples": len(rows), "batches": nb,
             "loop_wall_s": [float(lp[0]) for lp in loops], "cpu_use_pct": [float(c) for c in cpu_use],
-            **t, "cpu_per_strain": t["cpu_s"] / strain_total, "obs": obs}
+            **t, "cpu_per_strain": t["cpu_s"] / strain_total, "obs": obs, "drift": drifts}
 
 
 # ----------------------------------------------------------------------------- grainflow side
@@ -322,6 +377,7 @@ def gf_run(work: Path, gf: str, n: int, nu: float, e: float, dt: float, seed: in
     for k, v in series.items():
         mean, err, b = batch_means(v, nb)
         obs[k] = [mean, err]
+    drifts = {k: drift(series[k], nb) for k in DRIFT_OBS}
     # cross-check with grainflow's own summary (its mean over the same steps, its blocking error)
     own = {"p_s": [summ.get("p_s"), summ.get("p_s_err")], "s_s": [summ.get("s_s"), summ.get("s_s_err")],
            "dv2": [summ.get("dv2"), summ.get("dv2_err")], "p_total": [summ.get("p_total"), summ.get("p_total_err")]}
@@ -331,7 +387,8 @@ def gf_run(work: Path, gf: str, n: int, nu: float, e: float, dt: float, seed: in
             "steps": int(round(total / dt)), "strain_total": total, "strain_production": strain,
             "samples": len(steps), "first_step": steps[0] if steps else None, "batches": nb,
             "recording_bytes": size, **t, "cpu_per_strain": t["cpu_s"] / total,
-            "analyze": {"cpu_s": ta["cpu_s"], "wall_s": ta["wall_s"]}, "summary": own, "obs": obs}
+            "analyze": {"cpu_s": ta["cpu_s"], "wall_s": ta["wall_s"]}, "summary": own, "obs": obs,
+            "drift": drifts}
 
 
 # ----------------------------------------------------------------------------- driver
@@ -368,6 +425,7 @@ def run(args) -> dict:
         "settings": {"n": args.n, "scenes": args.scenes, "strain": args.strain, "warmup": args.warmup,
                      "batches": args.batches, "kn": args.kn, "dt": args.dt or "auto", "e0": args.e0,
                      "seeds": args.seeds, "cpu": args.cpu, "quick": args.quick,
+                     "limit_damping": args.limit_damping,
                      "timing": "whole-process CPU seconds (user + sys) / total sheared strain (warm-up + production)"},
     }
     print(f"peers: {header['date']}, load {header['load_start']}, LAMMPS {header['lammps_version']}, "
@@ -395,7 +453,8 @@ def run(args) -> dict:
                     print(f"peers: [{order}] {label} ...", end=" ", flush=True)
                     try:
                         if code == "lammps":
-                            r = lammps_run(work, n, nu, e_run, lev, seed, args.warmup, args.strain, pin, args.batches)
+                            r = lammps_run(work, n, nu, e_run, lev, seed, args.warmup, args.strain, pin, args.batches,
+                                           args.limit_damping)
                         else:
                             r = gf_run(work, gf, n, nu, e_run, lev, seed, args.warmup, args.strain, pin,
                                        args.batches, args.keep)
@@ -433,7 +492,12 @@ def combine(runs: list[dict]) -> dict:
         ms = [r["obs"][q][0] for r in ok]
         es = [r["obs"][q][1] for r in ok]
         obs[q] = [sum(ms) / k, math.sqrt(sum(x * x for x in es)) / k]
-    return {"obs": obs, "cpu_per_strain": statistics.median(r["cpu_per_strain"] for r in ok),
+    dr = {}
+    for q in DRIFT_OBS:
+        ds = [r.get("drift", {}).get(q) for r in ok]
+        if ds and all(d is not None for d in ds):
+            dr[q] = [sum(d[0] for d in ds) / k, math.sqrt(sum(d[1] ** 2 for d in ds)) / k]
+    return {"obs": obs, "drift": dr, "cpu_per_strain": statistics.median(r["cpu_per_strain"] for r in ok),
             "seeds": [r["seed"] for r in ok], "failed": False}
 
 
@@ -468,7 +532,7 @@ def evaluate(data: dict) -> list[dict]:
                 c = table[lev]
                 row = {"code": code, "level": lev, "failed": c["failed"]}
                 if not c["failed"]:
-                    row.update(obs=c["obs"], cpu_per_strain=c["cpu_per_strain"])
+                    row.update(obs=c["obs"], cpu_per_strain=c["cpu_per_strain"], drift=c.get("drift", {}))
                     for refname, ref in (("vs_gf", ref_g), ("vs_lammps", ref_l)):
                         if ref is None:
                             continue
@@ -642,7 +706,11 @@ def render(data: dict) -> str:
       "`--set` for ν, e, Δt, N, strain and seed, **recording every step to MCAP** (the product's path), then "
       "`grainflow analyze --observables stress,temperature` on the recording (not timed). "
       "**LAMMPS**: soft DEM, `pair granular` linear spring-dashpot (`hooke`, `damping mass_velocity`, "
-      "frictionless), damping ratio ζ = −ln e / √(π² + ln² e) per pair type so that every pair has restitution e, "
+      + ("frictionless), **with `limit_damping`** (the normal force clamped at zero, so the dashpot never pulls), "
+         "damping ratio ζ solved per e for that clamped contact (`zeta_limited` in peers.py) and the same for every "
+         "pair type, so that every pair has restitution e, "
+         if st.get("limit_damping") else
+         "frictionless), damping ratio ζ = −ln e / √(π² + ln² e) per pair type so that every pair has restitution e, ") +
       "Δt = t_c/50 of a small–small contact, `fix deform xy erate 1 remap v flip yes` (Lees–Edwards), "
       "stresses from `compute pressure` with `temp/deform` (kinetic part relative to the affine profile), "
       "inputs in [peers/](peers/) (adapted from `../shared/peers/lammps/`). Its start state is a random dilute "
@@ -748,6 +816,18 @@ def render(data: dict) -> str:
               f"{'yes' if r['converged']['strict'] else 'no'} / {'yes' if r['converged']['lenient'] else 'no'} | "
               f"{r['cpu_per_strain']:.3g} |")
         w("")
+        dl = [(r, q, r["drift"][q]) for r in s["rows"] if not r["failed"] for q in DRIFT_OBS if q in r.get("drift", {})]
+        if dl:
+            moving = [f"{lev_name(r['code'], r['level'])} {q}" for r, q, d in dl if verdict(d[0], d[1]) == "beyond"]
+            per = {}
+            for r, q, d in dl:
+                per.setdefault(lev_name(r["code"], r["level"]), []).append(
+                    f"{q} {fdev([d[0], d[1], verdict(d[0], d[1])])}")
+            w("Stationarity, the production's second half against its first (seed mean; beyond 2 % in bold): " + "; ".join(
+                f"{name}: {', '.join(v)}" for name, v in per.items())
+              + (". **Not stationary: " + ", ".join(moving) + "** — the flow was still relaxing from its start state, "
+                 "so these means depend on the warm-up and the run length, not only on the code." if moving else "."))
+            w("")
         gr = sorted({p["dt"] for p in s["pairs"]}, reverse=True)
         kr = sorted({p["kn"] for p in s["pairs"]})
         if gr and kr:
@@ -816,9 +896,12 @@ def render(data: dict) -> str:
     w("- **LAMMPS settings not tuned.** Δt = t_c/50 (a common choice; a larger fraction of t_c would be cheaper and "
       "less accurate, not scanned here), neighbour skin 0.2 d_small checked every step, `pair granular` (the shared "
       "set-up, `../shared/peers/lammps/README.md`, measured the older `gran/hooke` faster in throughput, but it has one "
-      "damping for all pair types, so e is exact only for small–large pairs), one MPI rank, and no `limit_damping`: the dashpot may pull at separation, most at strong damping "
-      "(the e = 0 scenes run at e = 0.01), a possible cause where LAMMPS's stiffest k_n still disagrees with grainflow "
-      "there (not tested). The pip build is the 2025 "
+      "damping for all pair types, so e is exact only for small–large pairs), one MPI rank"
+      + (", `limit_damping` on (`--limit-damping`). " if st.get("limit_damping") else
+         ", and no `limit_damping`: the dashpot pulls at separation, most at strong damping (the e = 0 scenes run at "
+         "e = 0.01); at ν = 0.7, e = 0.5, N = 4000 that pull is what made LAMMPS's T lower than grainflow's "
+         "(docs/performance.md, \"The dashpot's pull\"; `--limit-damping` removes it). ") +
+      "The pip build is the 2025 "
       "release; the shared set-up found the 2021 Debian build faster per step, so another build can shift the ratios.")
     w("- **Machine.** The cores may be shared with other work (load averages in the run table); processes were "
       "pinned to one core and alternated, so the ratios are better than the absolute seconds. "
@@ -881,6 +964,9 @@ def main() -> None:
                     help="grainflow time steps dt*gamma_dot for every scene (default: 1e-3,3e-4,1e-4, plus 3e-5 at "
                          "nu = 0.82 with e = 0.5, 0.9)")
     ap.add_argument("--e0", type=float, default=0.01, help="restitution both codes run for the e = 0 scenes")
+    ap.add_argument("--limit-damping", action="store_true",
+                    help="LAMMPS contacts with `limit_damping` (the normal force clamped at zero: no pull at "
+                         "separation), ζ re-solved so that a binary collision still has restitution e; needs e > 0.136")
     ap.add_argument("--seeds", type=lambda s: [int(x) for x in s.split(",")], default=[1], help="seeds (initial packings)")
     ap.add_argument("--cpu", type=int, default=1, help="core every timed process is pinned to (taskset); -1 = none")
     ap.add_argument("--gf", default=str(ROOT / "target" / "release" / "grainflow"),

@@ -1,5 +1,13 @@
 //! Granular temperature δv² = (1/N) Σ_i |v_i − γ̇ (y_i − L_y/2) x̂|² (both components, number
 //! mean) and p* = n m̄ δv²/2 (paper, text of Eq. 5).
+//!
+//! δv is measured from the affine profile, as the paper does. In a large box the mean flow can
+//! depart from that profile for tens of strain (a slow, box-sized secondary flow), and δv² then
+//! holds the secondary flow's energy besides the grains' agitation. So the observable also splits
+//! δv_x² exactly into the two: with ū_b the mean δv_x of the grains in horizontal layer b (layers
+//! of [`MEAN_FLOW_LAYER_WIDTH`] σ) and n_b their number,
+//! (1/N) Σ_i δv_x,i² = (1/N) Σ_b n_b ū_b² + (1/N) Σ_i (δv_x,i − ū_b(i))²:
+//! `dvx2_mean_flow` is the first term, `dv2_thermal` = δv² − `dvx2_mean_flow`.
 
 use crate::error::Result;
 use crate::frames::Batch;
@@ -19,6 +27,34 @@ crate::declare_series! {
     DVX2 = SeriesSpec::new("dvx2", "σ²/t²", "⟨δv_x²⟩ per grain").series_only();
     DVY2 = SeriesSpec::new("dvy2", "σ²/t²", "⟨δv_y²⟩ per grain").series_only();
     P_STAR = SeriesSpec::new("p_star", "m/t²", "p* = n m̄ δv²/2 (Eq. 5)");
+    DVX2_MEAN_FLOW = SeriesSpec::new(
+        "dvx2_mean_flow",
+        "σ²/t²",
+        "(1/N) Σ_b n_b ū_b²: the energy of the mean flow's departure from the affine profile, \
+         ū_b the mean δv_x in horizontal layers of ≈ 4 σ (noise floor ≈ B/N ⟨δv_x²⟩, B layers)",
+    );
+    DV2_THERMAL = SeriesSpec::new(
+        "dv2_thermal",
+        "σ²/t²",
+        "δv² − dvx2_mean_flow: the grains' agitation about their layer's mean flow",
+    );
+}
+
+/// Target width (σ) of the horizontal layers in which the mean flow is measured: the box height
+/// is cut into B = ⌊L_y / 4σ⌋ equal layers (at least one). Wide enough to hold tens of grains
+/// at the paper's densities (so the layer means' own noise, about B/N of ⟨δv_x²⟩, stays below
+/// 1 % from N = 1000 on), narrow enough to resolve a box-sized secondary flow in 8 or more
+/// layers from N = 1000 on (L_y ≈ 34–38 σ).
+pub const MEAN_FLOW_LAYER_WIDTH: f64 = 4.0;
+
+/// The number of layers for a box of height `ly` (σ).
+pub fn mean_flow_layers(ly: f64, sigma: f64) -> usize {
+    let b = (ly / (MEAN_FLOW_LAYER_WIDTH * sigma)).floor();
+    if b.is_finite() && b >= 1.0 {
+        b as usize
+    } else {
+        1
+    }
 }
 
 impl Observable for Temperature {
@@ -37,19 +73,40 @@ impl Observable for Temperature {
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
         let mut out = BatchValues::new(SERIES, batch.len());
         let nf = ctx.n as f64;
+        let ly = ctx.bx.ly;
+        let layers = mean_flow_layers(ly, ctx.sigma);
+        let mut layer_sum = vec![0.0; layers];
+        let mut layer_n = vec![0u32; layers];
         for k in 0..batch.len() {
             let sd = batch.step(k);
             let (mut sx, mut sy) = (0.0, 0.0);
+            layer_sum.fill(0.0);
+            layer_n.fill(0);
             for g in 0..sd.x.len() {
                 let ux = sd.vx[g] - ctx.bx.affine_vx(sd.y[g]);
                 sx += ux * ux;
                 sy += sd.vy[g] * sd.vy[g];
+                // rem_euclid: y is wrapped into [0, L_y) by the recorder, but a value of
+                // exactly L_y after rounding must still land in the top layer.
+                let b = ((sd.y[g].rem_euclid(ly) / ly) * layers as f64) as usize;
+                let b = b.min(layers - 1);
+                layer_sum[b] += ux;
+                layer_n[b] += 1;
             }
+            let mean_flow = layer_sum
+                .iter()
+                .zip(&layer_n)
+                .filter(|&(_, &n)| n > 0)
+                .map(|(&s, &n)| s * s / f64::from(n))
+                .sum::<f64>()
+                / nf;
             let dv2 = (sx + sy) / nf;
             out.push(DV2, dv2);
             out.push(DVX2, sx / nf);
             out.push(DVY2, sy / nf);
             out.push(P_STAR, 0.5 * ctx.number_density * ctx.mean_mass * dv2);
+            out.push(DVX2_MEAN_FLOW, mean_flow);
+            out.push(DV2_THERMAL, dv2 - mean_flow);
         }
         Ok(out)
     }
