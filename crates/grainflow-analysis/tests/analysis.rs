@@ -230,18 +230,18 @@ fn temperature_splits_into_the_mean_flow_and_the_agitation_about_it() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("secondary_flow.mcap");
     let (l, a, c) = (16.0, 0.3, 0.7);
-    let per_layer = 8;
-    let n = 4 * per_layer;
+    let per_layer: u32 = 8;
+    let n = 4 * per_layer as usize;
     let h = synthetic::header(vec![1.0; n], l, l, 0.9, 1.0, 1e-3, 3, 0);
     let steps: Vec<proto::Step> = (0..3)
         .map(|k| {
             let (mut x, mut y, mut vx, mut vy) = (vec![], vec![], vec![], vec![]);
-            for b in 0..4 {
+            for b in 0..4_u32 {
                 for j in 0..per_layer {
-                    let yy = 4.0 * b as f64 + 1.0 + 2.0 * (j % 2) as f64;
+                    let yy = 4.0 * f64::from(b) + 1.0 + 2.0 * f64::from(j % 2);
                     let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
                     let flow = if b < 2 { a } else { -a };
-                    x.push(2.0 * j as f64);
+                    x.push(2.0 * f64::from(j));
                     y.push(yy);
                     vx.push((yy - 0.5 * l) + flow + sign * c);
                     vy.push(sign * c);

@@ -97,6 +97,8 @@ const ESTIMATES: &[&str] = &[
     "stress_check",
     "dv2",
     "p_star",
+    "dvx2_mean_flow",
+    "dv2_thermal",
     "contacts",
     "z",
     "new_contacts",

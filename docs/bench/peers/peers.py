@@ -899,8 +899,8 @@ def render(data: dict) -> str:
       "damping for all pair types, so e is exact only for small–large pairs), one MPI rank"
       + (", `limit_damping` on (`--limit-damping`). " if st.get("limit_damping") else
          ", and no `limit_damping`: the dashpot pulls at separation, most at strong damping (the e = 0 scenes run at "
-         "e = 0.01); at ν = 0.7, e = 0.5, N = 4000 that pull is what made LAMMPS's T lower than grainflow's "
-         "(docs/performance.md, \"The dashpot's pull\"; `--limit-damping` removes it). ") +
+         "e = 0.01). Clamping it (`--limit-damping`, ζ re-solved for the same e) moved LAMMPS's T by +0.4 % at "
+         "ν = 0.7, e = 0.5, N = 4000, three seeds (docs/bench/peers_n4000_nu070_e050_limited). ") +
       "The pip build is the 2025 "
       "release; the shared set-up found the 2021 Debian build faster per step, so another build can shift the ratios.")
     w("- **Machine.** The cores may be shared with other work (load averages in the run table); processes were "
