@@ -43,8 +43,8 @@ crate::declare_series! {
 /// Target width (σ) of the horizontal layers in which the mean flow is measured: the box height
 /// is cut into B = ⌊L_y / 4σ⌋ equal layers (at least one). Wide enough to hold tens of grains
 /// at the paper's densities (so the layer means' own noise, about B/N of ⟨δv_x²⟩, stays below
-/// 1 % from N = 1000 on), narrow enough to resolve a box-sized secondary flow in 8 or more
-/// layers from N = 1000 on (L_y ≈ 34–38 σ).
+/// 1 % from N = 1000 on), narrow enough to resolve a box-sized secondary flow in 7 or more
+/// layers from N = 1000 on (L_y ≈ 31 σ at ν = 0.82, 34 σ at ν = 0.7).
 pub const MEAN_FLOW_LAYER_WIDTH: f64 = 4.0;
 
 /// The number of layers for a box of height `ly` (σ).
@@ -86,8 +86,8 @@ impl Observable for Temperature {
                 let ux = sd.vx[g] - ctx.bx.affine_vx(sd.y[g]);
                 sx += ux * ux;
                 sy += sd.vy[g] * sd.vy[g];
-                // rem_euclid: y is wrapped into [0, L_y) by the recorder, but a value of
-                // exactly L_y after rounding must still land in the top layer.
+                // The recorder wraps y into [0, L_y); rem_euclid puts any other y in its
+                // periodic layer, and min() catches y / L_y · B rounding up to B.
                 let b = ((sd.y[g].rem_euclid(ly) / ly) * layers as f64) as usize;
                 let b = b.min(layers - 1);
                 layer_sum[b] += ux;
