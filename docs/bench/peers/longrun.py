@@ -113,10 +113,10 @@ def run(args) -> dict:
             if code == "lammps":
                 r = peers.lammps_run(work, args.n, args.nu, args.e, args.kn, seed, 0.0, args.strain, pin, 10,
                                      extra=("-var", "layers", str(layers_for(args.n, args.nu))))
-                ser = lammps_series(work, f"N{args.n}_nu{args.nu}_e{args.e}_kn{args.kn:g}_s{seed}", r["dt"])
+                ser = lammps_series(work, r["tag"], r["dt"])
             else:
                 r = peers.gf_run(work, args.gf, args.n, args.nu, args.e, args.dt, seed, 0.0, args.strain, pin, 10, False)
-                ser = gf_series(work, f"N{args.n}_nu{args.nu}_e{args.e}_dt{args.dt:g}_s{seed}")
+                ser = gf_series(work, r["tag"])
             b = blocks(ser, args.block, args.strain)
             runs.append({"code": code, "seed": seed, "cpu_per_strain": r["cpu_per_strain"], "blocks": b})
             print(f"{r['cpu_per_strain']:.3g} CPU s/strain; T blocks " + " ".join(f"{x:.3f}" for x in b["T"]), flush=True)

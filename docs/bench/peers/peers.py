@@ -334,7 +334,7 @@ def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, wa
         obs[k] = [mean, err]
     drifts = {k: drift(conv[k], nb) for k in DRIFT_OBS}
     strain_total = (neq + nprod) * dt
-    return {"code": "lammps", "level": f"kn={kn:g}", "kn": kn, "e_run": e, "seed": seed, "dt": dt,
+    return {"code": "lammps", "level": f"kn={kn:g}", "kn": kn, "e_run": e, "seed": seed, "dt": dt, "tag": tag,
             "steps_per_strain": nstrain, "steps": neq + nprod, "strain_total": strain_total,
             "strain_production": nprod * dt, "samples": len(rows), "batches": nb,
             "loop_wall_s": [float(lp[0]) for lp in loops], "cpu_use_pct": [float(c) for c in cpu_use],
@@ -383,7 +383,7 @@ def gf_run(work: Path, gf: str, n: int, nu: float, e: float, dt: float, seed: in
            "dv2": [summ.get("dv2"), summ.get("dv2_err")], "p_total": [summ.get("p_total"), summ.get("p_total_err")]}
     if not keep:
         rec.unlink()
-    return {"code": "grainflow", "level": f"dt={dt:g}", "dt": dt, "e_run": e, "seed": seed,
+    return {"code": "grainflow", "level": f"dt={dt:g}", "dt": dt, "e_run": e, "seed": seed, "tag": tag,
             "steps": int(round(total / dt)), "strain_total": total, "strain_production": strain,
             "samples": len(steps), "first_step": steps[0] if steps else None, "batches": nb,
             "recording_bytes": size, **t, "cpu_per_strain": t["cpu_s"] / total,

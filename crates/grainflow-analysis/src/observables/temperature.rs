@@ -75,6 +75,7 @@ impl Observable for Temperature {
         let nf = ctx.n as f64;
         let ly = ctx.bx.ly;
         let layers = mean_flow_layers(ly, ctx.sigma);
+        let per_length = layers as f64 / ly;
         let mut layer_sum = vec![0.0; layers];
         let mut layer_n = vec![0u32; layers];
         for k in 0..batch.len() {
@@ -86,10 +87,15 @@ impl Observable for Temperature {
                 let ux = sd.vx[g] - ctx.bx.affine_vx(sd.y[g]);
                 sx += ux * ux;
                 sy += sd.vy[g] * sd.vy[g];
-                // The recorder wraps y into [0, L_y); rem_euclid puts any other y in its
-                // periodic layer, and min() catches y / L_y · B rounding up to B.
-                let b = ((sd.y[g].rem_euclid(ly) / ly) * layers as f64) as usize;
-                let b = b.min(layers - 1);
+                // The recorder wraps y into [0, L_y) (rem_euclid, a division, only for a y
+                // outside it); min() catches y · B / L_y rounding up to B.
+                let y = sd.y[g];
+                let y = if (0.0..ly).contains(&y) {
+                    y
+                } else {
+                    y.rem_euclid(ly)
+                };
+                let b = ((y * per_length) as usize).min(layers - 1);
                 layer_sum[b] += ux;
                 layer_n[b] += 1;
             }
