@@ -40,30 +40,14 @@ import peers  # noqa: E402  (the same scene, contact law, units and run function
 WINDOWS = (0.0, 2.0, 6.0, 10.0, 16.0)        # strain from which the late means are taken
 
 
-def layers_for(n: int, nu: float) -> int:
-    """grainflow's layer count for the mean flow (temperature.rs, `mean_flow_layers`):
-    B = floor(L_y / 4σ), L_y the square box's side in σ (σ = 1.2 d_small, the mean diameter)."""
-    area = n / 2 * math.pi / 4 * ((1 / 1.2) ** 2 + (1.4 / 1.2) ** 2)
-    return max(1, int(math.sqrt(area / nu) / 4.0))
-
-
 def lammps_series(work: Path, tag: str, dt: float, rate: float = 1.0) -> dict:
     rows = [list(map(float, ln.split())) for ln in (work / "lammps" / f"ts.{tag}").read_text().splitlines()
             if ln.strip() and not ln.startswith("#")]
     # columns: step strain p s p_vir s_vir p_kin s_kin T dv2 (peers.py's in.shear.lmp)
     out = {"strain": [r[1] for r in rows], "T": [r[9] / peers.C for r in rows], "p": [r[2] / peers.C for r in rows]}
-    # the layer means (in.shear.lmp with layers > 0): "step chunks count", then per layer
-    # "chunk coord count mean(dvx)"; the mean flow's energy (1/N) sum_b n_b u_b^2, in sigma units
-    lines = [ln.split() for ln in (work / "lammps" / f"ts.{tag}.layers").read_text().splitlines()
-             if ln.strip() and not ln.startswith("#")]
-    mf_strain, mf = [], []
-    i = 0
-    while i < len(lines):
-        step, nch, total = int(lines[i][0]), int(lines[i][1]), float(lines[i][2])
-        acc = sum(float(r[2]) * float(r[3]) ** 2 for r in lines[i + 1:i + 1 + nch])
-        mf_strain.append(step * dt * rate)
-        mf.append(acc / total / peers.C)
-        i += 1 + nch
+    # the layers' mean flow (in.shear.lmp with layers > 0), one instantaneous sample per block
+    lay = peers.lammps_layers(work / "lammps" / f"ts.{tag}.layers")
+    mf_strain, mf = [st * dt * rate for st, _ in lay], [m for _, m in lay]
     out["mf_strain"], out["mf"] = mf_strain, mf
     return out
 
@@ -103,7 +87,7 @@ def run(args) -> dict:
               "lammps_version": peers.lammps_version(),
               "settings": {"n": args.n, "nu": args.nu, "e": args.e, "seeds": args.seeds, "kn": args.kn,
                            "dt": args.dt, "strain": args.strain, "block": args.block, "cpu": args.cpu,
-                           "layers": layers_for(args.n, args.nu)}}
+                           "layers": peers.layers_for(args.n, args.nu)}}
     t0 = time.perf_counter()
     runs = []
     for seed in args.seeds:
@@ -111,8 +95,7 @@ def run(args) -> dict:
         for code in args.codes:
             print(f"longrun: N={args.n} seed={seed} {code} ...", end=" ", flush=True)
             if code == "lammps":
-                r = peers.lammps_run(work, args.n, args.nu, args.e, args.kn, seed, 0.0, args.strain, pin, 10,
-                                     extra=("-var", "layers", str(layers_for(args.n, args.nu))))
+                r = peers.lammps_run(work, args.n, args.nu, args.e, args.kn, seed, 0.0, args.strain, pin, 10)
                 ser = lammps_series(work, r["tag"], r["dt"])
             else:
                 r = peers.gf_run(work, args.gf, args.n, args.nu, args.e, args.dt, seed, 0.0, args.strain, pin, 10, False)

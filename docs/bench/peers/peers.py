@@ -50,6 +50,11 @@ ALL_E = (0.0, 0.5, 0.9)
 # the N = 1000 grid, the scenes the shared 2026-12-15 set-up measured first (so that a stopped run has them)
 DEFAULT_SCENES = "0.8:0.5,0.7:0.9,0.8:0.9,0.7:0.5,0.8:0,0.7:0,0.82:0.9,0.82:0.5,0.82:0"
 OBS = ("p", "s", "T")
+# reported beside OBS, not part of the criterion: T about the layers' mean flow (grainflow's dv2_thermal), which
+# leaves out a box-sized secondary flow whose strength differs between the codes (docs/performance.md, goal 1,
+# "What the nu = 0.7, e = 0.5 disagreement was"), and that flow's energy
+THERMAL_OBS = ("T_thermal", "mf")
+MEAN_FLOW_LAYER_WIDTH = 4.0                  # sigma; temperature.rs's MEAN_FLOW_LAYER_WIDTH
 # grainflow time steps per scene when --dt is not given: the default 1e-3 and two finer ones; 3e-5 is added
 # where docs/bench/accuracy.md (N = 400, 2026-12-17) needs it for 2 % (nu = 0.82 with e = 0.5, 0.9; T = dv2
 # there is +9 % at 3e-4 and +5 % at 1e-4 for e = 0.9). For p, s, T alone it finds nothing beyond 2 % from 3e-4
@@ -298,13 +303,37 @@ def zeta_limited(e: float) -> float:
     return 0.5 * (lo + hi)
 
 
+def layers_for(n: int, nu: float) -> int:
+    """grainflow's layer count for the mean flow (temperature.rs, `mean_flow_layers`):
+    B = floor(L_y / 4σ), L_y the square box's side in σ (σ = 1.2 d_small, the mean diameter). LAMMPS needs it
+    before any grainflow run exists, so it is computed here from the scene, not read from a recording."""
+    area = n / 2 * math.pi / 4 * ((1 / 1.2) ** 2 + (1.4 / 1.2) ** 2)
+    return max(1, int(math.sqrt(area / nu) / MEAN_FLOW_LAYER_WIDTH))
+
+
+def lammps_layers(path: Path) -> list[tuple[int, float]]:
+    """in.shear.lmp's `${ts}.layers` (`fix ave/chunk`, one instantaneous sample per block): "step chunks count",
+    then per layer "chunk coord count mean(dvx)". Returns (step, (1/N) sum_b n_b u_b^2) per sample, in grainflow's
+    units (σγ̇)²: the energy of the layers' mean flow about the affine profile, grainflow's `dvx2_mean_flow`."""
+    lines = [ln.split() for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    out = []
+    i = 0
+    while i < len(lines):
+        step, nch, total = int(lines[i][0]), int(lines[i][1]), float(lines[i][2])
+        acc = sum(float(r[2]) * float(r[3]) ** 2 for r in lines[i + 1:i + 1 + nch])
+        out.append((step, acc / total / C))
+        i += 1 + nch
+    return out
+
+
 def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, warmup: float, strain: float,
                pin: list[str], nb: int, limit: bool = False, extra: tuple[str, ...] = ()) -> dict:
     d = work / "lammps"
     tag = f"N{n}_nu{nu}_e{e}_kn{kn:g}_s{seed}" + ("_limited" if limit else "")
     cmd = pin + [str(LMP), "-in", "in.shear.lmp", "-var", "data", f"data.N{n}_nu{nu}_s{seed}",
                  "-var", "kn", f"{kn:g}", "-var", "e", f"{e}", "-var", "geq", f"{warmup}",
-                 "-var", "gprod", f"{strain}", "-var", "ts", f"ts.{tag}", "-log", f"log.{tag}", "-screen", "none"]
+                 "-var", "gprod", f"{strain}", "-var", "ts", f"ts.{tag}", "-log", f"log.{tag}", "-screen", "none",
+                 "-var", "layers", str(layers_for(n, nu))]
     if limit:
         cmd += ["-var", "limit", "1", "-var", "zeta_limited", repr(zeta_limited(e))]
     cmd += list(extra)
@@ -320,6 +349,13 @@ def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, wa
     # columns: step strain p s p_vir s_vir p_kin s_kin T dv2
     col = {k: [r[i] for r in rows] for i, k in enumerate(
         ["step", "strain", "p", "s", "p_vir", "s_vir", "p_kin", "s_kin", "T_L", "dv2"])}
+    # the layers' mean flow, sampled at the end of every block (and once where the production starts)
+    mf_at = dict(lammps_layers(d / f"ts.{tag}.layers"))
+    missing = [int(st) for st in col["step"] if int(st) not in mf_at]
+    if missing:
+        raise RuntimeError(f"{tag}: ts.{tag}.layers has no sample at {len(missing)} of the {len(rows)} block ends "
+                           f"(first: step {missing[0]})")
+    mf = [mf_at[int(st)] for st in col["step"]]
     conv = {  # to grainflow's units and signs
         "p": [v / C for v in col["p"]],
         "s": [-v / C for v in col["s"]],
@@ -327,6 +363,8 @@ def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, wa
         "T_dof": [v / C**2 for v in col["T_L"]],          # sum m |v-u|^2 / (2N-2), grainflow mass units
         "p_contact": [v / C for v in col["p_vir"]],
         "p_kinetic": [v / C for v in col["p_kin"]],
+        "mf": mf,
+        "T_thermal": [v / C - m for v, m in zip(col["dv2"], mf)],
     }
     obs = {}
     for k, v in conv.items():
@@ -362,7 +400,8 @@ def gf_run(work: Path, gf: str, n: int, nu: float, e: float, dt: float, seed: in
     ta = timed(acmd, d, d / f"out.analyze.{tag}")
     import pyarrow.parquet as pq  # noqa: PLC0415  (the venv's; see the module docstring)
     ts = pq.read_table(adir / tag / "timeseries.parquet",
-                       columns=["step", "strain", "p_s", "s_s", "p_k", "s_k", "dv2", "kinetic_energy"]).to_pydict()
+                       columns=["step", "strain", "p_s", "s_s", "p_k", "s_k", "dv2", "kinetic_energy",
+                                "dvx2_mean_flow", "dv2_thermal"]).to_pydict()
     summ = json.loads((adir / "summary.json").read_text())[0]
     steps = ts["step"]
     series = {
@@ -372,6 +411,8 @@ def gf_run(work: Path, gf: str, n: int, nu: float, e: float, dt: float, seed: in
         "T_dof": [2 * k / (2 * n - 2) for k in ts["kinetic_energy"]],
         "p_contact": ts["p_s"],
         "p_kinetic": ts["p_k"],
+        "mf": ts["dvx2_mean_flow"],
+        "T_thermal": ts["dv2_thermal"],
     }
     obs = {}
     for k, v in series.items():
@@ -537,7 +578,7 @@ def evaluate(data: dict) -> list[dict]:
                         if ref is None:
                             continue
                         dv = {}
-                        for q in OBS:
+                        for q in OBS + tuple(q for q in THERMAL_OBS if q in c["obs"] and q in ref["obs"]):
                             d, e = ratio_err(c["obs"][q][0], c["obs"][q][1], ref["obs"][q][0], ref["obs"][q][1])
                             dv[q] = [d, e, verdict(d, e)]
                         row[refname] = dv
@@ -666,6 +707,16 @@ def findings(ev: list[dict]) -> str:
                    + "), a LAMMPS level counts as converged only by agreeing with the stiffer k_n, so the speed-up "
                    "there compares two codes that give different answers; more stiffness (or more seeds) would tell "
                    "which is off.")
+    thermal = []
+    for s in ev:
+        stiff = next((r for r in s["rows"] if r["code"] == "lammps" and r["level"] == s["ref_kn"] and not r["failed"]), None)
+        if stiff and "T_thermal" in stiff.get("vs_gf", {}):
+            fine = next(r for r in s["rows"] if r["code"] == "grainflow" and r["level"] == s["ref_dt"])
+            thermal.append(f"{lab(s)}: T_thermal {fdev(stiff['vs_gf']['T_thermal'])}, mean flow "
+                           f"{fnum(*stiff['obs']['mf'])} (LAMMPS) against {fnum(*fine['obs']['mf'])} (grainflow)")
+    if thermal:
+        out.append("- T about the layers' mean flow, LAMMPS's stiffest against grainflow's finest (not in the "
+                   "criterion; per scene below): " + "; ".join(thermal) + ".")
     if worst:
         out.append("- The two codes at their most accurate levels (LAMMPS's stiffest against grainflow's finest), largest "
                    "disagreement of each observable: " + "; ".join(f"{q}: {fdev(d)} ({lab(s)})" for q, (s, d) in worst.items())
@@ -816,6 +867,23 @@ def render(data: dict) -> str:
               f"{'yes' if r['converged']['strict'] else 'no'} / {'yes' if r['converged']['lenient'] else 'no'} | "
               f"{r['cpu_per_strain']:.3g} |")
         w("")
+        th = [r for r in s["rows"] if not r["failed"] and all(q in r["obs"] for q in THERMAL_OBS)]
+        if th:
+            w("The temperature about the layers' mean flow (not in the criterion): *mean flow* = (1/N) Σ_b n_b ū_b², the "
+              f"energy of the mean δv_x of {layers_for(s['n'], s['nu'])} horizontal layers (≈ 4 σ each; a box-sized "
+              "secondary flow), and T_thermal = T − mean flow (grainflow's `dvx2_mean_flow`, `dv2_thermal`; LAMMPS: "
+              "`fix ave/chunk`, one sample per block):")
+            w("")
+            w("| code, level | mean flow | T_thermal | T_thermal vs rigid | T_thermal vs stiffest |")
+            w("|---|---|---|---|---|")
+            for r in th:
+                isref_g = r["code"] == "grainflow" and r["level"] == s["ref_dt"]
+                isref_l = r["code"] == "lammps" and r["level"] == s["ref_kn"]
+                cg = "ref" if isref_g else fdev(r.get("vs_gf", {}).get("T_thermal"))
+                cl = "ref" if isref_l else (fdev(r.get("vs_lammps", {}).get("T_thermal")) if r["code"] == "lammps" else "")
+                w(f"| {lev_name(r['code'], r['level'])} | {fnum(*r['obs']['mf'])} | {fnum(*r['obs']['T_thermal'])} | "
+                  f"{cg} | {cl} |")
+            w("")
         dl = [(r, q, r["drift"][q]) for r in s["rows"] if not r["failed"] for q in DRIFT_OBS if q in r.get("drift", {})]
         if dl:
             moving = [f"{lev_name(r['code'], r['level'])} {q}" for r, q, d in dl if verdict(d[0], d[1]) == "beyond"]
