@@ -755,6 +755,9 @@ impl FrameBuilder {
             .map(|s| s.contacts.as_ref().map_or(0, |c| c.i.len()))
             .sum();
         let Inputs {
+            // Read through `self.inputs.reads_contacts()` by the reader; the builder checks
+            // and indexes what it was handed (nothing when the contacts were not decoded).
+            contacts: _,
             previous_contacts,
             episodes: _,
             sensitivity_episodes,

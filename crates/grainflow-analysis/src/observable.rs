@@ -163,13 +163,17 @@ pub struct Finished {
     pub warnings: Vec<String>,
 }
 
-/// What an observable reads of a [`Batch`] beyond the recorded columns: the per-contact
-/// histories the frame builder computes from the previous steps. The builder computes only
-/// what the selected observables declare (`analyze --observables`), so a pass that needs no
-/// collision episodes does not pay for tracking them; what is not computed is an empty slice
-/// in [`crate::frames::StepData`].
+/// What an observable reads of a [`Batch`] beyond the per-step fields and the grains: the
+/// recorded contacts, and the per-contact histories the frame builder computes from the
+/// previous steps. The reader decodes and the builder computes only what the selected
+/// observables declare (`analyze --observables`), so a pass that needs no collision episodes
+/// does not pay for tracking them, and one that reads no contact does not decode them; what is
+/// not decoded or computed is an empty slice in [`crate::frames::StepData`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Inputs {
+    /// The recorded per-contact columns (pairs, normals, gaps, impulses, u⁻, images); implied
+    /// by each of the histories below, which are built from them.
+    pub contacts: bool,
     /// `was_active_prev` and `has_prev`.
     pub previous_contacts: bool,
     /// Collision episodes at the chosen threshold ε: `episode_start`, `episode_known`,
@@ -181,8 +185,9 @@ pub struct Inputs {
 }
 
 impl Inputs {
-    /// The recorded columns only.
+    /// The per-step fields and the grains only.
     pub const NONE: Self = Self {
+        contacts: false,
         previous_contacts: false,
         episodes: false,
         sensitivity_episodes: false,
@@ -190,19 +195,33 @@ impl Inputs {
     /// Everything the builder can compute (exports, replay, and the default of
     /// [`Observable::inputs`]).
     pub const ALL: Self = Self {
+        contacts: true,
         previous_contacts: true,
         episodes: true,
         sensitivity_episodes: true,
     };
 
+    /// Whether the recorded contacts must be decoded: asked for, or read by a history.
+    pub fn reads_contacts(self) -> bool {
+        let Self {
+            contacts,
+            previous_contacts,
+            episodes,
+            sensitivity_episodes,
+        } = self;
+        contacts || previous_contacts || episodes || sensitivity_episodes
+    }
+
     /// What either needs.
     pub fn union(self, other: Self) -> Self {
         let Self {
+            contacts,
             previous_contacts,
             episodes,
             sensitivity_episodes,
         } = other;
         Self {
+            contacts: self.contacts || contacts,
             previous_contacts: self.previous_contacts || previous_contacts,
             episodes: self.episodes || episodes,
             sensitivity_episodes: self.sensitivity_episodes || sensitivity_episodes,

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use grainflow_format::{Recording, proto};
+use grainflow_format::{Recording, StepParts, proto};
 use polars::prelude::*;
 
 use crate::error::{AnalysisError, Result};
@@ -175,7 +175,10 @@ pub fn analyze_run(path: &Path, opts: &AnalysisOptions) -> Result<RunResult> {
         .iter()
         .fold(Inputs::NONE, |acc, o| acc.union(o.inputs()));
     let mut builder = FrameBuilder::new(inputs);
-    let mut chunks = rec.step_batches(ctx.range, opts.decode_window());
+    let parts = StepParts {
+        contacts: inputs.reads_contacts(),
+    };
+    let mut chunks = rec.step_batches_of(ctx.range, opts.decode_window(), parts);
     let mut fetch = || -> (Option<Result<Batch>>, f64) {
         let t = Instant::now();
         let b = chunks.next().map(|r| {

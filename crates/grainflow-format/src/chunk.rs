@@ -8,6 +8,7 @@ use std::path::Path;
 use mcap::records::op;
 
 use crate::decode::decode_step;
+use crate::reader::StepParts;
 use crate::error::{FormatError, Result};
 use crate::proto;
 
@@ -237,15 +238,16 @@ pub(crate) struct DecodedChunk {
 }
 
 /// Reads and decodes one chunk: checks lengths and CRC, decompresses, decodes the messages of
-/// known channels whose log_time lies in `[start, end)`. Channel records found inside the
-/// chunk extend a local copy of `catalog`, returned in [`DecodedChunk::catalog`].
+/// known channels whose log_time lies in `[start, end)` (`span`), of each step the `parts`.
+/// Channel records found inside the chunk extend a local copy of `catalog`, returned in
+/// [`DecodedChunk::catalog`].
 pub(crate) fn decode_chunk(
     file: &File,
     path: &Path,
     loc: &ChunkLoc,
     catalog: &Catalog,
-    start: u64,
-    end: u64,
+    span: (u64, u64),
+    parts: StepParts,
 ) -> Result<DecodedChunk> {
     let corrupt = |what: String| FormatError::Corrupt {
         path: path.to_owned(),
@@ -320,7 +322,7 @@ pub(crate) fn decode_chunk(
                 )));
             }
         }
-        parse_records(records, catalog, start, end, &corrupt)
+        parse_records(records, catalog, span, parts, &corrupt)
     })
 }
 
@@ -328,8 +330,8 @@ pub(crate) fn decode_chunk(
 fn parse_records(
     records: &[u8],
     catalog: &Catalog,
-    start: u64,
-    end: u64,
+    (start, end): (u64, u64),
+    parts: StepParts,
     corrupt: &dyn Fn(String) -> FormatError,
 ) -> Result<DecodedChunk> {
     let mut out = DecodedChunk::default();
@@ -360,7 +362,7 @@ fn parse_records(
                 let payload = &rec[m.pos..];
                 match kind {
                     Some(ChannelKind::Step) if (start..end).contains(&log_time) => {
-                        let step = decode_step(payload).map_err(|e| {
+                        let step = decode_step(payload, parts).map_err(|e| {
                             corrupt(format!("step message (log_time {log_time}): {e}"))
                         })?;
                         out.steps.push(step);

@@ -230,11 +230,12 @@ impl Expander {
     }
 
     /// Restores the derived columns of `s` (the next step of the chunk) in place; the error
-    /// says why the step cannot be derived.
+    /// says why the step cannot be derived. Contacts the reader did not decode
+    /// ([`crate::StepParts`], `None`) stay `None`: their geometry is not derived.
     pub(crate) fn expand(&mut self, s: &mut proto::Step) -> Result<(), String> {
         let grains = s.grains.get_or_insert_default();
-        let contacts = s.contacts.get_or_insert_default();
-        let derives = grains.derived_positions.is_some() || contacts.derived_geometry;
+        let contacts = s.contacts.as_mut().filter(|c| c.derived_geometry);
+        let derives = grains.derived_positions.is_some() || contacts.is_some();
         if derives {
             if !self.has_prev || s.step != self.prev.step + 1 {
                 return Err(format!(
@@ -254,8 +255,7 @@ impl Expander {
             }
             let kin = self.constants.kinematics();
             let (half, delta_mid) = kin.half_and_mid_offset(&self.prev, s.dt);
-            if contacts.derived_geometry {
-                let c = contacts;
+            if let Some(c) = contacts {
                 let m = c.i.len();
                 if [c.j.len(), c.image_x.len(), c.image_y.len(), c.impulse.len()]
                     .iter()

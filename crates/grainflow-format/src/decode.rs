@@ -15,6 +15,7 @@ use prost::encoding::{DecodeContext, WireType, decode_key, decode_varint};
 use prost::{DecodeError, Message};
 
 use crate::proto;
+use crate::reader::StepParts;
 
 /// Why a step message could not be decoded.
 #[derive(Debug, thiserror::Error)]
@@ -29,8 +30,9 @@ pub(crate) enum StepDecodeError {
 
 type Result<T> = std::result::Result<T, StepDecodeError>;
 
-/// Decodes a step message (the inverse of [`crate::StepView::encode`]).
-pub(crate) fn decode_step(mut buf: &[u8]) -> Result<proto::Step> {
+/// Decodes the `parts` of a step message (the inverse of [`crate::StepView::encode`] with
+/// [`StepParts::ALL`]); a part left out is skipped, its field `None`.
+pub(crate) fn decode_step(mut buf: &[u8], parts: StepParts) -> Result<proto::Step> {
     let mut step = proto::Step::default();
     let ctx = DecodeContext::default();
     while !buf.is_empty() {
@@ -42,7 +44,9 @@ pub(crate) fn decode_step(mut buf: &[u8]) -> Result<proto::Step> {
             }
             (6, WireType::LengthDelimited) => {
                 let body = delimited(&mut buf)?;
-                merge_contacts(step.contacts.get_or_insert_default(), body, &ctx)?;
+                if parts.contacts {
+                    merge_contacts(step.contacts.get_or_insert_default(), body, &ctx)?;
+                }
             }
             _ => step.merge_field(tag, wire_type, &mut buf, ctx.clone())?,
         }
@@ -200,9 +204,24 @@ mod tests {
         for (n, k) in [(0, 0), (1, 0), (3, 1), (1000, 1500)] {
             let s = sample_step(n, k);
             let bytes = s.encode_to_vec();
-            let ours = decode_step(&bytes).unwrap();
+            let ours = decode_step(&bytes, StepParts::ALL).unwrap();
             assert!(bitwise_eq(&ours, &proto::Step::decode(&bytes[..]).unwrap()));
             assert!(bitwise_eq(&ours, &s));
+        }
+    }
+
+    #[test]
+    fn steps_decoded_without_contacts_are_the_full_steps_less_their_contacts() {
+        for (n, k) in [(0, 0), (3, 1), (1000, 1500)] {
+            let s = sample_step(n, k);
+            let bytes = s.encode_to_vec();
+            let ours = decode_step(&bytes, StepParts::GRAINS).unwrap();
+            assert!(ours.contacts.is_none());
+            let expected = proto::Step {
+                contacts: None,
+                ..s.clone()
+            };
+            assert!(bitwise_eq(&ours, &expected));
         }
     }
 
@@ -233,7 +252,7 @@ mod tests {
         encoding::bytes::encode(6, &contacts, &mut bytes);
         encoding::fixed32::encode(77, &5, &mut bytes);
         encoding::message::encode(7, &s.solver.unwrap(), &mut bytes);
-        let ours = decode_step(&bytes).unwrap();
+        let ours = decode_step(&bytes, StepParts::ALL).unwrap();
         let theirs = proto::Step::decode(&bytes[..]).unwrap();
         assert!(bitwise_eq(&ours, &theirs));
         assert_eq!(ours.grains.as_ref().unwrap().x, g.x);
@@ -245,7 +264,7 @@ mod tests {
         let bytes = sample_step(10, 10).encode_to_vec();
         // Every truncation: an error wherever prost reports one, never a panic.
         for cut in 0..bytes.len() {
-            let ours = decode_step(&bytes[..cut]);
+            let ours = decode_step(&bytes[..cut], StepParts::ALL);
             let theirs = proto::Step::decode(&bytes[..cut]);
             assert_eq!(ours.is_ok(), theirs.is_ok(), "cut at {cut}");
         }
@@ -254,7 +273,7 @@ mod tests {
         encoding::bytes::encode(1, &vec![0u8; 12], &mut grains);
         let mut bytes = Vec::new();
         encoding::bytes::encode(5, &grains, &mut bytes);
-        let e = decode_step(&bytes).unwrap_err();
+        let e = decode_step(&bytes, StepParts::ALL).unwrap_err();
         assert!(e.to_string().contains("multiple of 8"), "{e}");
         assert!(proto::Step::decode(&bytes[..]).is_err());
     }

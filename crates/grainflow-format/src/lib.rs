@@ -58,7 +58,7 @@ pub use compact::{CompactStats, Encoding};
 pub use error::{FormatError, Result};
 pub use inspect::Inspection;
 pub use partial::{PartialFile, partial_path, write_atomically};
-pub use reader::{Recording, StepRange, Truncation};
+pub use reader::{Recording, StepParts, StepRange, Truncation};
 pub use verify::{DamagedChunk, DataCrc, Verification};
 pub use view::{ContactsView, GrainsView, StepView, bitwise_eq};
 pub use writer::{Flushed, Publish, PublishGate, RecordingWriter, WriterOptions};
@@ -106,7 +106,7 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 /// result equals prost's decoding of the same bytes); the error says why the bytes are not a
 /// step. For tools and the fuzz targets (`fuzz/`).
 pub fn decode_step_message(message: &[u8]) -> std::result::Result<proto::Step, String> {
-    decode::decode_step(message).map_err(|e| e.to_string())
+    decode::decode_step(message, StepParts::ALL).map_err(|e| e.to_string())
 }
 
 /// The software string written into new headers, e.g. `grainflow 0.1.0`.

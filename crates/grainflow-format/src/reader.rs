@@ -22,6 +22,23 @@ const MAGIC: &[u8] = mcap::MAGIC;
 /// Footer record (prefix + 20 bytes) followed by the closing magic.
 const FOOTER_LEN: u64 = RECORD_PREFIX + 20 + 8;
 
+/// Which parts of each step a reader decodes. A part left out is skipped in the protobuf
+/// message without being decoded (and, in a compact recording, without being re-derived), and
+/// comes back empty (`None`): a reader that asks for less must not read it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepParts {
+    /// The per-contact columns (`Step.contacts`); without them a step holds its per-step fields
+    /// and its grains only.
+    pub contacts: bool,
+}
+
+impl StepParts {
+    /// Every part of the step.
+    pub const ALL: Self = Self { contacts: true };
+    /// The per-step fields and the grains (positions and velocities), not the contacts.
+    pub const GRAINS: Self = Self { contacts: false };
+}
+
 /// A half-open range of step indices `[start, end)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StepRange {
@@ -377,7 +394,14 @@ impl Recording {
         let mut header = None;
         for i in 0..self.chunks.len().min(2) {
             let loc = self.chunks[i];
-            let decoded = decode_chunk(&self.file, &self.path, &loc, &self.catalog, 0, 1)?;
+            let decoded = decode_chunk(
+                &self.file,
+                &self.path,
+                &loc,
+                &self.catalog,
+                (0, 1),
+                StepParts::ALL,
+            )?;
             if let Some(cat) = decoded.catalog {
                 self.catalog = cat;
             }
@@ -512,10 +536,26 @@ impl Recording {
     /// Decodes the steps of `range` in one chunk; a compact chunk is decoded from its key
     /// frame and its derived columns restored ([`crate::compact`]).
     pub(crate) fn decode(&self, loc: &ChunkLoc, range: StepRange) -> Result<DecodedChunk> {
+        self.decode_parts(loc, range, StepParts::ALL)
+    }
+
+    /// [`decode`](Self::decode) of the `parts` of each step only.
+    fn decode_parts(
+        &self,
+        loc: &ChunkLoc,
+        range: StepRange,
+        parts: StepParts,
+    ) -> Result<DecodedChunk> {
         let compact = self.encoding == Encoding::Compact;
         let start = if compact { 0 } else { range.start };
-        let mut decoded =
-            decode_chunk(&self.file, &self.path, loc, &self.catalog, start, range.end)?;
+        let mut decoded = decode_chunk(
+            &self.file,
+            &self.path,
+            loc,
+            &self.catalog,
+            (start, range.end),
+            parts,
+        )?;
         if compact {
             let no_scene = proto::ResolvedScene::default();
             let mut expander = Expander::new(self.header.scene.as_ref().unwrap_or(&no_scene));
@@ -546,9 +586,22 @@ impl Recording {
     /// `window` chunks at a time in parallel on the rayon pool. Memory stays bounded by about
     /// `window` decoded chunks, whatever the size of the file.
     pub fn step_batches(&self, range: StepRange, window: usize) -> StepBatches<'_> {
+        self.step_batches_of(range, window, StepParts::ALL)
+    }
+
+    /// [`step_batches`](Self::step_batches) decoding only the `parts` of each step: a pass
+    /// that reads no contact (the temperature alone) skips their bytes instead of decoding and,
+    /// in a compact recording, re-deriving them.
+    pub fn step_batches_of(
+        &self,
+        range: StepRange,
+        window: usize,
+        parts: StepParts,
+    ) -> StepBatches<'_> {
         StepBatches {
             rec: self,
             range,
+            parts,
             chunks: self.chunks_in(range).into(),
             window: window.max(1),
             ready: VecDeque::new(),
@@ -624,6 +677,7 @@ impl Recording {
 pub struct StepBatches<'a> {
     rec: &'a Recording,
     range: StepRange,
+    parts: StepParts,
     chunks: VecDeque<ChunkLoc>,
     window: usize,
     ready: VecDeque<(ChunkLoc, Result<Vec<proto::Step>>)>,
@@ -655,8 +709,9 @@ impl Iterator for StepBatches<'_> {
                 .chunks
                 .drain(..self.window.min(self.chunks.len()))
                 .collect();
-            let (rec, range) = (self.rec, self.range);
-            let decode = |loc: &ChunkLoc| (*loc, rec.decode(loc, range).map(|d| d.steps));
+            let (rec, range, parts) = (self.rec, self.range, self.parts);
+            let decode =
+                |loc: &ChunkLoc| (*loc, rec.decode_parts(loc, range, parts).map(|d| d.steps));
             let batches: Vec<_> = if take.len() == 1 {
                 take.iter().map(decode).collect()
             } else {

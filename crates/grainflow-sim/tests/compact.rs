@@ -4,7 +4,7 @@
 //! laws; the derivation actually replaces the stored columns (it is not a silent fallback to
 //! storing them); truncated compact files read to their last complete chunk.
 
-use grainflow_format::{Encoding, Recording, StepRange, bitwise_eq, proto};
+use grainflow_format::{Encoding, Recording, StepParts, StepRange, bitwise_eq, proto};
 use grainflow_sim::record::record_to_file;
 use grainflow_sim::run::run_scene;
 use grainflow_sim::sink::MemorySink;
@@ -65,6 +65,21 @@ fn check_scene(extra: &str) {
     assert_eq!(got.len(), want.len());
     for (g, w) in got.iter().zip(&want) {
         assert!(bitwise_eq(g, w), "{extra}: step {} differs", w.step);
+    }
+    // Read without the contacts (a temperature-only pass): the same steps less their
+    // contacts, whose bytes were skipped and whose geometry was not derived.
+    let grains_only: Vec<proto::Step> = rec
+        .step_batches_of(StepRange::all(), 2, StepParts::GRAINS)
+        .flat_map(|b| b.unwrap())
+        .collect();
+    assert_eq!(grains_only.len(), want.len());
+    for (g, w) in grains_only.iter().zip(&want) {
+        assert!(g.contacts.is_none(), "{extra}: step {} has contacts", w.step);
+        let w = proto::Step {
+            contacts: None,
+            ..w.clone()
+        };
+        assert!(bitwise_eq(g, &w), "{extra}: step {} differs", w.step);
     }
 
     // What the file stores: key frames with every column, derived steps without positions and

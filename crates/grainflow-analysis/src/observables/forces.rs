@@ -696,7 +696,10 @@ impl Observable for ForceCorrelation {
     }
     /// Reads the recorded contacts only.
     fn inputs(&self) -> Inputs {
-        Inputs::NONE
+        Inputs {
+            contacts: true,
+            ..Inputs::NONE
+        }
     }
 
     fn series(&self) -> &'static [Series] {
