@@ -7,8 +7,9 @@ and docs/bench/reanalysis.json.
 
 For each flow (N = 1000, ν = 0.8 e = 0, ν = 0.8 e = 0.5, ν = 0.7 e = 0.92; 1 strain of warm-up
 + 2 strain, 3 001 steps, the template scene of the workflow), each repetition simulates and
-records once, then analyses the recording with all observables and with `--observables stress`
-(and the same with a baseline binary, if given), one process after the other, pinned to one core
+records once, then analyses the recording with all observables, with `--observables stress` and
+with `--observables temperature` (which reads no contact: the reader skips them), and the same
+with a baseline binary, if given, one process after the other, pinned to one core
 (`taskset -c CORE`) so that the CPU time of every stage is comparable: the simulator's writer
 thread and the analysis's two threads share that core. Timed: whole processes, wall and CPU
 (user + sys from wait4), `--no-figures`. The ratios are medians over the repetitions of the
@@ -27,6 +28,8 @@ import sys
 import tempfile
 import time
 
+# the passes timed: every observable, then one observable alone
+PASSES = ("all", "stress", "temperature")
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 FLOWS = [(0.8, 0.0), (0.8, 0.5), (0.7, 0.92)]
 
@@ -88,10 +91,10 @@ def measure(args):
             row = {"nu": nu, "e": e, "rep": rep, "bytes": os.path.getsize(rec),
                    "simulate_record": sim}
             for name, b in binaries:
-                for obs in ("all", "stress"):
+                for obs in PASSES:
                     out = os.path.join(work, "out")
                     shutil.rmtree(out, ignore_errors=True)
-                    extra = [] if obs == "all" else ["--observables", "stress"]
+                    extra = [] if obs == "all" else ["--observables", obs]
                     row[f"{name}/{obs}"] = timed([b, "analyze", rec, "--out", out,
                                                   "--no-figures"] + extra, args.core)
             data["runs"].append(row)
@@ -133,13 +136,15 @@ def render(data):
         sim_c = med(r["simulate_record"][1] for r in runs)
         first = True
         for name in data["binaries"]:
-            for obs in ("all", "stress"):
+            for obs in PASSES:
                 key = f"{name}/{obs}"
+                if key not in runs[0]:      # a report from before the pass was timed
+                    continue
                 w = med(r[key][0] for r in runs)
                 c = med(r[key][1] for r in runs)
                 rw = med(r[key][0] / r["simulate_record"][0] for r in runs)
                 rc = med(r[key][1] / r["simulate_record"][1] for r in runs)
-                label = ("all observables" if obs == "all" else "`--observables stress`")
+                label = ("all observables" if obs == "all" else f"`--observables {obs}`")
                 if len(data["binaries"]) > 1:
                     what = data.get("baseline_label", "baseline") if name == "baseline" else (
                         f"{data['commit']}")
