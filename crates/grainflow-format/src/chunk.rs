@@ -8,9 +8,9 @@ use std::path::Path;
 use mcap::records::op;
 
 use crate::decode::decode_step;
-use crate::reader::StepParts;
 use crate::error::{FormatError, Result};
 use crate::proto;
+use crate::reader::StepParts;
 
 /// Bytes of an MCAP record prefix: opcode (1) and body length (8).
 pub(crate) const RECORD_PREFIX: u64 = 9;

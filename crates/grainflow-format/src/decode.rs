@@ -5,12 +5,12 @@
 //! per value, the vector growing by doubling); a step holds ~10⁴ such values, so that loop
 //! was the largest single cost of reading a recording. Here a packed double column is one
 //! length check and one copy of `8 n` little-endian bytes (the wire format of `double`), and
-//! a packed varint column is reserved before prost decodes it. Every other field, including
+//! a packed varint column (pair indices, images) is one loop that reads one- and two-byte
+//! varints inline. Every other field, including
 //! unpacked encodings of the same columns, unknown fields and repeated occurrences of a
 //! sub-message (merged, as protobuf requires), goes through prost's generated `merge_field`,
 //! so the result is the message prost would decode (tested against it below).
 
-use prost::bytes::Buf as _;
 use prost::encoding::{DecodeContext, WireType, decode_key, decode_varint};
 use prost::{DecodeError, Message};
 
@@ -87,11 +87,35 @@ fn extend_doubles(column: &mut Vec<f64>, body: &[u8]) -> Result<()> {
     Ok(())
 }
 
-/// The length of the packed field next in `buf` (without consuming it), as an upper bound of
-/// its number of varints; 0 if unreadable (prost then reports the error).
-fn packed_len(buf: &[u8]) -> usize {
-    let mut peek = buf;
-    decode_varint(&mut peek).map_or(0, |l| (l as usize).min(peek.remaining()))
+/// Appends a packed `repeated uint32` or `sint32` body to `column`, each varint converted by
+/// `of` (prost's conversions: [`uint32_of`], [`sint32_of`]). One- and two-byte varints (every
+/// image and every pair index below 16 384) are read inline; longer ones, and malformed ones,
+/// go through prost's `decode_varint`, which reports what prost would.
+fn extend_varints<T>(column: &mut Vec<T>, mut body: &[u8], of: impl Fn(u64) -> T) -> Result<()> {
+    column.reserve(body.len()); // a varint takes at least one byte
+    while let Some(&b0) = body.first() {
+        if b0 < 0x80 {
+            column.push(of(u64::from(b0)));
+            body = &body[1..];
+        } else if let Some(&b1) = body.get(1).filter(|&&b1| b1 < 0x80) {
+            column.push(of(u64::from(b0 & 0x7f) | (u64::from(b1) << 7)));
+            body = &body[2..];
+        } else {
+            column.push(of(decode_varint(&mut body)?));
+        }
+    }
+    Ok(())
+}
+
+/// prost's `uint32` from a varint: its low 32 bits.
+fn uint32_of(v: u64) -> u32 {
+    v as u32
+}
+
+/// prost's `sint32` from a varint: the low 32 bits, zigzag-decoded.
+fn sint32_of(v: u64) -> i32 {
+    let v = v as u32;
+    ((v >> 1) as i32) ^ -((v & 1) as i32)
 }
 
 fn merge_grains(g: &mut proto::Grains, mut buf: &[u8], ctx: &DecodeContext) -> Result<()> {
@@ -128,21 +152,17 @@ fn merge_contacts(c: &mut proto::Contacts, mut buf: &[u8], ctx: &DecodeContext) 
             7 => Some(&mut c.normal_velocity_pre),
             _ => None,
         };
-        match doubles {
-            Some(column) if packed => extend_doubles(column, delimited(&mut buf)?)?,
-            _ => {
-                if packed {
-                    let n = packed_len(buf);
-                    match tag {
-                        1 => c.i.reserve(n),
-                        2 => c.j.reserve(n),
-                        8 => c.image_x.reserve(n),
-                        9 => c.image_y.reserve(n),
-                        _ => {}
-                    }
-                }
-                c.merge_field(tag, wire_type, &mut buf, ctx.clone())?;
+        match (doubles, tag) {
+            (Some(column), _) if packed => extend_doubles(column, delimited(&mut buf)?)?,
+            (None, 1) if packed => extend_varints(&mut c.i, delimited(&mut buf)?, uint32_of)?,
+            (None, 2) if packed => extend_varints(&mut c.j, delimited(&mut buf)?, uint32_of)?,
+            (None, 8) if packed => {
+                extend_varints(&mut c.image_x, delimited(&mut buf)?, sint32_of)?;
             }
+            (None, 9) if packed => {
+                extend_varints(&mut c.image_y, delimited(&mut buf)?, sint32_of)?;
+            }
+            _ => c.merge_field(tag, wire_type, &mut buf, ctx.clone())?,
         }
     }
     Ok(())
@@ -257,6 +277,51 @@ mod tests {
         assert!(bitwise_eq(&ours, &theirs));
         assert_eq!(ours.grains.as_ref().unwrap().x, g.x);
         assert_eq!(ours.contacts.as_ref().unwrap().nx, c.nx);
+    }
+
+    /// Packed varint bodies of every kind the bulk loop distinguishes (one, two and more bytes,
+    /// values beyond 32 bits, non-canonical and unterminated varints, over-long ones), as the
+    /// pair indices (uint32) and images (sint32): decoded as prost decodes them, or refused
+    /// where prost refuses them.
+    #[test]
+    fn packed_varint_columns_decode_as_prost_does() {
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let (mut ok, mut refused) = (0, 0);
+        for case in 0..4000 {
+            let mut body = Vec::new();
+            for _ in 0..(next() % 12) {
+                match next() % 6 {
+                    0 => body.push((next() % 128) as u8),
+                    1 => body.extend([0x80 | (next() % 128) as u8, (next() % 128) as u8]),
+                    2 => encoding::encode_varint(next() >> (next() % 64), &mut body),
+                    3 => body.extend([0x80, 0x80, 0x00]),
+                    4 => body.push(0x80 | (next() % 128) as u8),
+                    _ => body.extend([0xff; 11]),
+                }
+            }
+            let tag = [1, 2, 8, 9][case % 4];
+            let mut contacts = Vec::new();
+            encoding::bytes::encode(tag, &body, &mut contacts);
+            let mut bytes = Vec::new();
+            encoding::bytes::encode(6, &contacts, &mut bytes);
+            let ours = decode_step(&bytes, StepParts::ALL);
+            let theirs = proto::Step::decode(&bytes[..]);
+            match (&ours, &theirs) {
+                (Ok(a), Ok(b)) => {
+                    assert!(bitwise_eq(a, b), "case {case}: {body:02x?}");
+                    ok += 1;
+                }
+                (Err(_), Err(_)) => refused += 1,
+                _ => panic!("case {case}, tag {tag}: ours {ours:?}, prost {theirs:?}"),
+            }
+        }
+        assert!(ok > 500 && refused > 500, "{ok} decoded, {refused} refused");
     }
 
     #[test]

@@ -74,7 +74,11 @@ fn check_scene(extra: &str) {
         .collect();
     assert_eq!(grains_only.len(), want.len());
     for (g, w) in grains_only.iter().zip(&want) {
-        assert!(g.contacts.is_none(), "{extra}: step {} has contacts", w.step);
+        assert!(
+            g.contacts.is_none(),
+            "{extra}: step {} has contacts",
+            w.step
+        );
         let w = proto::Step {
             contacts: None,
             ..w.clone()
