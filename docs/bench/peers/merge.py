@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
-"""Merges the runs of a supplementary peers.py invocation into an earlier one's data, for an
+"""Merges the runs of a supplementary peers.py invocation into an earlier one's data: for an
 invocation some of whose runs failed (peers.py has no resume: a failed run is run again by a new
 invocation with the same N, scene, seed and level, which gives the same grainflow bits and the
-same LAMMPS initial packing).
+same LAMMPS initial packing), or to add seeds to a scene (the supplement runs other seeds; the
+page then averages every seed of a level).
 
   python3 docs/bench/peers/merge.py BASE.json SUPP.json OUT.json --note "why" [--codes grainflow]
   python3 docs/bench/peers/peers.py --from-data OUT.json --out DIR     # then redraw the page
@@ -54,6 +55,8 @@ def main() -> None:
     h["supplement"] = supp["header"]
     if "lammps" in codes:
         h["settings"]["kn"] = sorted(set(h["settings"]["kn"]) | set(supp["header"]["settings"]["kn"]))
+    # a supplement of more seeds: the page names every seed it averages
+    h["settings"]["seeds"] = sorted(set(h["settings"]["seeds"]) | set(supp["header"]["settings"]["seeds"]))
     json.dump(base, open(args.out, "w"), indent=1)
 
 
