@@ -380,14 +380,21 @@ def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, wa
 
 
 # ----------------------------------------------------------------------------- grainflow side
+def gf_tag_suffix(settings: list[str]) -> str:
+    """The part of a run's file tag naming its extra `--set KEY=VALUE` settings (`--gf-set`), so
+    that runs with other settings never share a file."""
+    return "".join("_" + re.sub(r"[^A-Za-z0-9.+-]", "-", kv) for kv in settings)
+
+
 def gf_run(work: Path, gf: str, n: int, nu: float, e: float, dt: float, seed: int, warmup: float,
-           strain: float, pin: list[str], nb: int, keep: bool) -> dict:
+           strain: float, pin: list[str], nb: int, keep: bool, settings: list[str] = ()) -> dict:
     d = work / "grainflow"
     d.mkdir(parents=True, exist_ok=True)
-    tag = f"N{n}_nu{nu}_e{e}_dt{dt:g}_s{seed}"
+    tag = f"N{n}_nu{nu}_e{e}_dt{dt:g}_s{seed}" + gf_tag_suffix(list(settings))
     rec = d / f"{tag}.mcap"
     total = warmup + strain
     cmd = pin + [gf, "simulate", str(ROOT / "workflow" / "template.toml"),
+                 *(x for kv in settings for x in ("--set", kv)),
                  "--set", f"flow.packing_fraction={nu}", "--set", f"flow.restitution={e}",
                  "--set", f"time.dt={dt:g}", "--set", f"time.strain={total:g}",
                  "--set", f"time.warmup_strain={warmup:g}", "--set", f"grains.count={n}",
@@ -466,7 +473,7 @@ def run(args) -> dict:
         "settings": {"n": args.n, "scenes": args.scenes, "strain": args.strain, "warmup": args.warmup,
                      "batches": args.batches, "kn": args.kn, "dt": args.dt or "auto", "e0": args.e0,
                      "seeds": args.seeds, "cpu": args.cpu, "quick": args.quick,
-                     "limit_damping": args.limit_damping,
+                     "limit_damping": args.limit_damping, "gf_set": args.gf_set,
                      "timing": "whole-process CPU seconds (user + sys) / total sheared strain (warm-up + production)"},
     }
     print(f"peers: {header['date']}, load {header['load_start']}, LAMMPS {header['lammps_version']}, "
@@ -498,7 +505,7 @@ def run(args) -> dict:
                                            args.limit_damping)
                         else:
                             r = gf_run(work, gf, n, nu, e_run, lev, seed, args.warmup, args.strain, pin,
-                                       args.batches, args.keep)
+                                       args.batches, args.keep, args.gf_set)
                         r["order"] = order
                         print(f"{r['cpu_per_strain']:.3f} CPU s/strain, p={r['obs']['p'][0]:.4g}±{r['obs']['p'][1]:.2g}"
                               f" s={r['obs']['s'][0]:.4g} T={r['obs']['T'][0]:.4g}  (load {r['load_after'][0]})",
@@ -754,7 +761,9 @@ def render(data: dict) -> str:
     w(f"N = {', '.join(map(str, st['n']))} disks, 50:50 bidisperse with diameter ratio 1.4, frictionless, restitution e, "
       "simple shear γ̇ = 1 at constant volume with Lees–Edwards boundaries, packing fraction ν. "
       "**grainflow**: Contact Dynamics (rigid disks), `workflow/template.toml` (tolerance 10⁻⁴) with "
-      "`--set` for ν, e, Δt, N, strain and seed, **recording every step to MCAP** (the product's path), then "
+      "`--set` for ν, e, Δt, N, strain and seed"
+      + ("".join(f", **`--set {kv}`**" for kv in st.get("gf_set", [])) if st.get("gf_set") else "")
+      + ", **recording every step to MCAP** (the product's path), then "
       "`grainflow analyze --observables stress,temperature` on the recording (not timed). "
       "**LAMMPS**: soft DEM, `pair granular` linear spring-dashpot (`hooke`, `damping mass_velocity`, "
       + ("frictionless), **with `limit_damping`** (the normal force clamped at zero, so the dashpot never pulls), "
@@ -1036,6 +1045,9 @@ def main() -> None:
                     help="LAMMPS contacts with `limit_damping` (the normal force clamped at zero: no pull at "
                          "separation), ζ re-solved so that a binary collision still has restitution e; needs e > 0.136")
     ap.add_argument("--seeds", type=lambda s: [int(x) for x in s.split(",")], default=[1], help="seeds (initial packings)")
+    ap.add_argument("--gf-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="an extra `--set KEY=VALUE` for every grainflow run (repeatable), e.g. "
+                         "solver.activation=predictive; the report names them")
     ap.add_argument("--cpu", type=int, default=1, help="core every timed process is pinned to (taskset); -1 = none")
     ap.add_argument("--gf", default=str(ROOT / "target" / "release" / "grainflow"),
                     help="grainflow release binary (default: the project's, built with "
