@@ -327,7 +327,7 @@ def lammps_layers(path: Path) -> list[tuple[int, float]]:
 
 
 def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, warmup: float, strain: float,
-               pin: list[str], nb: int, limit: bool = False, extra: tuple[str, ...] = ()) -> dict:
+               pin: list[str], nb: int, limit: bool = False) -> dict:
     d = work / "lammps"
     tag = f"N{n}_nu{nu}_e{e}_kn{kn:g}_s{seed}" + ("_limited" if limit else "")
     cmd = pin + [str(LMP), "-in", "in.shear.lmp", "-var", "data", f"data.N{n}_nu{nu}_s{seed}",
@@ -336,7 +336,6 @@ def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, wa
                  "-var", "layers", str(layers_for(n, nu))]
     if limit:
         cmd += ["-var", "limit", "1", "-var", "zeta_limited", repr(zeta_limited(e))]
-    cmd += list(extra)
     t = timed(cmd, d, d / f"out.{tag}")
     log = (d / f"log.{tag}").read_text()
     dt = float(re.search(r"^CONTACT .* dt=([\d.eE+-]+)", log, re.M).group(1))
