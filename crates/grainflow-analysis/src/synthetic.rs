@@ -49,6 +49,9 @@ pub fn header(
             initial_temperature: 0.0,
             solver: None,
             stepping: None,
+            // Placed by this module, not by the simulator's packing; the field's zero keeps the
+            // header a 1.0 one.
+            initial_placement: proto::InitialPlacement::Uniform as i32,
         }),
         first_step: 0,
     }

@@ -65,6 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 relaxation_rule: 0,
             }),
             stepping: None,
+            initial_placement: proto::InitialPlacement::Stratified as i32,
         }),
         first_step: 0,
     };

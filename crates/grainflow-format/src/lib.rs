@@ -72,15 +72,21 @@ pub const SCHEMA_MAJOR: u32 = 1;
 pub const SCHEMA_MAJOR_COMPACT: u32 = 2;
 /// Highest minor version of major 1 this crate writes (additions only). 1 added `Step.dt`,
 /// `ResolvedScene.stepping` and `SolverSettings.activation` ([`SCHEMA_MINOR_ACTIVATION`]);
-/// 2 added `SolverSettings.relaxation_rule`. A writer puts the lowest minor version whose
-/// fields the file uses ([`SCHEMA_MINOR_BASE`] for a fixed-step run with overlap activation
-/// and a fixed ω), so such files stay byte-identical to 1.0 files.
-pub const SCHEMA_MINOR: u32 = 2;
+/// 2 added `SolverSettings.relaxation_rule` ([`SCHEMA_MINOR_RELAXATION`]); 3 added
+/// `ResolvedScene.initial_placement`. A writer puts the lowest minor version whose fields the
+/// file uses ([`SCHEMA_MINOR_BASE`] for a fixed-step run with overlap activation, a fixed ω and
+/// uniform placement), so such files stay byte-identical to 1.0 files.
+pub const SCHEMA_MINOR: u32 = 3;
 /// The minor version (of major 1) that added adaptive steps and predictive activation.
 pub const SCHEMA_MINOR_ACTIVATION: u32 = 1;
+/// The minor version (of major 1) that added the adaptive relaxation rule.
+pub const SCHEMA_MINOR_RELAXATION: u32 = 2;
 /// Highest minor version of major 2 (compact) this crate writes: 1 added
-/// `SolverSettings.relaxation_rule` (2.0 has every field of 1.1).
-pub const SCHEMA_MINOR_COMPACT: u32 = 1;
+/// `SolverSettings.relaxation_rule` ([`SCHEMA_MINOR_COMPACT_RELAXATION`]), 2
+/// `ResolvedScene.initial_placement` (2.0 has every field of 1.1).
+pub const SCHEMA_MINOR_COMPACT: u32 = 2;
+/// The minor version (of major 2) that added the adaptive relaxation rule.
+pub const SCHEMA_MINOR_COMPACT_RELAXATION: u32 = 1;
 /// Minor version of a file that uses no field added after 1.0.
 pub const SCHEMA_MINOR_BASE: u32 = 0;
 

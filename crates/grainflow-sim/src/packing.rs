@@ -1,6 +1,7 @@
 //! Overlap-free random initial configurations at a prescribed packing fraction.
 //!
-//! Grains are placed uniformly at random in the box, then overlaps are removed by minimising
+//! Grains are placed at random in the box ([`Placement`]: stratified by area along y by default,
+//! or uniformly), then overlaps are removed by minimising
 //! the harmonic overlap energy U = ½ Σ (σ_ij (1 + ε) − r_ij)²₊ with FIRE (Bitzek et al. 2006),
 //! with the diameters inflated by ε = 1e-4; it stops once no inflated overlap exceeds ε σ_min/4,
 //! so that every true gap is ≥ ¾ ε σ_min > 0. Above ν = 0.80 the diameters are grown towards the target in steps of
@@ -43,19 +44,23 @@ pub struct PackingError {
     pub limit: f64,
 }
 
-/// Random overlap-free positions for `diameter` in box `lx × ly` (packing fraction `nu`).
-/// `limit` is only used in the error message.
+/// Random overlap-free positions for `diameter` in box `lx × ly` (packing fraction `nu`),
+/// placed by `placement` before the minimisation. `limit` is only used in the error message.
 ///
 /// `class` says which grains are interchangeable: grains of one class have diameters drawn
 /// independently of their index (one class for monodisperse and polydisperse grains, one per
 /// size for bidisperse ones, whose sizes are assigned by index). In systems of at least
 /// [`SPACE_ORDER_MIN_GRAINS`] grains, within each class the grains are labelled in space
-/// order ([`label_in_space_order`]) before the minimisation. The positions are i.i.d. uniform
-/// and independent of the index: within a class of one diameter the set of (position,
-/// diameter) pairs is exactly the one without relabelling (the minimisation then differs only
-/// in the order of its sums), and i.i.d. diameters paired with the positions in another order
-/// keep the pairs' joint distribution. After it, grains of equal diameter are labelled in
-/// space order again, which changes no position's diameter.
+/// order before the minimisation: uniform positions are relabelled ([`label_in_space_order`]),
+/// which is harmless since they are i.i.d. and independent of the index (within a class of one
+/// diameter the set of (position, diameter) pairs is exactly the one without relabelling, the
+/// minimisation then differing only in the order of its sums, and i.i.d. diameters paired with
+/// the positions in another order keep the pairs' joint distribution); stratified heights
+/// depend on the grain's own area and so are made in space order instead
+/// ([`stratified_heights`] without shuffle, [`sort_within_strips`]). After the minimisation,
+/// grains of equal diameter are labelled in space order again, which changes no position's
+/// diameter.
+#[allow(clippy::too_many_arguments)] // the scene's parts the packing reads, each once
 pub fn random_configuration(
     diameter: &[f64],
     class: &[u64],
@@ -63,20 +68,36 @@ pub fn random_configuration(
     ly: f64,
     nu: f64,
     limit: f64,
+    placement: Placement,
     rng: &mut Rng,
 ) -> Result<(Vec<f64>, Vec<f64>), PackingError> {
     let n = diameter.len();
-    let mut x: Vec<f64> = Vec::with_capacity(n);
-    let mut y: Vec<f64> = Vec::with_capacity(n);
-    for _ in 0..n {
-        x.push(rng.uniform() * lx);
-        y.push(rng.uniform() * ly);
-    }
     let strip = diameter.iter().copied().fold(0.0, f64::max);
     let space_order = n >= SPACE_ORDER_MIN_GRAINS;
-    if space_order {
-        label_in_space_order(&mut x, &mut y, class, strip);
-    }
+    let (mut x, mut y) = match placement {
+        Placement::Uniform => {
+            let mut x: Vec<f64> = Vec::with_capacity(n);
+            let mut y: Vec<f64> = Vec::with_capacity(n);
+            for _ in 0..n {
+                x.push(rng.uniform() * lx);
+                y.push(rng.uniform() * ly);
+            }
+            if space_order {
+                label_in_space_order(&mut x, &mut y, class, strip);
+            }
+            (x, y)
+        }
+        Placement::Stratified => {
+            // In space order from the start: heights in label order within each class, and
+            // within each strip of a class the x values in label order.
+            let y = stratified_heights(diameter, class, ly, !space_order, rng);
+            let mut x: Vec<f64> = (0..n).map(|_| rng.uniform() * lx).collect();
+            if space_order {
+                sort_within_strips(&mut x, &y, class, strip);
+            }
+            (x, y)
+        }
+    };
     let bx = LeesEdwardsBox {
         lx,
         ly,
@@ -115,6 +136,102 @@ pub fn random_configuration(
         label_in_space_order(&mut x, &mut y, &same_size, strip);
     }
     Ok((x, y))
+}
+
+/// How the grains are placed in the box before the overlaps are removed
+/// ([`random_configuration`]; the scene's `grains.placement`).
+///
+/// Why it matters: the minimisation moves grains by about a diameter, so it keeps the box-scale
+/// density fluctuations of the placement. Under shear a layer that starts denser than the rest
+/// is sheared less, and the mean flow this gives (a box-sized departure from the affine
+/// profile, in the mode of the longest wavelength along y) outlives tens of strain: at N = 1000,
+/// ν = 0.7, e = 0.5, uniform placement leaves its energy at twice the stationary level after 30
+/// strain and near it only after 100 (docs/bench/secondary_flow.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Placement {
+    /// Positions i.i.d. uniform in the box: the density of a horizontal layer of n grains
+    /// fluctuates by about 1/√n (the placement of every recording made before the option
+    /// existed, 2026-12-21).
+    Uniform,
+    /// x uniform; y stratified by area ([`stratified_heights`]): every horizontal layer holds
+    /// the box's mean packing fraction up to one grain's area.
+    Stratified,
+}
+
+impl Placement {
+    /// The scene-file spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Placement::Uniform => "uniform",
+            Placement::Stratified => "stratified",
+        }
+    }
+}
+
+/// Heights stratified by area: the grains are put in a random order in which each exchange
+/// class (one per size of a bidisperse mixture) is spread evenly (member r of a class of m gets
+/// the key (r + u)/m, u uniform, in a random order of the members with `shuffle`, else in
+/// label order, which puts each class's labels in height order), and grain k of that order
+/// is placed uniformly within the k-th slice of the box height, slices as tall as the grains'
+/// areas: y_k = L_y (A_<k + u a_k)/A with a = D², A_<k the sum over the grains before it and
+/// A the total. So the area of the grains in any layer [y0, y1) is A (y1 − y0)/L_y up to the
+/// area of the two grains at its ends, and the sizes mix evenly along y. With `shuffle`, the
+/// height a grain gets is independent of its index within its class; without it the grains of
+/// a class are exchangeable anyway (equal diameters, or i.i.d. ones independent of the index),
+/// so the configuration's distribution is the same.
+pub fn stratified_heights(
+    diameter: &[f64],
+    class: &[u64],
+    ly: f64,
+    shuffle: bool,
+    rng: &mut Rng,
+) -> Vec<f64> {
+    let n = diameter.len();
+    let mut by_class: Vec<usize> = (0..n).collect();
+    by_class.sort_unstable_by_key(|&i| (class[i], i));
+    let mut key = vec![0.0; n];
+    for members in by_class.chunk_by_mut(|&a, &b| class[a] == class[b]) {
+        // Fisher–Yates with the scene's generator.
+        for k in (1..members.len()).rev().filter(|_| shuffle) {
+            let j = (rng.next_u64() % (k as u64 + 1)) as usize;
+            members.swap(k, j);
+        }
+        let m = members.len() as f64;
+        for (r, &i) in members.iter().enumerate() {
+            key[i] = (r as f64 + rng.uniform()) / m;
+        }
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_unstable_by(|&a, &b| key[a].total_cmp(&key[b]).then(a.cmp(&b)));
+    let total: f64 = diameter.iter().map(|d| d * d).sum();
+    let mut below = 0.0;
+    let mut y = vec![0.0; n];
+    for &i in &order {
+        let a = diameter[i] * diameter[i];
+        // below + u a < total: y stays inside [0, L_y).
+        y[i] = (ly * (below + rng.uniform() * a) / total).min(ly * (1.0 - f64::EPSILON));
+        below += a;
+    }
+    y
+}
+
+/// Puts the x values of each class's grains in label order within each strip of height
+/// `strip`, for heights that are already in label order within each class
+/// ([`stratified_heights`] without shuffle): the labels are then in [`space_order`]. The x
+/// values are i.i.d. and independent of the diameters, so handing them out in another order
+/// within a strip leaves the configuration's distribution as it was.
+fn sort_within_strips(x: &mut [f64], y: &[f64], class: &[u64], strip: f64) {
+    let n = x.len();
+    let row = |i: usize| (y[i] / strip).floor() as u64;
+    let mut by_class: Vec<usize> = (0..n).collect();
+    by_class.sort_unstable_by_key(|&i| (class[i], i));
+    for group in by_class.chunk_by(|&a, &b| class[a] == class[b] && row(a) == row(b)) {
+        let mut xs: Vec<f64> = group.iter().map(|&i| x[i]).collect();
+        xs.sort_unstable_by(f64::total_cmp);
+        for (&i, v) in group.iter().zip(xs) {
+            x[i] = v;
+        }
+    }
 }
 
 /// The grains of each class (`class[i]`) in space order: by horizontal strip of height
@@ -286,6 +403,81 @@ impl Fire {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The paper's mixture at ν = 0.7 (N = 1000, 50:50, diameter ratio 1.4, mean 1): diameters,
+    /// exchange classes and the square box's side.
+    fn mixture(n: usize, nu: f64) -> (Vec<f64>, Vec<u64>, f64) {
+        let small = 2.0 / 2.4;
+        let d: Vec<f64> = (0..n)
+            .map(|i| if i < n / 2 { small } else { 1.4 * small })
+            .collect();
+        let class = d.iter().map(|d| d.to_bits()).collect();
+        let area: f64 = d.iter().map(|d| std::f64::consts::PI * d * d / 4.0).sum();
+        (d, class, (area / nu).sqrt())
+    }
+
+    /// The grains' area in each of `b` horizontal layers (by centre), over the layer's mean.
+    fn layer_area_ratios(d: &[f64], y: &[f64], ly: f64, b: usize) -> Vec<f64> {
+        let mut a = vec![0.0; b];
+        for (d, y) in d.iter().zip(y) {
+            a[((y.rem_euclid(ly) / ly * b as f64) as usize).min(b - 1)] += d * d;
+        }
+        let mean = a.iter().sum::<f64>() / b as f64;
+        a.iter().map(|v| v / mean).collect()
+    }
+
+    /// Before the minimisation, stratified heights give every layer of the box the mean area
+    /// up to the areas of the two grains cut by its ends (the slices are contiguous and as tall
+    /// as the grains' areas), for any number of layers.
+    #[test]
+    fn stratified_heights_fill_every_layer_to_within_two_grains() {
+        let (d, class, l) = mixture(1000, 0.7);
+        let a_max = d.iter().map(|d| d * d).fold(0.0, f64::max);
+        let total: f64 = d.iter().map(|d| d * d).sum();
+        for seed in 1..4 {
+            let y = stratified_heights(&d, &class, l, true, &mut Rng::new(seed, 1));
+            assert!(y.iter().all(|y| (0.0..l).contains(y)));
+            for b in [2, 8, 33] {
+                let mean = total / b as f64;
+                for (k, r) in layer_area_ratios(&d, &y, l, b).iter().enumerate() {
+                    assert!(
+                        ((r - 1.0) * mean).abs() <= 2.0 * a_max,
+                        "seed {seed}, {b} layers: layer {k} holds {r} of the mean area"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The minimisation moves grains across the layers, but the box-scale density fluctuations
+    /// it leaves stay well below those of a uniform placement: over five seeds the rms layer
+    /// area (8 layers of 125 grains, the mean flow's layers at N = 1000) deviates 0.020 from
+    /// the mean with stratified placement against 0.058 with uniform placement (measured
+    /// 2026-12-21; a uniform placement's expectation is √(7/8 · ⟨a²⟩/⟨a⟩² / 125) ≈ 0.086 before
+    /// the minimisation). Bound: half the uniform placement's, which a placement no more
+    /// stratified than uniform fails.
+    #[test]
+    fn stratified_placement_keeps_the_layers_near_the_mean_packing_fraction() {
+        let (d, class, l) = mixture(1000, 0.7);
+        let rms = |placement: Placement| -> f64 {
+            (1..6)
+                .map(|seed| {
+                    let mut rng = Rng::new(seed, 1);
+                    let (_, y) =
+                        random_configuration(&d, &class, l, l, 0.7, 0.9, placement, &mut rng)
+                            .unwrap();
+                    let r = layer_area_ratios(&d, &y, l, 8);
+                    (r.iter().map(|v| (v - 1.0).powi(2)).sum::<f64>() / 8.0).sqrt()
+                })
+                .sum::<f64>()
+                / 5.0
+        };
+        let (stratified, uniform) = (rms(Placement::Stratified), rms(Placement::Uniform));
+        assert!(
+            stratified < 0.5 * uniform,
+            "layer area rms {stratified:.4} (stratified) against {uniform:.4} (uniform)"
+        );
+    }
 
     /// The relabelling moves positions only between grains of one class, keeps every
     /// position, and leaves each class's labels in strip-then-x order.

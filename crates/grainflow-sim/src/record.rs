@@ -26,7 +26,8 @@ use grainflow_format::{
 
 use crate::run::{Progress, RunError, RunSummary, emit_current, run_scene};
 use crate::scene::{
-    Activation, NORM_NAME, RecordScene, ResolvedScene, Scene, SceneError, SolverSettings, Stepping,
+    Activation, NORM_NAME, Placement, RecordScene, ResolvedScene, Scene, SceneError,
+    SolverSettings, Stepping,
 };
 use crate::sink::{ControlFlow, RunEnd, StepSink, StepView};
 use crate::solver::RelaxationRule;
@@ -103,6 +104,7 @@ pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
         warmup_steps,
         areal_density,
         distribution,
+        placement,
         initial_temperature,
         solver,
         // How the file is written, not what was simulated: not part of the header.
@@ -145,6 +147,10 @@ pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
                 RelaxationRule::Adaptive => proto::RelaxationRule::RelaxationAdaptive,
             } as i32,
         }),
+        initial_placement: match placement {
+            Placement::Uniform => proto::InitialPlacement::Uniform,
+            Placement::Stratified => proto::InitialPlacement::Stratified,
+        } as i32,
         stepping: match stepping {
             Stepping::Fixed => None,
             Stepping::Adaptive { max_approach } => Some(proto::AdaptiveStepping {
@@ -157,15 +163,21 @@ pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
 
 /// The lowest schema minor version whose fields a recording of `scene` uses, so that files
 /// that use no newer field stay byte-identical to older ones: for full recordings 1.0 (fixed
-/// steps, overlap activation, fixed ω), 1.1 (adaptive steps or predictive activation), 1.2
-/// (the adaptive relaxation rule); for compact ones 2.0 (every field of 1.1) or 2.1 (the
-/// adaptive relaxation rule).
+/// steps, overlap activation, fixed ω, uniform placement), 1.1 (adaptive steps or predictive
+/// activation), 1.2 (the adaptive relaxation rule), 1.3 (stratified placement); for compact
+/// ones 2.0 (every field of 1.1), 2.1 (the adaptive relaxation rule) or 2.2 (stratified
+/// placement).
 pub fn schema_minor(scene: &ResolvedScene) -> u32 {
+    let stratified = scene.placement == Placement::Stratified;
     let adaptive_relaxation = scene.solver.relaxation_rule == RelaxationRule::Adaptive;
     match scene.record.encoding() {
-        Encoding::Compact if adaptive_relaxation => grainflow_format::SCHEMA_MINOR_COMPACT,
+        Encoding::Compact if stratified => grainflow_format::SCHEMA_MINOR_COMPACT,
+        Encoding::Compact if adaptive_relaxation => {
+            grainflow_format::SCHEMA_MINOR_COMPACT_RELAXATION
+        }
         Encoding::Compact => grainflow_format::SCHEMA_MINOR_BASE,
-        Encoding::Full if adaptive_relaxation => grainflow_format::SCHEMA_MINOR,
+        Encoding::Full if stratified => grainflow_format::SCHEMA_MINOR,
+        Encoding::Full if adaptive_relaxation => grainflow_format::SCHEMA_MINOR_RELAXATION,
         Encoding::Full
             if scene.stepping == Stepping::Fixed
                 && scene.solver.activation == Activation::Overlap =>
@@ -556,6 +568,7 @@ fn first_difference(a: &proto::ResolvedScene, b: &proto::ResolvedScene) -> Optio
         initial_temperature,
         solver,
         stepping,
+        initial_placement,
     } = a;
     // (equal, field, scene keys, both values): the field's name is its identifier, so the
     // two cannot disagree; `-` for fields whose values are too long to print.
@@ -590,6 +603,7 @@ fn first_difference(a: &proto::ResolvedScene, b: &proto::ResolvedScene) -> Optio
         field!(initial_temperature, "flow.initial_temperature"),
         field!(solver, "the [solver] table", -),
         field!(stepping, "time.stepping, time.max_approach or the run length", -),
+        field!(initial_placement, "grains.placement"),
     ];
     fields
         .into_iter()
@@ -604,8 +618,11 @@ fn first_difference(a: &proto::ResolvedScene, b: &proto::ResolvedScene) -> Optio
 /// `scene` with the defaults of the run recorded under `header`, where they have changed
 /// since: a scene naming neither `solver.relaxation_rule` nor `solver.relaxation` was run with
 /// the fixed rule before the adaptive rule became the default (2026-12-21), and its header
-/// records that rule; it continues with it. (Whatever a scene leaves unset resolves to the
-/// default of the day otherwise, and the comparison with the header then refuses the resume.)
+/// records that rule; it continues with it. Likewise a scene not naming `grains.placement`
+/// was placed uniformly before stratified placement became the default (2026-12-21, schema
+/// 1.3 / 2.2: older headers read `INITIAL_PLACEMENT_UNIFORM`). (Whatever a scene leaves unset
+/// resolves to the default of the day otherwise, and the comparison with the header then
+/// refuses the resume.)
 fn recorded_defaults(mut scene: Scene, header: &proto::ResolvedScene) -> Scene {
     let solver = &mut scene.solver;
     let recorded_fixed = header
@@ -614,6 +631,11 @@ fn recorded_defaults(mut scene: Scene, header: &proto::ResolvedScene) -> Scene {
         .is_some_and(|s| s.relaxation_rule() == proto::RelaxationRule::RelaxationFixed);
     if solver.relaxation_rule.is_none() && solver.relaxation.is_none() && recorded_fixed {
         solver.relaxation_rule = Some("fixed".into());
+    }
+    let grains = &mut scene.grains;
+    if grains.placement.is_none() && header.initial_placement() == proto::InitialPlacement::Uniform
+    {
+        grains.placement = Some(Placement::Uniform.name().into());
     }
     scene
 }

@@ -10,6 +10,7 @@
 use serde::Deserialize;
 use std::fmt;
 
+pub use crate::packing::Placement;
 use crate::rng::Rng;
 use crate::solver::RelaxationRule;
 
@@ -61,6 +62,9 @@ pub struct GrainsScene {
     pub polydispersity: Option<f64>,
     /// Areal mass density ρ ([`field::AREAL_DENSITY`]).
     pub areal_density: Option<f64>,
+    /// How the initial positions are placed before their overlaps are removed:
+    /// "stratified" or "uniform" ([`field::PLACEMENT`], [`Placement`]).
+    pub placement: Option<String>,
 }
 
 /// `[flow]`.
@@ -298,6 +302,8 @@ pub struct ResolvedScene {
     pub areal_density: f64,
     /// The size distribution.
     pub distribution: SizeDistribution,
+    /// How the initial positions were placed.
+    pub placement: Placement,
     /// Initial granular temperature ⟨|δv|²⟩.
     pub initial_temperature: f64,
     /// Solver settings.
@@ -478,6 +484,7 @@ impl Scene {
             warmup_steps,
             areal_density: grains.areal_density,
             distribution: grains.distribution,
+            placement: grains.placement,
             initial_temperature: flow.initial_temperature,
             solver,
             record,
@@ -490,6 +497,7 @@ struct Grains {
     count: u64,
     distribution: SizeDistribution,
     areal_density: f64,
+    placement: Placement,
 }
 
 fn resolve_grains(g: &GrainsScene) -> Result<Grains, SceneError> {
@@ -500,6 +508,7 @@ fn resolve_grains(g: &GrainsScene) -> Result<Grains, SceneError> {
         large_fraction,
         polydispersity,
         areal_density,
+        placement,
     } = g;
     let count = field::COUNT.resolve(*count)?;
     let dist_name = field::DISTRIBUTION.resolve(distribution.as_deref())?;
@@ -540,6 +549,10 @@ fn resolve_grains(g: &GrainsScene) -> Result<Grains, SceneError> {
         count,
         distribution,
         areal_density: field::AREAL_DENSITY.resolve(*areal_density)?,
+        placement: match field::PLACEMENT.resolve(placement.as_deref())? {
+            "uniform" => Placement::Uniform,
+            _ => Placement::Stratified,
+        },
     })
 }
 

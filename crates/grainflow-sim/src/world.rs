@@ -136,6 +136,7 @@ impl World {
             scene.box_y,
             scene.packing_fraction,
             scene.distribution.generator_limit(),
+            scene.placement,
             &mut rng,
         )?;
         let (vx, vy) = initial_velocities(scene, &y);

@@ -24,10 +24,16 @@ fn elastic(stepping: &str, strain: f64) -> String {
 
 const ADAPTIVE: &str = "stepping = \"adaptive\"";
 
+/// The work–energy balance closes only as far as the step resolves the collisions: with the
+/// default bound (max_approach = 0.005 σ) ΔE/work − 1 was 0.3–5.5 % over seeds 11–14 and both
+/// placements, with 0.002 σ 0.05 % and 0.12 % (seeds 12 and 14), with 0.001 σ 0.01 % and
+/// 0.02 % (measured 2026-12-21). So this test runs at 0.002 σ with a 0.5 % bound.
+const ADAPTIVE_FINE: &str = "stepping = \"adaptive\"\nmax_approach = 0.002";
+
 #[test]
 fn adaptive_steps_keep_elastic_shear_converged_and_balance_the_work() {
     let strain = 3.0;
-    let scene = common::scene(&elastic(ADAPTIVE, strain));
+    let scene = common::scene(&elastic(ADAPTIVE_FINE, strain));
     let mut w = World::new(&scene).unwrap();
     let g = scene.shear_rate;
     let area = scene.box_x * scene.box_y;
@@ -80,9 +86,9 @@ fn adaptive_steps_keep_elastic_shear_converged_and_balance_the_work() {
     // is of that order (a few of them can add up in a multi-contact step).
     assert!(max_ov < 0.02, "max overlap {max_ov} σ");
     // Work–energy balance (e = 1: impulses do no work), with the recorded Δt_n in the
-    // quadrature: 2 % as in the fixed-step test (shear.rs).
+    // quadrature: within 0.5 % at this step bound (above, `ADAPTIVE_FINE`).
     assert!(
-        (de / work - 1.0).abs() < 0.02,
+        (de / work - 1.0).abs() < 0.005,
         "ΔE = {de}, work of the shear stress = {work}"
     );
 }
@@ -181,11 +187,12 @@ fn adaptive_kill_and_resume_equals_uninterrupted() {
     record_to_file(&scene, &text, &full, None).unwrap();
     let rec = Recording::open(&full).unwrap();
     // Compact by default: major 2, whose minor 0 includes the adaptive-stepping fields of 1.1;
-    // minor 1 for the relaxation rule the scene takes by default (adaptive).
+    // minor 2 for the stratified placement the scene takes by default (2.1 added the relaxation
+    // rule, also the default).
     let h = rec.header();
     assert_eq!(
         (h.schema_major, h.schema_minor),
-        (grainflow_format::SCHEMA_MAJOR_COMPACT, 1)
+        (grainflow_format::SCHEMA_MAJOR_COMPACT, 2)
     );
     let st = rec.header().scene.clone().unwrap().stepping.unwrap();
     assert_eq!((st.max_approach, st.end_time), (0.005, 1.0));

@@ -118,6 +118,46 @@ fn a_run_of_the_former_default_rule_resumes_with_it() {
     assert_ne!(today.solver.relaxation_rule, fixed.solver.relaxation_rule);
 }
 
+/// A run recorded before stratified placement became the default, from a scene not naming
+/// `grains.placement`, was placed uniformly; its header (schema < 1.3 / 2.2) reads
+/// `INITIAL_PLACEMENT_UNIFORM`. `--resume` continues it as such, bit for bit, instead of
+/// resolving the scene text to today's default and refusing it as a different scene.
+#[test]
+fn a_run_of_the_former_default_placement_resumes_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.mcap");
+    assert!(!SCENE.contains("placement"));
+    let uniform =
+        Scene::from_toml(&SCENE.replace("count = 120\n", "count = 120\nplacement = \"uniform\"\n"))
+            .unwrap()
+            .resolve()
+            .unwrap();
+    // The header stores the scene text as the former default left it: without the placement.
+    record_to_file(&uniform, SCENE, &full, None).unwrap();
+    let h = Recording::open(&full).unwrap().header().clone();
+    assert_eq!(
+        h.scene.as_ref().unwrap().initial_placement(),
+        grainflow_format::proto::InitialPlacement::Uniform
+    );
+    let reference = encoded_steps(&full);
+    let bytes = std::fs::read(&full).unwrap();
+    let part = dir.path().join("part.mcap");
+    std::fs::write(&part, &bytes[..bytes.len() / 2]).unwrap();
+    let r = resume(&part, None, None).unwrap();
+    assert!(r.resumed_from > 0 && r.resumed_from < 400);
+    let resumed = encoded_steps(&part);
+    assert_eq!(resumed.len(), reference.len());
+    for (k, (a, b)) in resumed.iter().zip(&reference).enumerate() {
+        assert!(a == b, "step {k} differs from the uninterrupted run");
+    }
+    // Today's default for the same text is stratified placement: another initial state.
+    let today = Scene::from_toml(SCENE).unwrap().resolve().unwrap();
+    assert_eq!(today.placement, grainflow_sim::scene::Placement::Stratified);
+    let fresh = dir.path().join("fresh.mcap");
+    record_to_file(&today, SCENE, &fresh, None).unwrap();
+    assert_ne!(encoded_steps(&fresh)[0], reference[0]);
+}
+
 #[test]
 fn resume_refuses_a_different_scene() {
     let dir = tempfile::tempdir().unwrap();
@@ -202,12 +242,20 @@ fn the_committed_sample_regenerates_byte_for_byte() {
     // absent), so every message of the committed file must come out byte-identical. The file
     // as a whole differs only in the embedded schema descriptors (those of the schema it was
     // written with). And the default, compact, recording of the same scene decodes to the
-    // committed file's steps bit for bit.
+    // committed file's steps bit for bit. The sample was placed uniformly, the only placement
+    // before stratified placement became the default (2026-12-21): its header reads
+    // INITIAL_PLACEMENT_UNIFORM, and uniform placement writes no field added after 1.0 either.
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let toml = std::fs::read_to_string(root.join("recordings/sample-nu080-e050.toml")).unwrap();
     let committed_path = root.join("recordings/sample-nu080-e050.mcap");
     let committed = std::fs::read(&committed_path).unwrap();
     let mut scene = Scene::from_toml(&toml).unwrap().resolve().unwrap();
+    let header = Recording::open(&committed_path).unwrap().header().clone();
+    assert_eq!(
+        header.scene.as_ref().unwrap().initial_placement(),
+        grainflow_format::proto::InitialPlacement::Uniform
+    );
+    scene.placement = grainflow_sim::scene::Placement::Uniform;
     assert_eq!(scene.record.encoding(), grainflow_format::Encoding::Compact);
     let dir = tempfile::tempdir().unwrap();
     let compact_path = dir.path().join("compact.mcap");

@@ -112,14 +112,24 @@ fn the_relaxation_rule_is_checked_and_recorded() {
         e.contains("solver.relaxation") && e.contains("remove one"),
         "{e}"
     );
-    // Recorded in the header (schema 2.1: the field is new), fixed runs keep 2.0.
-    let h = grainflow_sim::record::run_header(&adaptive, "");
+    // Recorded in the header (schema 2.1: the field is new), fixed runs keep 2.0 (with uniform
+    // placement; the default, stratified placement, is 2.2 with either rule).
+    let uniform = |mut s: grainflow_sim::ResolvedScene| {
+        s.placement = grainflow_sim::scene::Placement::Uniform;
+        s
+    };
+    let h = grainflow_sim::record::run_header(&uniform(adaptive.clone()), "");
     let solver = h.scene.as_ref().unwrap().solver.as_ref().unwrap();
     assert_eq!(
         solver.relaxation_rule(),
         grainflow_format::proto::RelaxationRule::RelaxationAdaptive
     );
     assert_eq!((h.schema_major, h.schema_minor), (2, 1));
-    let h = grainflow_sim::record::run_header(&rule("relaxation_rule = \"fixed\"").unwrap(), "");
+    let fixed = rule("relaxation_rule = \"fixed\"").unwrap();
+    let h = grainflow_sim::record::run_header(&uniform(fixed.clone()), "");
     assert_eq!((h.schema_major, h.schema_minor), (2, 0));
+    for s in [adaptive, fixed] {
+        let h = grainflow_sim::record::run_header(&s, "");
+        assert_eq!((h.schema_major, h.schema_minor), (2, 2));
+    }
 }

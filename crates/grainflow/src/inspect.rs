@@ -123,6 +123,7 @@ fn to_json(path: &std::path::Path, i: &Inspection) -> serde_json::Value {
             "box_y": s.box_y,
             "areal_density": s.areal_density,
             "initial_temperature": s.initial_temperature,
+            "initial_placement": placement_name(s),
             "seed": s.seed,
             "total_steps": s.total_steps,
             "warmup_steps": s.warmup_steps,
@@ -180,7 +181,8 @@ fn print_table(path: &std::path::Path, i: &Inspection) {
     row(
         "scene",
         format!(
-            "N = {} {}, ν = {:.4}, e = {}, γ̇ = {}, Δt = {:e}, box {:.3} × {:.3} σ, seed {}",
+            "N = {} {}, ν = {:.4}, e = {}, γ̇ = {}, Δt = {:e}, box {:.3} × {:.3} σ, seed {}, \
+             {} placement",
             s.grain_count,
             s.size_distribution,
             s.packing_fraction,
@@ -189,7 +191,8 @@ fn print_table(path: &std::path::Path, i: &Inspection) {
             s.dt,
             s.box_x,
             s.box_y,
-            s.seed
+            s.seed,
+            placement_name(s)
         ),
     );
     if let Some(solver) = &s.solver {
@@ -252,6 +255,14 @@ fn print_table(path: &std::path::Path, i: &Inspection) {
 }
 
 /// The scene name of a recording's relaxation rule (`solver.relaxation_rule`).
+/// The scene-file spelling of the recorded initial placement (`grains.placement`).
+fn placement_name(s: &proto::ResolvedScene) -> &'static str {
+    match s.initial_placement() {
+        proto::InitialPlacement::Uniform => "uniform",
+        proto::InitialPlacement::Stratified => "stratified",
+    }
+}
+
 fn relaxation_rule_name(solver: &proto::SolverSettings) -> &'static str {
     match solver.relaxation_rule() {
         proto::RelaxationRule::RelaxationFixed => "fixed",

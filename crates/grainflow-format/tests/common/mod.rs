@@ -62,6 +62,7 @@ pub fn header(n: u32) -> proto::RunHeader {
                 max_approach: 0.005,
                 end_time: 0.1,
             }),
+            initial_placement: proto::InitialPlacement::Stratified as i32,
         }),
         first_step: 0,
     }

@@ -243,6 +243,13 @@ pub const DISTRIBUTION: Choice = Choice {
     default: "bidisperse",
     values: &["monodisperse", "bidisperse", "polydisperse"],
 };
+/// `grains.placement`: how the initial positions are placed before their overlaps are removed
+/// (`packing::Placement`).
+pub const PLACEMENT: Choice = Choice {
+    key: "grains.placement",
+    default: "stratified",
+    values: &["stratified", "uniform"],
+};
 /// `grains.diameter_ratio` (bidisperse).
 pub const DIAMETER_RATIO: Real = Real {
     key: "grains.diameter_ratio",
@@ -453,6 +460,7 @@ pub const INTEGERS: &[Integer] = &[
 /// Every choice field, for the docs check.
 pub const CHOICES: &[Choice] = &[
     DISTRIBUTION,
+    PLACEMENT,
     STEPPING,
     RELAXATION_RULE,
     ACTIVATION,
