@@ -87,6 +87,24 @@ fn kill_and_resume_equals_uninterrupted() {
     }
 }
 
+/// Cuts the recording `full` (400 steps) in half as a kill would, resumes the cut file and
+/// checks that it equals the uninterrupted recording step for step; returns that recording's
+/// encoded steps.
+fn resume_of_its_first_half_is_bitwise(full: &std::path::Path) -> Vec<Vec<u8>> {
+    let reference = encoded_steps(full);
+    let bytes = std::fs::read(full).unwrap();
+    let part = full.with_file_name("part.mcap");
+    std::fs::write(&part, &bytes[..bytes.len() / 2]).unwrap();
+    let r = resume(&part, None, None).unwrap();
+    assert!(r.resumed_from > 0 && r.resumed_from < 400);
+    let resumed = encoded_steps(&part);
+    assert_eq!(resumed.len(), reference.len());
+    for (k, (a, b)) in resumed.iter().zip(&reference).enumerate() {
+        assert!(a == b, "step {k} differs from the uninterrupted run");
+    }
+    reference
+}
+
 /// A run recorded before the adaptive rule became the default, from a scene naming neither
 /// `solver.relaxation_rule` nor `solver.relaxation`, was solved with the fixed rule, which its
 /// header records. `--resume` continues it with that rule, bit for bit, instead of resolving
@@ -102,17 +120,7 @@ fn a_run_of_the_former_default_rule_resumes_with_it() {
         .unwrap();
     // The header stores the scene text as the former default left it: without the rule.
     record_to_file(&fixed, SCENE, &full, None).unwrap();
-    let reference = encoded_steps(&full);
-    let bytes = std::fs::read(&full).unwrap();
-    let part = dir.path().join("part.mcap");
-    std::fs::write(&part, &bytes[..bytes.len() / 2]).unwrap();
-    let r = resume(&part, None, None).unwrap();
-    assert!(r.resumed_from > 0 && r.resumed_from < 400);
-    let resumed = encoded_steps(&part);
-    assert_eq!(resumed.len(), reference.len());
-    for (k, (a, b)) in resumed.iter().zip(&reference).enumerate() {
-        assert!(a == b, "step {k} differs from the uninterrupted run");
-    }
+    resume_of_its_first_half_is_bitwise(&full);
     // Today's default for the same text is the adaptive rule: a different run.
     let today = Scene::from_toml(SCENE).unwrap().resolve().unwrap();
     assert_ne!(today.solver.relaxation_rule, fixed.solver.relaxation_rule);
@@ -139,17 +147,7 @@ fn a_run_of_the_former_default_placement_resumes_with_it() {
         h.scene.as_ref().unwrap().initial_placement(),
         grainflow_format::proto::InitialPlacement::Uniform
     );
-    let reference = encoded_steps(&full);
-    let bytes = std::fs::read(&full).unwrap();
-    let part = dir.path().join("part.mcap");
-    std::fs::write(&part, &bytes[..bytes.len() / 2]).unwrap();
-    let r = resume(&part, None, None).unwrap();
-    assert!(r.resumed_from > 0 && r.resumed_from < 400);
-    let resumed = encoded_steps(&part);
-    assert_eq!(resumed.len(), reference.len());
-    for (k, (a, b)) in resumed.iter().zip(&reference).enumerate() {
-        assert!(a == b, "step {k} differs from the uninterrupted run");
-    }
+    let reference = resume_of_its_first_half_is_bitwise(&full);
     // Today's default for the same text is stratified placement: another initial state.
     let today = Scene::from_toml(SCENE).unwrap().resolve().unwrap();
     assert_eq!(today.placement, grainflow_sim::scene::Placement::Stratified);
