@@ -63,7 +63,7 @@ def venv_python_or_exit() -> None:
 
 venv_python_or_exit()
 sys.path.insert(0, str(PEERS))
-from peers import layers_for  # noqa: E402  (grainflow's layer count, temperature.rs)
+from peers import lammps_prep, layers_for  # noqa: E402  (LAMMPS's packings; grainflow's layer count)
 import numpy as np  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
@@ -137,6 +137,26 @@ def long_run(args, placement: str, seed: int, core: int) -> dict:
         m = (g >= k) & (g < k + 1)
         per[k] = float(series["mf"][m].mean())
     return {"placement": placement, "seed": seed, "layer_area_rms": rms, "windows": windows, "per_strain": per}
+
+
+def lammps_packing_rms(args, seed: int, core: int) -> float:
+    """The layer-area rms of LAMMPS's own packing of `seed` (peers.py's compression from a
+    dilute gas, in.prep.lmp), the start state of every peers.py LAMMPS run."""
+    d = args.work / "lammps"
+    r = lammps_prep(d.parent, 1000, args.nu, seed, ["taskset", "-c", str(core)], False)
+    rows, on = [], False
+    for ln in (d / r["data"]).read_text().splitlines():
+        if ln.startswith("Atoms"):
+            on = True
+            continue
+        t = ln.split()
+        if on and len(t) >= 7:
+            rows.append((float(t[2]), float(t[4]), float(t[5])))
+        elif on and rows:
+            break
+    a = np.asarray(rows)
+    box = next(float(ln.split()[1]) for ln in (d / r["data"]).read_text().splitlines() if ln.endswith("ylo yhi"))
+    return layer_area_rms(a[:, 0], a[:, 2], box)
 
 
 def mode1_of_layers(n: np.ndarray, u: np.ndarray) -> tuple[float, float]:
@@ -322,13 +342,17 @@ def main() -> None:
         for s, f in futs.items():
             gfm[s] = f.result()
         lmm = {}
+        lmp_rms = {}
         if not args.no_lammps:
+            futs = {s: ex.submit(lammps_packing_rms, args, s, k % args.jobs) for k, s in enumerate(seeds)}
+            lmp_rms = {s: f.result() for s, f in futs.items()}
             futs = {s: ex.submit(lammps_from, args, s, gfm[s][1], k % args.jobs) for k, s in enumerate(phase_seeds)}
             for s, f in futs.items():
                 lmm[s] = f.result()
     load1 = os.getloadavg()
-    (args.work / "secondary_flow.json").write_text(json.dumps({"runs": runs, "gf_modes": {s: v[0] for s, v in gfm.items()},
-                                                                "lammps_modes": lmm}, indent=1))
+    # the raw data beside the report
+    args.out.with_suffix(".json").write_text(json.dumps({"runs": runs, "gf_modes": {s: v[0] for s, v in gfm.items()},
+                                                         "lammps_modes": lmm}, indent=1))
     fig_path = args.out.with_suffix(".png")
     figure(runs, fig_path, args)
 
@@ -356,10 +380,14 @@ def main() -> None:
     for p in PLACEMENTS:
         v = [r["layer_area_rms"] for r in runs if r["placement"] == p]
         w(f"| {p} | " + " | ".join(f"{x:.4f}" for x in v) + f" | {np.mean(v):.4f} |")
+    if lmp_rms:
+        v = [lmp_rms[s] for s in seeds]
+        w("| LAMMPS's own packing (peers.py, in.prep.lmp) | " + " | ".join(f"{x:.4f}" for x in v)
+          + f" | {np.mean(v):.4f} |")
     w("")
     w("## The mean flow, T and p over the run")
     w("")
-    w(f"![mean-flow energy per unit strain]({fig_path.name})")
+    w(f"![mean-flow energy per unit strain]({fig_path.name})  (raw data: {args.out.with_suffix('.json').name})")
     w("")
     keys = list(runs[0]["windows"])
     w("Mean-flow energy by strain window:")

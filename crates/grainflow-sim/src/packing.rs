@@ -145,8 +145,9 @@ pub fn random_configuration(
 /// density fluctuations of the placement. Under shear a layer that starts denser than the rest
 /// is sheared less, and the mean flow this gives (a box-sized departure from the affine
 /// profile, in the mode of the longest wavelength along y) outlives tens of strain: at N = 1000,
-/// ν = 0.7, e = 0.5, uniform placement leaves its energy at twice the stationary level after 30
-/// strain and near it only after 100 (docs/bench/secondary_flow.md).
+/// ν = 0.7, e = 0.5, uniform placement leaves its energy at twice its late level over strain
+/// 10–30 and within 20 % of it only after strain 100, and T 3.7 ± 1.5 % high over strain 10–30
+/// (docs/bench/secondary_flow.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Placement {
     /// Positions i.i.d. uniform in the box: the density of a horizontal layer of n grains
