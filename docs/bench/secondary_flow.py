@@ -23,6 +23,10 @@ docs/bench/peers/requirements.txt for part 2):
 
     python3 docs/bench/secondary_flow.py                      # about 15 min on 2 cores
     python3 docs/bench/secondary_flow.py --quick --out /tmp/sf.md   # a check in a minute
+    python3 docs/bench/secondary_flow.py --nu 0.8 --strain 30 --no-lammps --out docs/bench/secondary_flow_nu080.md
+
+(`--n`, `--nu`, `--e` for other scenes; LAMMPS's own nine-seed reference is read only for the
+default scene.)
 
 Every grainflow process is pinned to one core, two at a time (`--jobs`).
 """
@@ -79,7 +83,7 @@ def run(cmd: list[str], cwd: Path | None = None) -> None:
 
 def scene_args(args, placement: str, seed: int, strain: float, full: bool = False) -> list[str]:
     sets = {"flow.packing_fraction": args.nu, "flow.restitution": args.e, "time.dt": args.dt,
-            "time.strain": strain, "time.warmup_strain": 0.001, "grains.count": 1000, "seed": seed,
+            "time.strain": strain, "time.warmup_strain": 0.001, "grains.count": args.n, "seed": seed,
             "grains.placement": placement}
     if full:
         sets["record.encoding"] = "full"
@@ -143,7 +147,7 @@ def lammps_packing_rms(args, seed: int, core: int) -> float:
     """The layer-area rms of LAMMPS's own packing of `seed` (peers.py's compression from a
     dilute gas, in.prep.lmp), the start state of every peers.py LAMMPS run."""
     d = args.work / "lammps"
-    r = lammps_prep(d.parent, 1000, args.nu, seed, ["taskset", "-c", str(core)], False)
+    r = lammps_prep(d.parent, args.n, args.nu, seed, ["taskset", "-c", str(core)], False)
     rows, on = [], False
     for ln in (d / r["data"]).read_text().splitlines():
         if ln.startswith("Atoms"):
@@ -281,7 +285,7 @@ def figure(runs: list, path: Path, args) -> None:
     ax.set_ylabel("mean-flow energy (1/N) Σ_b n_b ū_b²  [(σγ̇)²]")
     ax.set_xlim(0, args.strain)
     ax.set_ylim(bottom=0)
-    ax.set_title(f"N = 1000, ν = {args.nu:g}, e = {args.e:g}, Δt·γ̇ = {args.dt:g}: mean flow of {LAYERS} layers, "
+    ax.set_title(f"N = {args.n}, ν = {args.nu:g}, e = {args.e:g}, Δt·γ̇ = {args.dt:g}: mean flow of {LAYERS} layers, "
                  "per unit strain", fontsize=9)
     ax.legend(fontsize=8, loc="upper right")
     ax.grid(alpha=0.3)
@@ -296,8 +300,10 @@ def main() -> None:
     ap.add_argument("--seeds", default="1,2,3,4,5,6,7,8")
     ap.add_argument("--strain", type=float, default=150.0)
     ap.add_argument("--phase-strain", type=float, default=30.0)
-    ap.add_argument("--phase-seeds", default="2,6")
+    ap.add_argument("--phase-seeds", default="2,6", help="uniform seeds whose mean-flow mode is followed "
+                    "in both codes (full recordings: keep N small); empty for none")
     ap.add_argument("--dt", type=float, default=1e-3)
+    ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--nu", type=float, default=0.7)
     ap.add_argument("--e", type=float, default=0.5)
     ap.add_argument("--jobs", type=int, default=2)
@@ -308,11 +314,11 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=HERE / "secondary_flow.md")
     args = ap.parse_args()
     global LAYERS
-    LAYERS = layers_for(1000, args.nu)
+    LAYERS = layers_for(args.n, args.nu)
     if args.quick:
         args.seeds, args.strain, args.phase_strain, args.phase_seeds, args.no_lammps = "1,2,3", 6.0, 3.0, "2", True
     seeds = [int(s) for s in args.seeds.split(",")]
-    phase_seeds = [int(s) for s in args.phase_seeds.split(",")]
+    phase_seeds = [int(s) for s in args.phase_seeds.split(",") if s]  # "" = no phase runs
     args.edges = [e for e in (0, 2, 5, 10, 20, 30, 50, 75, 100, 125, 150) if e < args.strain] + [args.strain]
     if not Path(args.gf).exists():
         sys.exit(f"no grainflow binary at {args.gf} (cargo build --release -p grainflow, or --gf)")
@@ -325,7 +331,7 @@ def main() -> None:
                           text=True).stdout.strip()
     sha = subprocess.run(["sha256sum", args.gf], capture_output=True, text=True).stdout[:12]
     args.lammps_mf = None
-    if NINE_SEEDS.exists() and (args.nu, args.e) == (0.7, 0.5):
+    if NINE_SEEDS.exists() and (args.n, args.nu, args.e) == (1000, 0.7, 0.5):
         d = json.loads(NINE_SEEDS.read_text())
         mfs = [r["obs"]["mf"][0] for sc in d["scenes"] for r in sc["runs"]
                if r["code"] == "lammps" and r["level"] == "kn=1e+07"]
@@ -365,7 +371,7 @@ def main() -> None:
       f"load {load0[0]:.2f} at the start and {load1[0]:.2f} at the end (1-minute averages); "
       f"{args.jobs} process(es) at a time, each pinned to one core.")
     w("")
-    w(f"**Scene**: N = 1000, 50:50 bidisperse (diameter ratio 1.4), ν = {args.nu:g}, e = {args.e:g}, γ̇ = 1, Δt·γ̇ = {args.dt:g}, "
+    w(f"**Scene**: N = {args.n}, 50:50 bidisperse (diameter ratio 1.4), ν = {args.nu:g}, e = {args.e:g}, γ̇ = 1, Δt·γ̇ = {args.dt:g}, "
       f"`workflow/template.toml` otherwise; seeds {', '.join(map(str, seeds))}; each placement "
       "(`--set grains.placement=…`) from the same seeds. *Mean flow* = (1/N) Σ_b n_b ū_b², ū_b the mean δv_x of the "
       f"grains in horizontal layer b of {LAYERS} (grainflow's `dvx2_mean_flow`); T = δv², T_thermal = δv² − mean "
@@ -432,6 +438,10 @@ def main() -> None:
             w(f"| {label} | {name} | {vals['uniform'][0]:.4f} ± {vals['uniform'][1]:.4f} | "
               f"{vals['stratified'][0]:.4f} ± {vals['stratified'][1]:.4f} | {rel(vals['uniform'], vals['stratified'])} |")
     w("")
+    if not phase_seeds:
+        args.out.write_text("\n".join(out) + "\n")
+        print(f"wrote {args.out} and {fig_path}", file=sys.stderr)
+        return
     w("## The same initial state in LAMMPS")
     w("")
     w(f"ū(y) ≈ a cos 2πy/L_y + b sin 2πy/L_y fitted to the {LAYERS} layer means, averaged over each unit of strain, "
