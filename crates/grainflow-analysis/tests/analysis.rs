@@ -224,7 +224,9 @@ fn velocity_run(dir: &Path, name: &str, correlated: bool) -> RunResult {
 /// 16 σ has four layers of 4 σ; the lower two flow at +A, the upper two at −A about the affine
 /// profile, and within each layer half the grains carry +c, half −c (on δv_x and δv_y), so
 /// the layer means are ±A exactly: dvx2_mean_flow = A², dv2_thermal = 2c², dv2 = A² + 2c².
-/// With one layer (the whole box) the ±A would cancel and dvx2_mean_flow would read 0.
+/// With one layer (the whole box) the ±A would cancel and dvx2_mean_flow would read 0. The
+/// square wave's longest mode, projected on the four layer centres (θ = π/4, 3π/4, 5π/4,
+/// 7π/4), is b = ½ A (sin π/4 + sin 3π/4 − sin 5π/4 − sin 7π/4) = √2 A, a = 0.
 #[test]
 fn temperature_splits_into_the_mean_flow_and_the_agitation_about_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -267,6 +269,17 @@ fn temperature_splits_into_the_mean_flow_and_the_agitation_about_it() {
             2.0 * c * c
         );
         assert!(rel(dv2, a * a + 2.0 * c * c) < 1e-12, "dv2 {dv2}");
+        let mode_cos = series(&run, "mean_flow_cos")[k].unwrap();
+        let mode_sin = series(&run, "mean_flow_sin")[k].unwrap();
+        assert!(
+            mode_cos.abs() < 1e-12 * a,
+            "mean_flow_cos {mode_cos}, expected 0"
+        );
+        assert!(
+            rel(mode_sin, std::f64::consts::SQRT_2 * a) < 1e-12,
+            "mean_flow_sin {mode_sin}, expected √2 A = {}",
+            std::f64::consts::SQRT_2 * a
+        );
     }
 }
 

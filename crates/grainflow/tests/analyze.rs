@@ -99,6 +99,8 @@ const ESTIMATES: &[&str] = &[
     "p_star",
     "dvx2_mean_flow",
     "dv2_thermal",
+    "mean_flow_cos",
+    "mean_flow_sin",
     "contacts",
     "z",
     "new_contacts",

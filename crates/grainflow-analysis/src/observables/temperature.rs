@@ -7,7 +7,11 @@
 //! δv_x² exactly into the two: with ū_b the mean δv_x of the grains in horizontal layer b (layers
 //! of [`MEAN_FLOW_LAYER_WIDTH`] σ) and n_b their number,
 //! (1/N) Σ_i δv_x,i² = (1/N) Σ_b n_b ū_b² + (1/N) Σ_i (δv_x,i − ū_b(i))²:
-//! `dvx2_mean_flow` is the first term, `dv2_thermal` = δv² − `dvx2_mean_flow`.
+//! `dvx2_mean_flow` is the first term, `dv2_thermal` = δv² − `dvx2_mean_flow`. The flow's
+//! longest mode along y, ū(y) ≈ a cos 2πy/L_y + b sin 2πy/L_y, is the projection of the layer
+//! means on it: a = (2/N) Σ_b n_b ū_b cos θ_b, b likewise with sin, θ_b = 2π (b + ½)/B
+//! (`mean_flow_cos`, `mean_flow_sin`): a mean flow seeded by the initial state keeps its phase
+//! for tens of strain, a stationary one wanders (docs/bench/secondary_flow.md).
 
 use crate::error::Result;
 use crate::frames::Batch;
@@ -37,6 +41,17 @@ crate::declare_series! {
         "dv2_thermal",
         "σ²/t²",
         "δv² − dvx2_mean_flow: the grains' agitation about their layer's mean flow",
+    );
+    MEAN_FLOW_COS = SeriesSpec::new(
+        "mean_flow_cos",
+        "σ/t",
+        "a of the mean flow's longest mode along y, ū(y) ≈ a cos 2πy/L_y + b sin 2πy/L_y: \
+         (2/N) Σ_b n_b ū_b cos 2π(b + ½)/B",
+    );
+    MEAN_FLOW_SIN = SeriesSpec::new(
+        "mean_flow_sin",
+        "σ/t",
+        "b of the mean flow's longest mode along y: (2/N) Σ_b n_b ū_b sin 2π(b + ½)/B",
     );
 }
 
@@ -78,6 +93,10 @@ impl Observable for Temperature {
         let per_length = layers as f64 / ly;
         let mut layer_sum = vec![0.0; layers];
         let mut layer_n = vec![0u32; layers];
+        // The longest mode's weights at the layers' centres.
+        let phase: Vec<(f64, f64)> = (0..layers)
+            .map(|b| (std::f64::consts::TAU * (b as f64 + 0.5) / layers as f64).sin_cos())
+            .collect();
         for k in 0..batch.len() {
             let sd = batch.step(k);
             let (mut sx, mut sy) = (0.0, 0.0);
@@ -113,6 +132,13 @@ impl Observable for Temperature {
             out.push(P_STAR, 0.5 * ctx.number_density * ctx.mean_mass * dv2);
             out.push(DVX2_MEAN_FLOW, mean_flow);
             out.push(DV2_THERMAL, dv2 - mean_flow);
+            let (mut a, mut b) = (0.0, 0.0);
+            for (&sum, &(sin, cos)) in layer_sum.iter().zip(&phase) {
+                a += sum * cos;
+                b += sum * sin;
+            }
+            out.push(MEAN_FLOW_COS, 2.0 * a / nf);
+            out.push(MEAN_FLOW_SIN, 2.0 * b / nf);
         }
         Ok(out)
     }
