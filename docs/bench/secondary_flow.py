@@ -28,7 +28,7 @@ docs/bench/peers/requirements.txt for part 2):
 (`--n`, `--nu`, `--e` for other scenes; LAMMPS's own nine-seed reference is read only for the
 default scene.)
 
-Every grainflow process is pinned to one core, two at a time (`--jobs`).
+Every process is pinned to one core of `--cores` (default 0,1), one process per core.
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ import datetime as _dt
 import json
 import math
 import os
+import queue
 import re
 import shlex
 import shutil
@@ -252,6 +253,18 @@ def lammps_from(args, seed: int, rec: Path, core: int) -> list:
     return per_strain_modes(rows, args.phase_strain)
 
 
+FREE_CORES: "queue.Queue[int]" = queue.Queue()
+
+
+def on_free_core(fn, *a):
+    """Runs fn(*a, core) on a core no other job of this script holds (one process per core)."""
+    core = FREE_CORES.get()
+    try:
+        return fn(*a, core)
+    finally:
+        FREE_CORES.put(core)
+
+
 def mean_se(v: list[float]) -> tuple[float, float]:
     a = np.asarray(v)
     return float(a.mean()), float(a.std(ddof=1) / math.sqrt(len(a))) if len(a) > 1 else float("nan")
@@ -306,13 +319,18 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--nu", type=float, default=0.7)
     ap.add_argument("--e", type=float, default=0.5)
-    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--cores", default="0,1", help="the cores to pin the processes to, one process per core")
+    ap.add_argument("--jobs", type=int, help="use only the first JOBS of --cores")
     ap.add_argument("--no-lammps", action="store_true")
     ap.add_argument("--keep", action="store_true", help="keep the long runs' recordings")
     ap.add_argument("--quick", action="store_true", help="3 seeds, 6 strain, phase 3 strain, no LAMMPS")
     ap.add_argument("--work", type=Path, default=Path("/tmp/grainflow-secondary-flow"))
     ap.add_argument("--out", type=Path, default=HERE / "secondary_flow.md")
     args = ap.parse_args()
+    cores = [int(c) for c in args.cores.split(",")][:args.jobs]
+    for c in cores:
+        FREE_CORES.put(c)
+    args.jobs = len(cores)
     global LAYERS
     LAYERS = layers_for(args.n, args.nu)
     if args.quick:
@@ -340,19 +358,19 @@ def main() -> None:
 
     jobs = [(p, s) for s in seeds for p in PLACEMENTS]
     with ThreadPoolExecutor(args.jobs) as ex:
-        futs = [ex.submit(long_run, args, p, s, k % args.jobs) for k, (p, s) in enumerate(jobs)]
+        futs = [ex.submit(on_free_core, long_run, args, p, s) for p, s in jobs]
         runs = [f.result() for f in futs]
         print(f"long runs done: {len(runs)}", file=sys.stderr)
         gfm = {}
-        futs = {s: ex.submit(gf_modes, args, s, k % args.jobs) for k, s in enumerate(phase_seeds)}
+        futs = {s: ex.submit(on_free_core, gf_modes, args, s) for s in phase_seeds}
         for s, f in futs.items():
             gfm[s] = f.result()
         lmm = {}
         lmp_rms = {}
         if not args.no_lammps:
-            futs = {s: ex.submit(lammps_packing_rms, args, s, k % args.jobs) for k, s in enumerate(seeds)}
+            futs = {s: ex.submit(on_free_core, lammps_packing_rms, args, s) for s in seeds}
             lmp_rms = {s: f.result() for s, f in futs.items()}
-            futs = {s: ex.submit(lammps_from, args, s, gfm[s][1], k % args.jobs) for k, s in enumerate(phase_seeds)}
+            futs = {s: ex.submit(on_free_core, lammps_from, args, s, gfm[s][1]) for s in phase_seeds}
             for s, f in futs.items():
                 lmm[s] = f.result()
     load1 = os.getloadavg()
