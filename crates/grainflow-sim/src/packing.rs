@@ -154,8 +154,9 @@ pub enum Placement {
     /// fluctuates by about 1/√n (the placement of every recording made before the option
     /// existed, 2026-12-21).
     Uniform,
-    /// x uniform; y stratified by area ([`stratified_heights`]): every horizontal layer holds
-    /// the box's mean packing fraction up to one grain's area.
+    /// x uniform; y stratified by area ([`stratified_heights`]): before the minimisation every
+    /// horizontal layer holds the box's mean packing fraction up to the area of the two grains
+    /// at its ends.
     Stratified,
 }
 
@@ -452,9 +453,9 @@ mod tests {
 
     /// The minimisation moves grains across the layers, but the box-scale density fluctuations
     /// it leaves stay well below those of a uniform placement: over five seeds the rms layer
-    /// area (8 layers of 125 grains, the mean flow's layers at N = 1000) deviates 0.020 from
+    /// area (8 layers of 125 grains, the mean flow's layers at N = 1000) deviates 0.022 from
     /// the mean with stratified placement against 0.058 with uniform placement (measured
-    /// 2026-12-21; a uniform placement's expectation is √(7/8 · ⟨a²⟩/⟨a⟩² / 125) ≈ 0.086 before
+    /// 2026-12-21; a uniform placement's expectation is √(7/8 · ⟨a²⟩/⟨a⟩² / 125) ≈ 0.088 before
     /// the minimisation). Bound: half the uniform placement's, which a placement no more
     /// stratified than uniform fails.
     #[test]
