@@ -8,11 +8,13 @@ At N = 1000, ν = 0.7 grainflow's mean flow (a box-sized departure from the affi
 1. grainflow, N = 1000, ν = 0.7, e = 0.5, Δt·γ̇ = 10⁻³, seeds 1…8, each placement
    (`grains.placement = "uniform"`, the only placement before 2026-12-21, and "stratified",
    the default since): the initial state's box-scale density fluctuations (rms of the area in
-   8 horizontal layers about its mean, step 0), and over a long run the mean flow's energy,
+   8 horizontal layers about its mean, step 0; also of LAMMPS's own packings of the same seeds,
+   peers.py's, with LAMMPS), and over a long run the mean flow's energy,
    T = δv², T_thermal = δv² − mean flow and p = p^s + p^k in strain windows (seed means ± their
    standard errors).
 2. The mean flow's longest mode along y, ū(y) ≈ a cos 2πy/L_y + b sin 2πy/L_y from the 8 layer
-   means, per strain in the first 30 strain of two uniform seeds in grainflow, and in LAMMPS
+   means (grainflow's `mean_flow_cos`, `mean_flow_sin`, computed here from the positions so that
+   both codes' figures come from one formula), per strain in the first 30 strain of two uniform seeds in grainflow, and in LAMMPS
    (k_n = 10⁷, docs/bench/peers/in.shear.lmp) started from the very same positions (grainflow's
    step 0 written as a LAMMPS data file, affine velocities in both): whether the same initial
    state grows the same flow in the other code. LAMMPS's own packings' mean-flow energy is read
@@ -21,7 +23,7 @@ At N = 1000, ν = 0.7 grainflow's mean flow (a box-sized departure from the affi
 Usage (from the repository root; the venv of tests/setup-python.sh, LAMMPS from
 docs/bench/peers/requirements.txt for part 2):
 
-    python3 docs/bench/secondary_flow.py                      # about 15 min on 2 cores
+    python3 docs/bench/secondary_flow.py                      # 16 min on one core (--jobs 1)
     python3 docs/bench/secondary_flow.py --quick --out /tmp/sf.md   # a check in a minute
     python3 docs/bench/secondary_flow.py --nu 0.8 --strain 30 --no-lammps --out docs/bench/secondary_flow_nu080.md
 
