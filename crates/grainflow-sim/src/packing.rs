@@ -193,10 +193,12 @@ pub fn stratified_heights(
     by_class.sort_unstable_by_key(|&i| (class[i], i));
     let mut key = vec![0.0; n];
     for members in by_class.chunk_by_mut(|&a, &b| class[a] == class[b]) {
-        // Fisher–Yates with the scene's generator.
-        for k in (1..members.len()).rev().filter(|_| shuffle) {
-            let j = (rng.next_u64() % (k as u64 + 1)) as usize;
-            members.swap(k, j);
+        if shuffle {
+            // Fisher–Yates with the scene's generator.
+            for k in (1..members.len()).rev() {
+                let j = (rng.next_u64() % (k as u64 + 1)) as usize;
+                members.swap(k, j);
+            }
         }
         let m = members.len() as f64;
         for (r, &i) in members.iter().enumerate() {

@@ -147,10 +147,7 @@ pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
                 RelaxationRule::Adaptive => proto::RelaxationRule::RelaxationAdaptive,
             } as i32,
         }),
-        initial_placement: match placement {
-            Placement::Uniform => proto::InitialPlacement::Uniform,
-            Placement::Stratified => proto::InitialPlacement::Stratified,
-        } as i32,
+        initial_placement: placement.to_proto() as i32,
         stepping: match stepping {
             Stepping::Fixed => None,
             Stepping::Adaptive { max_approach } => Some(proto::AdaptiveStepping {
@@ -158,6 +155,24 @@ pub fn resolved_scene_proto(scene: &ResolvedScene) -> proto::ResolvedScene {
                 end_time: *end_time,
             }),
         },
+    }
+}
+
+impl Placement {
+    /// The header's value for this placement (`ResolvedScene.initial_placement`).
+    pub fn to_proto(self) -> proto::InitialPlacement {
+        match self {
+            Placement::Uniform => proto::InitialPlacement::Uniform,
+            Placement::Stratified => proto::InitialPlacement::Stratified,
+        }
+    }
+
+    /// The placement a header records (older headers, without the field, read uniform).
+    pub fn from_proto(p: proto::InitialPlacement) -> Placement {
+        match p {
+            proto::InitialPlacement::Uniform => Placement::Uniform,
+            proto::InitialPlacement::Stratified => Placement::Stratified,
+        }
     }
 }
 
@@ -633,8 +648,8 @@ fn recorded_defaults(mut scene: Scene, header: &proto::ResolvedScene) -> Scene {
         solver.relaxation_rule = Some("fixed".into());
     }
     let grains = &mut scene.grains;
-    if grains.placement.is_none() && header.initial_placement() == proto::InitialPlacement::Uniform
-    {
+    let recorded = Placement::from_proto(header.initial_placement());
+    if grains.placement.is_none() && recorded == Placement::Uniform {
         grains.placement = Some(Placement::Uniform.name().into());
     }
     scene

@@ -254,15 +254,12 @@ fn print_table(path: &std::path::Path, i: &Inspection) {
     );
 }
 
-/// The scene name of a recording's relaxation rule (`solver.relaxation_rule`).
 /// The scene-file spelling of the recorded initial placement (`grains.placement`).
 fn placement_name(s: &proto::ResolvedScene) -> &'static str {
-    match s.initial_placement() {
-        proto::InitialPlacement::Uniform => "uniform",
-        proto::InitialPlacement::Stratified => "stratified",
-    }
+    grainflow_sim::scene::Placement::from_proto(s.initial_placement()).name()
 }
 
+/// The scene name of a recording's relaxation rule (`solver.relaxation_rule`).
 fn relaxation_rule_name(solver: &proto::SolverSettings) -> &'static str {
     match solver.relaxation_rule() {
         proto::RelaxationRule::RelaxationFixed => "fixed",
