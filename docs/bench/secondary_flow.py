@@ -70,7 +70,7 @@ def venv_python_or_exit() -> None:
 
 venv_python_or_exit()
 sys.path.insert(0, str(PEERS))
-from peers import lammps_prep, layers_for  # noqa: E402  (LAMMPS's packings; grainflow's layer count)
+from peers import lammps_layer_samples, lammps_prep, layers_for  # noqa: E402
 import numpy as np  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
@@ -151,8 +151,9 @@ def lammps_packing_rms(args, seed: int, core: int) -> float:
     dilute gas, in.prep.lmp), the start state of every peers.py LAMMPS run."""
     d = args.work / "lammps"
     r = lammps_prep(d.parent, args.n, args.nu, seed, ["taskset", "-c", str(core)], False)
+    text = (d / r["data"]).read_text().splitlines()
     rows, on = [], False
-    for ln in (d / r["data"]).read_text().splitlines():
+    for ln in text:
         if ln.startswith("Atoms"):
             on = True
             continue
@@ -162,7 +163,7 @@ def lammps_packing_rms(args, seed: int, core: int) -> float:
         elif on and rows:
             break
     a = np.asarray(rows)
-    box = next(float(ln.split()[1]) for ln in (d / r["data"]).read_text().splitlines() if ln.endswith("ylo yhi"))
+    box = next(float(ln.split()[1]) for ln in text if ln.endswith("ylo yhi"))
     return layer_area_rms(a[:, 0], a[:, 2], box)
 
 
@@ -236,22 +237,11 @@ def lammps_from(args, seed: int, rec: Path, core: int) -> list:
     run(["taskset", "-c", str(core), str(LMP), "-in", "in.shear.lmp", "-var", "data", data.name, "-var", "kn", "1e7",
          "-var", "e", f"{args.e}", "-var", "geq", "0", "-var", "gprod", f"{args.phase_strain:g}", "-var", "ts",
          f"ts.{tag}", "-var", "layers", str(LAYERS), "-log", f"log.{tag}", "-screen", "none"], cwd=d)
-    lines = [ln.split() for ln in (d / f"ts.{tag}.layers").read_text().splitlines()
-             if ln.strip() and not ln.startswith("#")]
-    rows, i = [], 0
-    samples = []
-    while i < len(lines):
-        step, nch = int(lines[i][0]), int(lines[i][1])
-        rws = lines[i + 1:i + 1 + nch]
-        n = np.array([float(r[2]) for r in rws])
-        u = np.array([float(r[3]) for r in rws]) / math.sqrt(C)
-        samples.append((step, n, u))
-        i += 1 + nch
     log = (d / f"log.{tag}").read_text()
     dt = float(re.search(r"^CONTACT .* dt=([\d.eE+-]+)", log, re.M).group(1))
     step0 = int(re.search(r"STEPS_PER_UNIT_STRAIN \d+ neq=(\d+)", log).group(1))
-    for step, n, u in samples:
-        rows.append(((step - step0) * dt, *mode1_of_layers(n, u)))
+    rows = [((step - step0) * dt, *mode1_of_layers(np.asarray(n), np.asarray(u) / math.sqrt(C)))
+            for step, n, u in lammps_layer_samples(d / f"ts.{tag}.layers")]
     return per_strain_modes(rows, args.phase_strain)
 
 

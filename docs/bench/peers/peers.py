@@ -311,19 +311,26 @@ def layers_for(n: int, nu: float) -> int:
     return max(1, int(math.sqrt(area / nu) / MEAN_FLOW_LAYER_WIDTH))
 
 
-def lammps_layers(path: Path) -> list[tuple[int, float]]:
+def lammps_layer_samples(path: Path) -> list[tuple[int, list[float], list[float]]]:
     """in.shear.lmp's `${ts}.layers` (`fix ave/chunk`, one instantaneous sample per block): "step chunks count",
-    then per layer "chunk coord count mean(dvx)". Returns (step, (1/N) sum_b n_b u_b^2) per sample, in grainflow's
-    units (σγ̇)²: the energy of the layers' mean flow about the affine profile, grainflow's `dvx2_mean_flow`."""
+    then per layer "chunk coord count mean(dvx)". Returns (step, counts n_b, mean dvx u_b) per sample, u_b in
+    LAMMPS's units (d_small γ̇)."""
     lines = [ln.split() for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
     out = []
     i = 0
     while i < len(lines):
-        step, nch, total = int(lines[i][0]), int(lines[i][1]), float(lines[i][2])
-        acc = sum(float(r[2]) * float(r[3]) ** 2 for r in lines[i + 1:i + 1 + nch])
-        out.append((step, acc / total / C))
+        step, nch = int(lines[i][0]), int(lines[i][1])
+        rows = lines[i + 1:i + 1 + nch]
+        out.append((step, [float(r[2]) for r in rows], [float(r[3]) for r in rows]))
         i += 1 + nch
     return out
+
+
+def lammps_layers(path: Path) -> list[tuple[int, float]]:
+    """(step, (1/N) sum_b n_b u_b^2) per sample of `lammps_layer_samples`, in grainflow's units (σγ̇)²: the
+    energy of the layers' mean flow about the affine profile, grainflow's `dvx2_mean_flow`."""
+    return [(step, sum(c * u * u for c, u in zip(n, us)) / sum(n) / C)
+            for step, n, us in lammps_layer_samples(path)]
 
 
 def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, warmup: float, strain: float,
