@@ -2,8 +2,8 @@
 //! step of a sweep (`grainflow combine`), where each run was analysed on its own and only its
 //! `summary.parquet` is kept.
 //!
-//! The summaries are stacked into one table (they must have the same columns, i.e. come from
-//! the same grainflow version and options), N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)² is computed across them
+//! The summaries are stacked into one table (a summary of an older grainflow, which lacks
+//! observables added since, gets nulls in their columns: [`stack`]), N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)² is computed across them
 //! against a reference run or length (Eq. 7 and the text of Fig. 5; per-run analyses cannot,
 //! having no reference), runs of the same scene that differ only in their seed are averaged
 //! into one point ([`point_means`]), and Figs. 1, 3, 4 and 5 are drawn from the points.
@@ -47,27 +47,84 @@ fn run_names(df: &DataFrame) -> Result<Vec<Option<String>>> {
         .collect())
 }
 
+/// Summary tables stacked into one, and what some of them lacked.
+#[derive(Debug)]
+pub struct Stacked {
+    /// Every run of every summary, in order, with every column any of them has.
+    pub table: DataFrame,
+    /// The summaries that lack some of the table's columns, with those columns (null in
+    /// their rows): summaries analysed by an older grainflow, which had fewer observables.
+    pub missing: Vec<(PathBuf, Vec<String>)>,
+}
+
 /// Reads and stacks summary tables (`summary.parquet` of `grainflow analyze`), in order.
-pub fn stack(paths: &[PathBuf]) -> Result<DataFrame> {
-    let Some(first) = paths.first() else {
+///
+/// A newer grainflow adds observables, so the summaries of one sweep analysed at different
+/// times may differ by whole columns: the stack holds the union, in the order of the summary
+/// with the most columns (then any column it lacks, in order of appearance), each null in the
+/// rows of a summary without it, and [`Stacked::missing`] names them. A column that two
+/// summaries hold with different types is an error. Same-named columns are taken to mean the
+/// same (the summaries do not record the analysis's version or options).
+pub fn stack(paths: &[PathBuf]) -> Result<Stacked> {
+    if paths.is_empty() {
         return Err(AnalysisError::Option("no summary table given".into()));
-    };
-    let mut all = read_parquet(first)?;
-    for p in &paths[1..] {
-        let df = read_parquet(p)?;
-        if df.get_column_names() != all.get_column_names() {
-            return Err(AnalysisError::Option(format!(
-                "{} has other columns than {} (summaries of different grainflow versions or \
-                 options cannot be combined; re-analyse them with the same command)",
-                p.display(),
-                first.display()
-            )));
-        }
-        all.vstack_mut(&df)
-            .map_err(AnalysisError::polars(format!("stacking {}", p.display())))?;
     }
-    all.rechunk_mut();
-    Ok(all)
+    let tables = paths
+        .iter()
+        .map(|p| read_parquet(p))
+        .collect::<Result<Vec<_>>>()?;
+    // The union of the columns, with each one's type and the first summary that holds it.
+    let widest = (0..tables.len())
+        .max_by_key(|&k| (tables[k].width(), std::cmp::Reverse(k)))
+        .expect("at least one summary");
+    let mut union: Vec<(PlSmallStr, DataType, usize)> = Vec::new();
+    for k in std::iter::once(widest).chain(0..tables.len()) {
+        for c in tables[k].columns() {
+            match union.iter().find(|(n, _, _)| n == c.name()) {
+                None => union.push((c.name().clone(), c.dtype().clone(), k)),
+                Some((n, t, first)) if t != c.dtype() => {
+                    return Err(AnalysisError::Option(format!(
+                        "column {n} is {} in {} but {t} in {} (summaries of different grainflow \
+                         versions; re-analyse them with the same command)",
+                        c.dtype(),
+                        paths[k].display(),
+                        paths[*first].display()
+                    )));
+                }
+                Some(_) => {}
+            }
+        }
+    }
+    let names: Vec<PlSmallStr> = union.iter().map(|(n, _, _)| n.clone()).collect();
+    let mut missing = Vec::new();
+    let mut all: Option<DataFrame> = None;
+    for (mut df, p) in tables.into_iter().zip(paths) {
+        let mut lacks = Vec::new();
+        for (name, dtype, _) in &union {
+            if df.column(name).is_err() {
+                let rows = df.height();
+                df.with_column(Column::full_null(name.clone(), rows, dtype))
+                    .map_err(AnalysisError::polars(format!("widening {}", p.display())))?;
+                lacks.push(name.to_string());
+            }
+        }
+        if !lacks.is_empty() {
+            missing.push((p.clone(), lacks));
+        }
+        let df = df
+            .select(names.iter().cloned())
+            .map_err(AnalysisError::polars(format!("ordering {}", p.display())))?;
+        match &mut all {
+            None => all = Some(df),
+            Some(all) => {
+                all.vstack_mut(&df)
+                    .map_err(AnalysisError::polars(format!("stacking {}", p.display())))?;
+            }
+        }
+    }
+    let mut table = all.expect("at least one summary");
+    table.rechunk_mut();
+    Ok(Stacked { table, missing })
 }
 
 /// Recomputes `n_c` and `n_c_err` of a stacked summary against `reference`: N_c = 2
@@ -349,5 +406,57 @@ mod tests {
         assert_eq!(col("n_c")[1], None);
         // Columns without an error partner are not averaged.
         assert!(m.column("steps_analysed").is_err());
+    }
+
+    /// Writes `df` as a summary table in `dir` under `name`.
+    fn summary(dir: &Path, name: &str, mut df: DataFrame) -> PathBuf {
+        let p = dir.join(name);
+        let f = std::fs::File::create(&p).unwrap();
+        ParquetWriter::new(f).finish(&mut df).unwrap();
+        p
+    }
+
+    #[test]
+    fn an_older_summary_gets_nulls_in_the_columns_added_since() {
+        let dir = tempfile::tempdir().unwrap();
+        let old = summary(
+            dir.path(),
+            "old.parquet",
+            df!("run" => ["a"], "p_s" => [1.0]).unwrap(),
+        );
+        let new = summary(
+            dir.path(),
+            "new.parquet",
+            df!("run" => ["b"], "dv2" => [4.0], "p_s" => [2.0]).unwrap(),
+        );
+        let s = stack(&[old.clone(), new]).unwrap();
+        // The widest summary's order; the older row is null in the newer column.
+        assert_eq!(
+            s.table.get_column_names(),
+            ["run", "dv2", "p_s"]
+                .map(PlSmallStr::from_static)
+                .iter()
+                .collect::<Vec<_>>()
+        );
+        assert_eq!(f64_column(&s.table, "p_s").unwrap(), [Some(1.0), Some(2.0)]);
+        assert_eq!(f64_column(&s.table, "dv2").unwrap(), [None, Some(4.0)]);
+        assert_eq!(s.missing, [(old, vec!["dv2".to_owned()])]);
+    }
+
+    #[test]
+    fn summaries_disagreeing_on_a_columns_type_are_an_error_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = summary(
+            dir.path(),
+            "a.parquet",
+            df!("run" => ["a"], "p_s" => [1.0]).unwrap(),
+        );
+        let b = summary(
+            dir.path(),
+            "b.parquet",
+            df!("run" => ["b"], "p_s" => ["x"]).unwrap(),
+        );
+        let e = stack(&[a, b]).unwrap_err().to_string();
+        assert!(e.contains("column p_s") && e.contains("b.parquet"), "{e}");
     }
 }

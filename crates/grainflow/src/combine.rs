@@ -28,7 +28,27 @@ pub struct CombineArgs {
 
 /// Runs `grainflow combine`.
 pub fn run(args: &CombineArgs) -> anyhow::Result<()> {
-    let mut table = combine::stack(&args.summaries)?;
+    let combine::Stacked { mut table, missing } = combine::stack(&args.summaries)?;
+    // One note per set of columns lacked (a sweep's older summaries all lack the same).
+    let mut groups: Vec<(&[String], Vec<&std::path::Path>)> = Vec::new();
+    for (path, columns) in &missing {
+        match groups.iter_mut().find(|(c, _)| *c == columns.as_slice()) {
+            Some((_, paths)) => paths.push(path),
+            None => groups.push((columns, vec![path])),
+        }
+    }
+    for (columns, paths) in &groups {
+        let more = match paths.len() {
+            1 => String::new(),
+            n => format!(" and {} more", n - 1),
+        };
+        errln!(
+            "note: {}{more} lack the columns {} (analysed by an older grainflow): null in their \
+             rows",
+            paths[0].display(),
+            columns.join(", ")
+        );
+    }
     let reference = match (&args.nc_reference_run, args.nc_reference_length) {
         (Some(r), _) => Some(CombineReference::Run(r.clone())),
         (None, Some(l)) => Some(CombineReference::Length(l)),
