@@ -19,6 +19,9 @@ tolerance: 1.0e-4
 # regenerates bit for bit; without it, grainflow's default (adaptive, 1.5-1.7x faster in
 # dense flow at the same observables).
 relaxation_rule: fixed
+# The initial placement the committed grid was run with (the only one before 2026-12-21), for
+# the same reason; without it, grainflow's default (stratified, docs/simulator.md).
+placement: uniform
 keep_recordings: false
 figures: false
 nc_reference: {packing_fraction: 0.5, restitution: 0.92, seed: 1}

@@ -20,6 +20,9 @@ tolerance: 1.0e-4
 # regenerates bit for bit; without it, grainflow's default (adaptive, 1.5-1.7x faster in
 # dense flow at the same observables).
 relaxation_rule: fixed
+# The initial placement the committed grid was run with (the only one before 2026-12-21), for
+# the same reason; without it, grainflow's default (stratified, docs/simulator.md).
+placement: uniform
 analyze_options: "--force-window 0.03"
 keep_recordings: false
 figures: false
