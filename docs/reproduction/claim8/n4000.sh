@@ -14,7 +14,7 @@ g=target/release/grainflow
 for nu in 0.81 0.82; do
     "$g" simulate workflow/template.toml --quiet --overwrite --out "$work/n4000_nu$nu.mcap" \
         --set flow.packing_fraction="$nu" --set flow.restitution=0 --set time.dt=1e-4 \
-        --set time.strain=6 --set time.warmup_strain=2 --set solver.relaxation_rule=fixed --set seed=1 --set grains.count=4000 &
+        --set time.strain=6 --set time.warmup_strain=2 --set solver.relaxation_rule=fixed --set grains.placement=uniform --set seed=1 --set grains.count=4000 &
 done
 wait
 mkdir -p "$out"

@@ -18,7 +18,7 @@ sim() { # NAME NU E DT
     [[ -f "$work/$1.done" ]] && return
     "$g" simulate workflow/template.toml --quiet --overwrite --out "$work/$1.mcap" \
         --set flow.packing_fraction="$2" --set flow.restitution="$3" --set time.dt="$4" \
-        --set time.strain=6 --set time.warmup_strain=2 --set solver.relaxation_rule=fixed --set seed=1 --set grains.count=1000
+        --set time.strain=6 --set time.warmup_strain=2 --set solver.relaxation_rule=fixed --set grains.placement=uniform --set seed=1 --set grains.count=1000
     touch "$work/$1.done"
 }
 export -f sim; export g work
