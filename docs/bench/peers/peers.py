@@ -534,9 +534,21 @@ def run(args) -> dict:
 
 
 # ----------------------------------------------------------------------------- analysis of the data
+def replica_err(ms: list[float], es: list[float]) -> float:
+    """Error of the mean of k independent runs with values ms and own errors es: the larger of
+    their spread (sample standard deviation) and their own errors (rms), over sqrt(k) — the rule
+    of `grainflow combine` for seeds of one point (`replica_mean` in
+    crates/grainflow-analysis/src/combine.rs). One run's batch-means error tends to understate
+    the spread between runs, which several seeds then measure."""
+    k = len(ms)
+    own = math.sqrt(sum(x * x for x in es) / k)
+    sd = statistics.stdev(ms) if k > 1 else 0.0
+    return max(sd, own) / math.sqrt(k)
+
+
 def combine(runs: list[dict]) -> dict:
-    """Runs of one code and level (one per seed) -> observables (mean over seeds, error from the
-    seeds' own errors: sqrt(sum err^2)/k) and the median CPU seconds per strain."""
+    """Runs of one code and level (one per seed) -> observables (mean over seeds, error
+    `replica_err`) and the median CPU seconds per strain."""
     ok = [r for r in runs if "error" not in r]
     if not ok:
         return {"failed": True, "errors": [r.get("error", "") for r in runs]}
@@ -545,12 +557,12 @@ def combine(runs: list[dict]) -> dict:
     for q in ok[0]["obs"]:
         ms = [r["obs"][q][0] for r in ok]
         es = [r["obs"][q][1] for r in ok]
-        obs[q] = [sum(ms) / k, math.sqrt(sum(x * x for x in es)) / k]
+        obs[q] = [sum(ms) / k, replica_err(ms, es)]
     dr = {}
     for q in DRIFT_OBS:
         ds = [r.get("drift", {}).get(q) for r in ok]
         if ds and all(d is not None for d in ds):
-            dr[q] = [sum(d[0] for d in ds) / k, math.sqrt(sum(d[1] ** 2 for d in ds)) / k]
+            dr[q] = [sum(d[0] for d in ds) / k, replica_err([d[0] for d in ds], [d[1] for d in ds])]
     return {"obs": obs, "drift": dr, "cpu_per_strain": statistics.median(r["cpu_per_strain"] for r in ok),
             "seeds": [r["seed"] for r in ok], "failed": False}
 
@@ -788,7 +800,8 @@ def render(data: dict) -> str:
       f"**Statistical errors**: batch means over {st['batches']} equal strain blocks of the production, the same "
       "estimator for both codes (grainflow: every step; LAMMPS: samples every 10 steps averaged in ≈ 0.02-strain blocks). "
       f"Seeds: {', '.join(map(str, st['seeds']))} (independent initial packings of each code; with several, values are "
-      "seed means). Deviations a/b − 1 ± first-order error, in %: plain when *within* 2 % (|dev| + 2·err ≤ 2 %), "
+      "seed means, their errors the larger of the seeds' spread and their own errors, over √seeds, `grainflow "
+      "combine`'s rule for replicas). Deviations a/b − 1 ± first-order error, in %: plain when *within* 2 % (|dev| + 2·err ≤ 2 %), "
       "**bold** when *beyond* (|dev| − 2·err > 2 %), in parentheses when the statistics cannot tell "
       "(docs/bench/accuracy.md's rule). Batch-means errors from one run tend to be optimistic (see Caveats).")
     w("")
