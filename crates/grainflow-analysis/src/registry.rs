@@ -29,6 +29,8 @@ pub mod names {
     pub const P_KT_OVER_P_BC: &str = "p_kt_over_p_bc";
     /// ⟨δv₁δv₂⟩ / δv².
     pub const VCORR: &str = "vcorr";
+    /// The same about the layers' mean flow.
+    pub const VCORR_THERMAL: &str = "vcorr_thermal";
     /// p^s + p^k.
     pub const P_TOTAL: &str = "p_total";
 }
@@ -159,6 +161,18 @@ pub fn derived() -> Vec<Derived> {
             unit: "1",
             description: "pre-collisional velocity correlation ⟨δv₁δv₂⟩ / δv² (Fig. 4 insets)",
             eval: |v, _| ratio(mean(v, vcorr::DV1DV2), mean(v, temperature::DV2)),
+        },
+        Derived {
+            name: names::VCORR_THERMAL,
+            unit: "1",
+            description: "vcorr about the layers' mean flow: dv1dv2_thermal / dv2_thermal (a \
+                          box-sized secondary flow left out)",
+            eval: |v, _| {
+                ratio(
+                    mean(v, vcorr::DV1DV2_THERMAL),
+                    mean(v, temperature::DV2_THERMAL),
+                )
+            },
         },
         Derived {
             name: names::P_TOTAL,

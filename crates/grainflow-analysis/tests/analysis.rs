@@ -297,6 +297,84 @@ fn uncorrelated_velocities_give_a_correlation_consistent_with_zero() {
     assert!((v - 0.5).abs() < 0.03, "vcorr {v}");
 }
 
+/// A box-sized mean flow correlates neighbours' δv, and `vcorr_thermal` leaves it out. A box
+/// of 20 σ has five layers of 4 σ (`dvx2_mean_flow`'s); grain velocities about the affine
+/// profile are a layer flow ū_b = A cos 2π(b + ½)/5 plus white noise of unit variance per
+/// component. Pairs within the radius share most of their flow, so vcorr reads about
+/// ⟨ū² n_x²⟩/δv² ≈ (A²/2 · ½ · the pairs' share in one layer)/(2 + A²/2) ≈ 0.1 for A = 1.5
+/// (asserted > 0.08), while the velocities about the layers are uncorrelated: vcorr_thermal is
+/// zero up to its errors and the self-term of the layer means, −B/(4N) ≈ −0.003 (asserted
+/// within 3 errors + 0.004). Positive control: dimers, two grains 1 σ apart with one random
+/// velocity per dimer and no mean flow, correlate locally (200 dimer pairs with ⟨(u·n̂)²⟩ = 1
+/// among ≈ 2000 uncorrelated pairs within 1.8 σ: vcorr ≈ 0.1/2), and vcorr_thermal keeps that:
+/// equal to vcorr within 0.01, both > 0.03.
+#[test]
+fn the_thermal_velocity_correlation_leaves_out_the_layers_mean_flow() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 400;
+    let (l, a) = (20.0, 1.5);
+    let flow = |y: f64| a * (2.0 * PI * ((y / 4.0).floor() + 0.5) / 5.0).cos();
+    let h = synthetic::header(vec![1.0; n], l, l, 0.9, 1.0, 1e-3, 30, 0);
+    let mut rng = Rng::new(8);
+    let steps: Vec<proto::Step> = (0..30)
+        .map(|k| {
+            let x: Vec<f64> = (0..n).map(|_| rng.uniform() * l).collect();
+            let y: Vec<f64> = (0..n).map(|_| rng.uniform() * l).collect();
+            let vx = y
+                .iter()
+                .map(|&yy| (yy - 0.5 * l) + flow(yy) + rng.normal())
+                .collect();
+            let vy = (0..n).map(|_| rng.normal()).collect();
+            synthetic::step(&h, k, x, y, vx, vy, &[])
+        })
+        .collect();
+    let path = dir.path().join("layers.mcap");
+    synthetic::write(&path, &h, steps, small_chunks()).unwrap();
+    let run = analyze_run(&path, &opts()).unwrap();
+    let v = run.value("vcorr").unwrap();
+    assert!(
+        v > 0.08,
+        "vcorr {v}: the layer flow should correlate neighbours"
+    );
+    let e = run.estimate("vcorr_thermal").unwrap();
+    let (t, err) = (e.value.unwrap(), e.error.unwrap());
+    assert!(err > 0.0 && err < 0.02, "error {err}");
+    assert!(t.abs() < 3.0 * err + 0.004, "vcorr_thermal {t} ± {err}");
+
+    // Dimers: grains 2k and 2k + 1 a unit apart, one velocity each dimer.
+    let mut rng = Rng::new(9);
+    let steps: Vec<proto::Step> = (0..30)
+        .map(|k| {
+            let (mut x, mut y, mut vx, mut vy) = (vec![], vec![], vec![], vec![]);
+            for _ in 0..n / 2 {
+                let (x0, y0, th) = (
+                    rng.uniform() * l,
+                    rng.uniform() * l,
+                    rng.uniform() * 2.0 * PI,
+                );
+                let (ux, uy) = (rng.normal(), rng.normal());
+                for (xx, yy) in [(x0, y0), (x0 + th.cos(), y0 + th.sin())] {
+                    let (xx, yy) = (xx.rem_euclid(l), yy.rem_euclid(l));
+                    x.push(xx);
+                    y.push(yy);
+                    vx.push((yy - 0.5 * l) + ux);
+                    vy.push(uy);
+                }
+            }
+            synthetic::step(&h, k, x, y, vx, vy, &[])
+        })
+        .collect();
+    let path = dir.path().join("dimers.mcap");
+    synthetic::write(&path, &h, steps, small_chunks()).unwrap();
+    let run = analyze_run(&path, &opts()).unwrap();
+    let (v, t) = (
+        run.value("vcorr").unwrap(),
+        run.value("vcorr_thermal").unwrap(),
+    );
+    assert!(v > 0.03 && t > 0.03, "vcorr {v}, vcorr_thermal {t}");
+    assert!((t - v).abs() < 0.01, "vcorr_thermal {t} against vcorr {v}");
+}
+
 /// Pairs that collided during the step are left out of the velocity correlation.
 #[test]
 fn colliding_pairs_are_excluded_from_the_velocity_correlation() {

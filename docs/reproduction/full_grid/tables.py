@@ -15,6 +15,8 @@ QUANTITIES = [
     ("s_s_over_s_bc", "s^s/s^bc"),
     ("p_kt_over_p_bc", "p^kt/p^bc"),
     ("vcorr", "pre-collisional correlation ⟨Δv₁·Δv₂⟩ term (vcorr)"),
+    ("vcorr_thermal", "vcorr about the layers' mean flow (vcorr_thermal; ν ≥ 0.75: — , their summaries "
+                      "predate it)"),
     ("n_c", "N_c (W = 0.03)"),
     ("cluster_mean_w", "weighted mean contact-network size ⟨N_cl⟩_w (one step)"),
     ("mean_l", "⟨ℓ⟩ of Eq. 7 (W = 0.03), in σ"),

@@ -72,6 +72,64 @@ pub fn mean_flow_layers(ly: f64, sigma: f64) -> usize {
     }
 }
 
+/// The horizontal layers in which the mean flow is measured ([`mean_flow_layers`] equal layers
+/// of the box height): which layer a grain is in, for every observable that uses the layers'
+/// mean flow (`dvx2_mean_flow` here, `dv1dv2_thermal` of the velocity correlation).
+#[derive(Debug, Clone, Copy)]
+pub struct MeanFlowLayers {
+    count: usize,
+    per_length: f64,
+    ly: f64,
+}
+
+impl MeanFlowLayers {
+    /// The layers of a box of height `ly` (σ).
+    pub fn new(ly: f64, sigma: f64) -> Self {
+        let count = mean_flow_layers(ly, sigma);
+        Self {
+            count,
+            per_length: count as f64 / ly,
+            ly,
+        }
+    }
+
+    /// The number of layers B.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// The layer holding height `y`. The recorder wraps y into [0, L_y) (`rem_euclid`, a
+    /// division, only for a y outside it); `min` catches y · B / L_y rounding up to B.
+    #[inline]
+    pub fn of(&self, y: f64) -> usize {
+        let y = if (0.0..self.ly).contains(&y) {
+            y
+        } else {
+            y.rem_euclid(self.ly)
+        };
+        ((y * self.per_length) as usize).min(self.count - 1)
+    }
+
+    /// The mean of `ux[g]` over the grains g of each layer (0 in an empty layer), from their
+    /// heights `y`, into `mean` (B values); `n` is scratch for the counts.
+    pub fn means(&self, y: &[f64], ux: &[f64], mean: &mut Vec<f64>, n: &mut Vec<u32>) {
+        mean.clear();
+        mean.resize(self.count, 0.0);
+        n.clear();
+        n.resize(self.count, 0);
+        for (&y, &u) in y.iter().zip(ux) {
+            let b = self.of(y);
+            mean[b] += u;
+            n[b] += 1;
+        }
+        for (m, &n) in mean.iter_mut().zip(n.iter()) {
+            if n > 0 {
+                *m /= f64::from(n);
+            }
+        }
+    }
+}
+
 impl Observable for Temperature {
     fn name(&self) -> &'static str {
         "temperature"
@@ -88,9 +146,8 @@ impl Observable for Temperature {
     fn process(&mut self, batch: &Batch, ctx: &RunContext) -> Result<BatchValues> {
         let mut out = BatchValues::new(SERIES, batch.len());
         let nf = ctx.n as f64;
-        let ly = ctx.bx.ly;
-        let layers = mean_flow_layers(ly, ctx.sigma);
-        let per_length = layers as f64 / ly;
+        let layering = MeanFlowLayers::new(ctx.bx.ly, ctx.sigma);
+        let layers = layering.count();
         let mut layer_sum = vec![0.0; layers];
         let mut layer_n = vec![0u32; layers];
         // The longest mode's weights at the layers' centres.
@@ -106,15 +163,7 @@ impl Observable for Temperature {
                 let ux = sd.vx[g] - ctx.bx.affine_vx(sd.y[g]);
                 sx += ux * ux;
                 sy += sd.vy[g] * sd.vy[g];
-                // The recorder wraps y into [0, L_y) (rem_euclid, a division, only for a y
-                // outside it); min() catches y · B / L_y rounding up to B.
-                let y = sd.y[g];
-                let y = if (0.0..ly).contains(&y) {
-                    y
-                } else {
-                    y.rem_euclid(ly)
-                };
-                let b = ((y * per_length) as usize).min(layers - 1);
+                let b = layering.of(sd.y[g]);
                 layer_sum[b] += ux;
                 layer_n[b] += 1;
             }

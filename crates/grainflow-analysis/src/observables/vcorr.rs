@@ -13,6 +13,15 @@
 //! ⟨δv₁δv₂⟩ / δv² with δv² the two-component temperature, as written in the paper (a
 //! perfect correlation of the normal components gives 1/2, since ⟨(δv·n̂)²⟩ = δv²/2 for
 //! isotropic fluctuations).
+//!
+//! δv is measured from the affine profile, so a box-sized secondary flow (the layers' mean
+//! flow ū_b of the temperature observable) adds itself to both grains of a pair: about
+//! ⟨ū²⟩/2 to the product, which is a correlation of the flow, not of the grains' approach
+//! (docs/reproduction.md, "The initial placement"). Series `dv1dv2_thermal` is the same mean
+//! with δv' = δv − ū_b x̂, each grain's velocity about its layer's mean flow (the layers of
+//! `dvx2_mean_flow`, [`MeanFlowLayers`]); the summary's `vcorr_thermal` is it over
+//! `dv2_thermal`. The layer means include the grains themselves, which biases it by about
+//! −B/(4N) for uncorrelated velocities (B layers: −0.002 at N = 1000, ν = 0.7).
 
 use rayon::prelude::*;
 
@@ -21,6 +30,7 @@ use crate::error::Result;
 use crate::frames::{Adjacency, Batch, StepData};
 use crate::geometry::NeighbourGrid;
 use crate::observable::{BatchValues, Inputs, Observable, Series, SeriesSpec};
+use crate::observables::temperature::MeanFlowLayers;
 use crate::options::RunContext;
 
 /// The velocity-correlation observable.
@@ -31,6 +41,10 @@ pub struct VelocityCorrelation;
 #[derive(Default)]
 struct Scratch {
     dvx: Vec<f64>,
+    /// δv_x − ū_b of each grain, and the layers' mean flow and counts.
+    dvx_thermal: Vec<f64>,
+    layer_mean: Vec<f64>,
+    layer_n: Vec<u32>,
     grid: NeighbourGrid,
     /// The step's pairs engaged in a collision episode.
     collided: Adjacency,
@@ -41,8 +55,19 @@ struct Scratch {
     pairs: Vec<(u32, u32, f64, f64)>,
 }
 
-/// Σ (δv_a·n̂)(δv_b·n̂) and the number of pairs of one step.
-fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
+/// One step's sums over its pairs.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sample {
+    /// Σ (δv_a·n̂)(δv_b·n̂).
+    sum: f64,
+    /// Σ (δv'_a·n̂)(δv'_b·n̂), δv' about the layer's mean flow.
+    sum_thermal: f64,
+    /// The number of pairs.
+    count: f64,
+}
+
+/// The sums of one step.
+fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> Sample {
     let radius = ctx.opts.vcorr.radius;
     let n = sd.x.len();
     s.dvx.clear();
@@ -51,6 +76,15 @@ fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
             .iter()
             .zip(sd.y)
             .map(|(&v, &y)| v - ctx.bx.affine_vx(y)),
+    );
+    let layers = MeanFlowLayers::new(ctx.bx.ly, ctx.sigma);
+    layers.means(sd.y, &s.dvx, &mut s.layer_mean, &mut s.layer_n);
+    s.dvx_thermal.clear();
+    s.dvx_thermal.extend(
+        s.dvx
+            .iter()
+            .zip(sd.y)
+            .map(|(&u, &y)| u - s.layer_mean[layers.of(y)]),
     );
     // Pairs engaged in an episode (i < j, as the grid's a < b).
     s.ei.clear();
@@ -76,8 +110,8 @@ fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
             pairs.push((a as u32, b as u32, dx, dy));
         },
     );
-    let (dvx, collided) = (&s.dvx, &s.collided);
-    let (mut sum, mut count) = (0.0, 0usize);
+    let (dvx, dvx_thermal, collided) = (&s.dvx, &s.dvx_thermal, &s.collided);
+    let (mut sum, mut sum_thermal, mut count) = (0.0, 0.0, 0usize);
     for &(a, b, dx, dy) in pairs.iter() {
         let r2 = dx * dx + dy * dy;
         if r2 == 0.0 || collided.contains(a, b) {
@@ -85,12 +119,16 @@ fn sample(sd: &StepData<'_>, ctx: &RunContext, s: &mut Scratch) -> (f64, f64) {
         }
         let (a, b) = (a as usize, b as usize);
         // (δv_a·n̂)(δv_b·n̂) with n̂ = d/|d|: (δv_a·d)(δv_b·d)/|d|², no square root.
-        let va = dvx[a] * dx + sd.vy[a] * dy;
-        let vb = dvx[b] * dx + sd.vy[b] * dy;
-        sum += va * vb / r2;
+        let (wa, wb) = (sd.vy[a] * dy, sd.vy[b] * dy);
+        sum += (dvx[a] * dx + wa) * (dvx[b] * dx + wb) / r2;
+        sum_thermal += (dvx_thermal[a] * dx + wa) * (dvx_thermal[b] * dx + wb) / r2;
         count += 1;
     }
-    (sum, count as f64)
+    Sample {
+        sum,
+        sum_thermal,
+        count: count as f64,
+    }
 }
 
 /// Options of the velocity correlation (`AnalysisOptions::vcorr`).
@@ -133,6 +171,12 @@ crate::declare_series! {
         "σ²/t²",
         "⟨(δv_a·n̂)(δv_b·n̂)⟩ over pairs within the vcorr radius not in a collision episode",
     );
+    DV1DV2_THERMAL = SeriesSpec::new(
+        "dv1dv2_thermal",
+        "σ²/t²",
+        "dv1dv2 with each δv taken about its layer's mean flow (δv − ū_b x̂, the layers of \
+         dvx2_mean_flow)",
+    );
     VCORR_PAIRS = SeriesSpec::new(
         "vcorr_pairs",
         "1",
@@ -163,16 +207,26 @@ impl Observable for VelocityCorrelation {
         let sampled: Vec<usize> = (0..batch.len())
             .filter(|&k| (batch.step(k).step - start).is_multiple_of(stride))
             .collect();
-        let res: Vec<(usize, (f64, f64))> = sampled
+        let res: Vec<(usize, Sample)> = sampled
             .par_iter()
             .map_init(Scratch::default, |scratch, &k| {
                 (k, sample(&batch.step(k), ctx, scratch))
             })
             .collect();
         let mut out = BatchValues::undefined(SERIES, batch.len());
-        for (k, (s, c)) in res {
-            out.set(DV1DV2, k, (c > 0.0).then(|| s / c));
-            out.set(VCORR_PAIRS, k, Some(c));
+        for (k, sample) in res {
+            let Sample {
+                sum,
+                sum_thermal,
+                count,
+            } = sample;
+            out.set(DV1DV2, k, (count > 0.0).then(|| sum / count));
+            out.set(
+                DV1DV2_THERMAL,
+                k,
+                (count > 0.0).then(|| sum_thermal / count),
+            );
+            out.set(VCORR_PAIRS, k, Some(count));
         }
         Ok(out)
     }
