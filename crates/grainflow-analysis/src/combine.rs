@@ -15,7 +15,7 @@ use polars::prelude::*;
 use crate::error::{AnalysisError, Result};
 use crate::figures::{self, CorrCurve, RunPoint};
 use crate::observables::forces::MEAN_L;
-use crate::report::{N_C, f64_column, write_summary, write_table};
+use crate::report::{N_C, SCENE_COLUMNS, f64_column, write_summary, write_table};
 
 /// The reference of the cross-run N_c.
 #[derive(Debug, Clone, PartialEq)]
@@ -73,6 +73,16 @@ pub fn stack(paths: &[PathBuf]) -> Result<Stacked> {
         .iter()
         .map(|p| read_parquet(p))
         .collect::<Result<Vec<_>>>()?;
+    // Every summary of every version has the scene columns; a table without them is another
+    // table (e.g. `grainflow export`'s steps), not an older summary.
+    for (df, p) in tables.iter().zip(paths) {
+        if let Some((c, _, _)) = SCENE_COLUMNS.iter().find(|(c, _, _)| df.column(c).is_err()) {
+            return Err(AnalysisError::Option(format!(
+                "{} is not a summary table of `grainflow analyze`: it has no column {c}",
+                p.display()
+            )));
+        }
+    }
     // The union of the columns, with each one's type and the first summary that holds it.
     let widest = (0..tables.len())
         .max_by_key(|&k| (tables[k].width(), std::cmp::Reverse(k)))
@@ -408,8 +418,28 @@ mod tests {
         assert!(m.column("steps_analysed").is_err());
     }
 
-    /// Writes `df` as a summary table in `dir` under `name`.
-    fn summary(dir: &Path, name: &str, mut df: DataFrame) -> PathBuf {
+    /// Writes `df`, with the scene columns of a summary of run `run` in front, as a summary
+    /// table in `dir` under `name`.
+    fn summary(dir: &Path, name: &str, run: &str, df: DataFrame) -> PathBuf {
+        let mut df = df!(
+            "run" => [run],
+            "path" => [format!("{run}.mcap")],
+            "grain_count" => [100u64],
+            "packing_fraction" => [0.8],
+            "restitution" => [0.5],
+            "shear_rate" => [1.0],
+            "dt" => [1e-3],
+            "box_x" => [10.0],
+            "box_y" => [10.0],
+            "first_step" => [0u64],
+            "last_step" => [10u64],
+            "steps_analysed" => [10u64],
+            "truncated" => [false],
+            "warnings" => [""],
+        )
+        .unwrap()
+        .hstack(df.columns())
+        .unwrap();
         let p = dir.join(name);
         let f = std::fs::File::create(&p).unwrap();
         ParquetWriter::new(f).finish(&mut df).unwrap();
@@ -419,25 +449,22 @@ mod tests {
     #[test]
     fn an_older_summary_gets_nulls_in_the_columns_added_since() {
         let dir = tempfile::tempdir().unwrap();
-        let old = summary(
-            dir.path(),
-            "old.parquet",
-            df!("run" => ["a"], "p_s" => [1.0]).unwrap(),
-        );
+        let old = summary(dir.path(), "old.parquet", "a", df!("p_s" => [1.0]).unwrap());
         let new = summary(
             dir.path(),
             "new.parquet",
-            df!("run" => ["b"], "dv2" => [4.0], "p_s" => [2.0]).unwrap(),
+            "b",
+            df!("dv2" => [4.0], "p_s" => [2.0]).unwrap(),
         );
         let s = stack(&[old.clone(), new]).unwrap();
         // The widest summary's order; the older row is null in the newer column.
-        assert_eq!(
-            s.table.get_column_names(),
-            ["run", "dv2", "p_s"]
-                .map(PlSmallStr::from_static)
-                .iter()
-                .collect::<Vec<_>>()
-        );
+        let names: Vec<&str> = s
+            .table
+            .get_column_names()
+            .iter()
+            .map(|n| n.as_str())
+            .collect();
+        assert_eq!(names[SCENE_COLUMNS.len()..], ["dv2", "p_s"]);
         assert_eq!(f64_column(&s.table, "p_s").unwrap(), [Some(1.0), Some(2.0)]);
         assert_eq!(f64_column(&s.table, "dv2").unwrap(), [None, Some(4.0)]);
         assert_eq!(s.missing, [(old, vec!["dv2".to_owned()])]);
@@ -446,17 +473,25 @@ mod tests {
     #[test]
     fn summaries_disagreeing_on_a_columns_type_are_an_error_naming_it() {
         let dir = tempfile::tempdir().unwrap();
-        let a = summary(
-            dir.path(),
-            "a.parquet",
-            df!("run" => ["a"], "p_s" => [1.0]).unwrap(),
-        );
-        let b = summary(
-            dir.path(),
-            "b.parquet",
-            df!("run" => ["b"], "p_s" => ["x"]).unwrap(),
-        );
+        let a = summary(dir.path(), "a.parquet", "a", df!("p_s" => [1.0]).unwrap());
+        let b = summary(dir.path(), "b.parquet", "b", df!("p_s" => ["x"]).unwrap());
         let e = stack(&[a, b]).unwrap_err().to_string();
         assert!(e.contains("column p_s") && e.contains("b.parquet"), "{e}");
+    }
+
+    #[test]
+    fn a_table_without_the_scene_columns_is_not_taken_for_an_older_summary() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = summary(dir.path(), "a.parquet", "a", df!("p_s" => [1.0]).unwrap());
+        let steps = dir.path().join("steps.parquet");
+        let mut df = df!("step" => [0u64, 1], "p_s" => [1.0, 2.0]).unwrap();
+        ParquetWriter::new(std::fs::File::create(&steps).unwrap())
+            .finish(&mut df)
+            .unwrap();
+        let e = stack(&[a, steps]).unwrap_err().to_string();
+        assert!(
+            e.contains("steps.parquet") && e.contains("not a summary table") && e.contains("run"),
+            "{e}"
+        );
     }
 }

@@ -552,6 +552,6 @@ fn combine_builds_the_cross_run_table_from_per_run_summaries() {
             "--out",
             s(&out),
         ]),
-        &["steps.parquet", "other columns"],
+        &["steps.parquet", "not a summary table"],
     );
 }
