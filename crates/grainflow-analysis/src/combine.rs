@@ -420,7 +420,7 @@ mod tests {
 
     /// Writes `df`, with the scene columns of a summary of run `run` in front, as a summary
     /// table in `dir` under `name`.
-    fn summary(dir: &Path, name: &str, run: &str, df: DataFrame) -> PathBuf {
+    fn summary(dir: &Path, name: &str, run: &str, df: &DataFrame) -> PathBuf {
         let mut df = df!(
             "run" => [run],
             "path" => [format!("{run}.mcap")],
@@ -449,12 +449,17 @@ mod tests {
     #[test]
     fn an_older_summary_gets_nulls_in_the_columns_added_since() {
         let dir = tempfile::tempdir().unwrap();
-        let old = summary(dir.path(), "old.parquet", "a", df!("p_s" => [1.0]).unwrap());
+        let old = summary(
+            dir.path(),
+            "old.parquet",
+            "a",
+            &df!("p_s" => [1.0]).unwrap(),
+        );
         let new = summary(
             dir.path(),
             "new.parquet",
             "b",
-            df!("dv2" => [4.0], "p_s" => [2.0]).unwrap(),
+            &df!("dv2" => [4.0], "p_s" => [2.0]).unwrap(),
         );
         let s = stack(&[old.clone(), new]).unwrap();
         // The widest summary's order; the older row is null in the newer column.
@@ -473,8 +478,8 @@ mod tests {
     #[test]
     fn summaries_disagreeing_on_a_columns_type_are_an_error_naming_it() {
         let dir = tempfile::tempdir().unwrap();
-        let a = summary(dir.path(), "a.parquet", "a", df!("p_s" => [1.0]).unwrap());
-        let b = summary(dir.path(), "b.parquet", "b", df!("p_s" => ["x"]).unwrap());
+        let a = summary(dir.path(), "a.parquet", "a", &df!("p_s" => [1.0]).unwrap());
+        let b = summary(dir.path(), "b.parquet", "b", &df!("p_s" => ["x"]).unwrap());
         let e = stack(&[a, b]).unwrap_err().to_string();
         assert!(e.contains("column p_s") && e.contains("b.parquet"), "{e}");
     }
@@ -482,7 +487,7 @@ mod tests {
     #[test]
     fn a_table_without_the_scene_columns_is_not_taken_for_an_older_summary() {
         let dir = tempfile::tempdir().unwrap();
-        let a = summary(dir.path(), "a.parquet", "a", df!("p_s" => [1.0]).unwrap());
+        let a = summary(dir.path(), "a.parquet", "a", &df!("p_s" => [1.0]).unwrap());
         let steps = dir.path().join("steps.parquet");
         let mut df = df!("step" => [0u64, 1], "p_s" => [1.0, 2.0]).unwrap();
         ParquetWriter::new(std::fs::File::create(&steps).unwrap())
