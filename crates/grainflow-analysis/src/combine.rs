@@ -3,9 +3,9 @@
 //! `summary.parquet` is kept.
 //!
 //! The summaries are stacked into one table (a summary of an older grainflow, which lacks
-//! observables added since, gets nulls in their columns: [`stack`]), N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)² is computed across them
-//! against a reference run or length (Eq. 7 and the text of Fig. 5; per-run analyses cannot,
-//! having no reference), runs of the same scene that differ only in their seed are averaged
+//! observables added since, gets nulls in their columns: [`stack`]), N_c = 2 (⟨ℓ⟩/⟨ℓ⟩_ref)²
+//! is computed across them against a reference run or length (Eq. 7 and the text of Fig. 5;
+//! per-run analyses cannot, having no reference), runs of the same scene that differ only in their seed are averaged
 //! into one point ([`point_means`]), and Figs. 1, 3, 4 and 5 are drawn from the points.
 
 use std::path::{Path, PathBuf};
