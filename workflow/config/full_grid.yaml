@@ -27,7 +27,8 @@ relaxation_rule: fixed
 # with stratified placement (the default since 2026-12-21): uniform placement seeds a box-sized
 # mean flow there that outlives the measured strain (δv² +3.7 ± 1.5 % at ν = 0.7, e = 0.5,
 # docs/bench/secondary_flow.md). The ν ≥ 0.75 points keep the uniform placement they were run
-# with (no effect measured at ν = 0.8: docs/bench/secondary_flow_nu080*.md).
+# with: no effect measured at ν = 0.8 (docs/bench/secondary_flow_nu080*.md), but δv² ≈ 3 % high
+# at ν = 0.75 (docs/bench/secondary_flow_nu075.md; docs/reproduction.md says what it leaves).
 placement: stratified
 placement_rules:
   - {min_packing_fraction: 0.75, placement: uniform}
