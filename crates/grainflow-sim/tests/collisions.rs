@@ -287,3 +287,112 @@ fn predictive_activation_times_collisions_without_bias() {
     // The overlap law's delay (what predictive activation removes): mean −1/2.
     assert!((mean_o + 0.5).abs() < 0.02, "overlap: mean error {mean_o}");
 }
+
+/// Velocities after grain 0 (speed `v` along x) strikes grain 1, behind which grain 2 sits at
+/// angle θ from the x axis and surface gap `gap12` (diameter 1; a negative gap is an overlap),
+/// in a scene with the given solver keys; `steps` steps of Δt = L_DT from a gap of 3·10⁻⁴ σ
+/// between grains 0 and 1 (their impact is in step 1).
+fn touching_pair_impact(
+    e: f64,
+    theta: f64,
+    gap12: f64,
+    v: f64,
+    solver: &str,
+    steps: u64,
+) -> [[f64; 2]; 3] {
+    let nu = 3.0 * std::f64::consts::PI / 4.0 / (12.5f64 * 12.5);
+    let scene = common::scene(&format!(
+        "[grains]\ncount = 3\ndistribution = \"monodisperse\"\nareal_density = 2.5\n\
+         [flow]\npacking_fraction = {nu}\nrestitution = {e}\nshear_rate = 0.0\n\
+         [time]\ndt = {L_DT}\nduration = 1.0\n[solver]\n{solver}\n"
+    ));
+    let (x1, y1) = (5.0 + 1.0 + 3e-4, 6.0);
+    let d12 = 1.0 + gap12;
+    let (x2, y2) = (x1 + d12 * theta.cos(), y1 + d12 * theta.sin());
+    let mut w = World::from_state(
+        &scene,
+        0,
+        0.0,
+        vec![5.0, x1, x2],
+        vec![6.0, y1, y2],
+        vec![v, 0.0, 0.0],
+        vec![0.0; 3],
+        &[],
+    )
+    .unwrap();
+    run_until(&mut w, steps, 0, &mut grainflow_sim::NullSink, None).unwrap();
+    let g = w.view().grains;
+    [[g.vx[0], g.vy[0]], [g.vx[1], g.vy[1]], [g.vx[2], g.vy[2]]]
+}
+
+#[test]
+fn an_impact_on_a_touching_pair_obeys_moreaus_simultaneous_law() {
+    // Contact Dynamics resolves the impact on both contacts at once: impulses P ≥ 0 with
+    // Newton's law u⁺ = −e u⁻ on the struck contact (0, 1) and u⁺ ≥ 0 on the held one (1, 2),
+    // u⁻ = 0 there. For equal masses m, normals n_a = x̂ and n_b = (cos θ, sin θ), both contacts
+    // pushed: W P = ((1 + e) v, 0) with W = (1/m) [[2, −c], [−c, 2]], c = cos θ, so
+    // P_a = 2 m (1 + e) v / (4 − c²), P_b = c m (1 + e) v / (4 − c²). This is the outcome that
+    // soft contacts do not reach at any stiffness (docs/bench/multi_impact): the reference of
+    // the comparison there. Event-driven (one binary collision at a time) gives other
+    // velocities: at θ = 0, e = 0.5 it leaves grain 0 at +0.203 v instead of 0 (below).
+    let v = 1.0;
+    for theta_deg in [0.0f64, 30.0, 60.0] {
+        for e in [0.01, 0.5, 0.9] {
+            let theta = theta_deg.to_radians();
+            let c = theta.cos();
+            let pa = 2.0 * (1.0 + e) * v / (4.0 - c * c); // per unit mass
+            let pb = c * (1.0 + e) * v / (4.0 - c * c);
+            let exact = [
+                [v - pa, 0.0],
+                [pa - pb * c, -pb * theta.sin()],
+                [pb * c, pb * theta.sin()],
+            ];
+            let got = touching_pair_impact(e, theta, -1e-9, v, "tolerance = 1e-12", 5);
+            // The solver stops at a relative change of 10⁻¹² between sweeps; the velocities it
+            // leaves differ from the fixed point by a few times that (1e-9: three decades of
+            // slack, far below the 0.2 v by which the sequential outcome differs).
+            for k in 0..3 {
+                for a in 0..2 {
+                    assert!(
+                        (got[k][a] - exact[k][a]).abs() < 1e-9,
+                        "θ = {theta_deg}°, e = {e}: grain {k} {:?} against Moreau's {:?}",
+                        got[k],
+                        exact[k]
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn an_impact_on_a_pair_a_gap_apart_is_a_sequence_of_binary_collisions() {
+    // With grains 1 and 2 a gap of 10⁻² σ apart (ten steps' travel at v), no step holds both
+    // contacts: 0 strikes 1, 1 strikes 2, then 0 catches up with 1 (for e < 1), each a head-on
+    // binary collision with Newton's law, exact in one Gauss–Seidel update. The event-driven
+    // reference for equal masses: (v₀, v₁) → ((1 − e) v₀ + (1 + e) v₁, (1 + e) v₀ + (1 − e) v₁) / 2
+    // when v₀ > v₁. This is the limit both codes reach when the gap is not zero (Δt → 0 here,
+    // t_c → 0 in LAMMPS; docs/bench/multi_impact), and it differs from the simultaneous law
+    // above by 0.2 v in grain 0's velocity at e = 0.5.
+    fn collide(a: f64, b: f64, e: f64) -> (f64, f64) {
+        (
+            0.5 * ((1.0 - e) * a + (1.0 + e) * b),
+            0.5 * ((1.0 + e) * a + (1.0 - e) * b),
+        )
+    }
+    let v = 1.0;
+    for (e, steps) in [(0.5, 400), (0.9, 6000)] {
+        let (v0, v1) = collide(v, 0.0, e);
+        let (v1, v2) = collide(v1, 0.0, e);
+        let (v0, v1) = collide(v0, v1, e);
+        assert!(v0 <= v1 && v1 <= v2, "e = {e}: no fourth collision");
+        let got = touching_pair_impact(e, 0.0, 1e-2, v, "tolerance = 1e-12", steps);
+        for (k, want) in [v0, v1, v2].into_iter().enumerate() {
+            assert!(
+                (got[k][0] - want).abs() < 1e-12 && got[k][1] == 0.0,
+                "e = {e}: grain {k} {:?} against the sequential {want}",
+                got[k]
+            );
+        }
+    }
+}
