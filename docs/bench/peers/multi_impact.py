@@ -53,7 +53,7 @@ G12 = 1e-3                  # grain 1's initial gap to grain 2, d_small
 MASS = math.pi / 4.0        # a small disk, rho = 1 per unit area
 KN = (1e5, 1e6, 1e7, 1e8)
 G23 = (0.0, 1e-4, 1e-3, 1e-2)
-E = (0.01, 0.5, 0.9)
+E = (0.01, 0.2, 0.5, 0.9)
 THETA = (0.0, 60.0)
 CHAIN = (3, 4, 6, 10)        # grains in the collinear chain, the striker included
 CHAIN_KN = (1e6, 1e8)
@@ -195,12 +195,13 @@ def lammps_impact(theta_deg: float, e: float, kn: float, g23: float, work: Path,
         cmds = ["dimension 2", "units lj", "atom_style sphere", "atom_modify map array", "boundary m m p",
                 f"region box block -10 {len(pos) + 10} -10 10 -0.5 0.5", "create_box 2 box"]
         cmds += [f"create_atoms 1 single {x!r} {y!r} 0.0" for x, y in pos]
+        approach = pos[1][0] - pos[0][0] - 1.0      # grain 1's gap to grain 2
         cmds += ["set type 1 diameter 1.0", "set type 1 density/disc 1.0",
                  f"variable kn index {kn!r}", f"variable e index {e!r}",
                  f"include {HERE / 'in.contact.lmp'}",
                  "velocity all set 0.0 0.0 0.0", "group g1 id 1", f"velocity g1 set {V0!r} 0.0 0.0",
                  "fix 1 all nve/sphere disc", "fix 2 all enforce2d", "thermo 0",
-                 f"variable nrun equal round(({2.0 * (G12 + g23) / V0!r}+{wait!r}*${{tc}})/${{dt}})",
+                 f"variable nrun equal round(({2.0 * (approach + g23) / V0!r}+{wait!r}*${{tc}})/${{dt}})",
                  "run ${nrun}"]
         for k in range(1, len(pos) + 1):
             cmds.append(f'print "STATE {k} $(x[{k}]:%.17g) $(y[{k}]:%.17g) $(vx[{k}]:%.17g) $(vy[{k}]:%.17g)"')
@@ -281,9 +282,9 @@ def render(data: dict) -> str:
             lines.append("")
     lines += ["![R against g23 / (v t_c)](multi_impact.png)", ""]
     if data.get("scaled"):
-        lines += ["**Scale check.** The spread of R over k_n at g23 = 0 above (up to 0.4 %) is the phase of the "
+        lines += ["**Scale check.** The spread of R over k_n at g23 = 0 above (up to 0.5 %) is the phase of the "
                   "first contact against the step grid: the approach gap is fixed, t_c is not. With the "
-                  "approach gap 0.3 v t_c instead, the whole impact is the same in units of t_c, and R at θ = 0 "
+                  "approach gap 0.31 v t_c instead, the whole impact is the same in units of t_c, and R at θ = 0 "
                   "over k_n = " + ", ".join(f"{k:.0e}" for k in data["kn"]) + " spans "
                   + "; ".join(f"{max(r['R'] for r in data['scaled'] if r['e'] == e) - min(r['R'] for r in data['scaled'] if r['e'] == e):.1e} at e = {e:g} (R = {next(r['R'] for r in data['scaled'] if r['e'] == e):.6f})" for e in data["e"])
                   + ": a linear contact law gives the same impact on touching grains at every stiffness.", ""]
@@ -333,12 +334,13 @@ def figure(data: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
     fig, axes = plt.subplots(1, len(data["theta"]), figsize=(5.2 * len(data["theta"]), 4.2), sharey=True)
-    colours = {0.01: "tab:blue", 0.5: "tab:orange", 0.9: "tab:green"}
+    colours = {0.01: "tab:blue", 0.2: "tab:purple", 0.5: "tab:orange", 0.9: "tab:green"}
     for ax, th in zip(axes, data["theta"]):
         for e in data["e"]:
             rows = [r for r in data["lammps"] if r["theta"] == th and r["e"] == e and r["g23"] > 0.0]
             xs = [r["g23"] / (V0 * r["tc"]) for r in rows]
-            ax.scatter(xs, [r["R"] for r in rows], s=14, color=colours[e], label=f"LAMMPS, e = {e:g}")
+            ax.scatter(xs, [r["R"] for r in rows], s=14, color=colours[e],
+                       label=f"LAMMPS, e = {e:g}" if ax is axes[0] else None)
             touch = [r["R"] for r in data["lammps"] if r["theta"] == th and r["e"] == e and r["g23"] == 0.0]
             ax.scatter([3e-4] * len(touch), touch, s=30, marker="<", color=colours[e])
             m = next(r for r in data["moreau"] if r["theta"] == th and r["e"] == e)["R"]
@@ -352,9 +354,12 @@ def figure(data: dict, path: Path) -> None:
         ax.set_title(f"θ = {th:g}°")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("R = K_after / K_before")
-    axes[0].plot([], [], "k--", lw=1, label="Moreau (rigid, simultaneous)")
-    axes[0].plot([], [], "k:", lw=1, label="sequential (rigid, binary)")
-    axes[0].legend(fontsize=7, loc="lower right")
+    # one legend, in the right panel's empty lower half
+    axes[-1].plot([], [], "k--", lw=1, label="Moreau (rigid, simultaneous)")
+    axes[-1].plot([], [], "k:", lw=1, label="sequential (rigid, binary)")
+    handles, labels = axes[0].get_legend_handles_labels()
+    more, more_labels = axes[-1].get_legend_handles_labels()
+    axes[-1].legend(handles + more, labels + more_labels, fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -394,10 +399,12 @@ def main() -> None:
                               f"steps={r['steps']} settled={r['settled']}", flush=True)
         # the scale check: with the approach gap a fixed fraction of t_c the whole impact, the
         # time steps included, is the same in units of t_c, so R must not depend on k_n at all
+        # (at 0.3 t_c, exactly 15 steps, round-off chose the first contact's step differently
+        # at one k_n, e = 0.5: 0.5294 against 0.5318)
         data["scaled"] = []
         for e in E:
             for kn in KN:
-                g12 = 0.3 * V0 * contact_time(kn, e)
+                g12 = 0.31 * V0 * contact_time(kn, e)     # 15.5 steps: off the step grid's rounding
                 r = lammps_impact(0.0, e, kn, 0.0, work, pos=positions(0.0, 0.0, g12))
                 data["scaled"].append({"e": e, "kn": kn, "g12": g12, "R": r["R"], "tc": r["tc"]})
         data["chain"] = []

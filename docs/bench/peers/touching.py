@@ -159,7 +159,7 @@ def main() -> None:
     ap.add_argument("--nu", type=peers.floats, default=[0.7, 0.8])
     ap.add_argument("--dt", type=peers.floats, default=[1e-3, 3e-4, 1e-4])
     ap.add_argument("--n", type=int, default=1000)
-    ap.add_argument("--e", type=peers.floats, default=[0.01, 0.5, 0.9])
+    ap.add_argument("--e", type=peers.floats, default=[0.01, 0.2, 0.5, 0.9])
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--warmup", type=float, default=10.0)
     ap.add_argument("--window", type=float, default=1.0, help="strain exported and classified after the warm-up")
