@@ -348,9 +348,10 @@ fn an_impact_on_a_touching_pair_obeys_moreaus_simultaneous_law() {
                 [pb * c, pb * theta.sin()],
             ];
             let got = touching_pair_impact(e, theta, -1e-9, v, "tolerance = 1e-12", 5);
-            // The solver stops at a relative change of 10⁻¹² between sweeps; the velocities it
-            // leaves differ from the fixed point by a few times that (1e-9: three decades of
-            // slack, far below the 0.2 v by which the sequential outcome differs).
+            // The solver stops at a relative tolerance of 10⁻¹² (`solver.tolerance`, the quad
+            // norm); 1e-9 leaves three decades of slack and is far below the 0.08–0.2 v by which
+            // one sweep (checked: grain 0 at 0.246 v instead of 0.327 v at θ = 0, e = 0.01) or
+            // the sequential outcome differ.
             for k in 0..3 {
                 for a in 0..2 {
                     assert!(
