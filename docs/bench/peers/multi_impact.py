@@ -15,20 +15,22 @@ Three answers to the same impact:
   but t_c ~ k_n^-1/2, so the outcome depends on k_n and g23 only through g23 / (v t_c): at
   g23 = 0 (an enduring contact, as in a dense flow's clusters) it is the same at every k_n, and
   stiffening LAMMPS does not move it.
-A second set strikes the end of a straight chain of m - 1 touching grains (m = 3 ... 10).
-
 * **Moreau** (rigid, simultaneous): the impulses of Contact Dynamics with Newton's law per
   contact, u+ = -e u- where a contact is pushed, u+ >= 0 where it is not, solved here exactly
-  as a two-contact linear complementarity problem. grainflow solves this impact that way when
+  as a two-contact linear complementarity problem (for a chain: the chain struck as one body).
+  grainflow solves this impact that way when
   g23 is within its activation distance (checked by the grainflow-sim test
   `an_impact_on_a_touching_pair_obeys_moreaus_simultaneous_law`).
 * **Sequential** (rigid, event-driven): binary collisions with restitution e, one at a time, in
   time order; the limit of both codes when g23 > 0 (LAMMPS as t_c -> 0, grainflow as dt -> 0).
 
+A second set strikes the end of a straight chain of m - 1 touching grains (m = 3 ... 10), and a
+scale check repeats the touching impact with the approach gap a fixed fraction of t_c.
+
   python3 docs/bench/peers/multi_impact.py                 # the committed report (about 2 min)
   python3 docs/bench/peers/multi_impact.py --from-data     # redraw the page and figure from the JSON
 
-Writes docs/bench/multi_impact.{json,md,png}. LAMMPS is installed on demand into the project
+Writes docs/bench/multi_impact/multi_impact.{json,md,png}. LAMMPS is installed on demand into the project
 venv as for peers.py.
 """
 from __future__ import annotations
