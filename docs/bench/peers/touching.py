@@ -16,7 +16,7 @@ analysis's `episode_start`, ε = 10⁻³ σ) and that carries an impulse:
 * *third grain within g*: in the step before, a grain other than the pair is within surface gap g
   of one of them, the gap soft contacts compare with v t_c.
 
-  python3 docs/bench/peers/touching.py                      # the committed page (about 10 min)
+  python3 docs/bench/peers/touching.py                      # the committed page (about 7 min)
   python3 docs/bench/peers/touching.py --from-data          # redraw from the JSON
 
 Writes docs/bench/touching/touching.{json,md}.
