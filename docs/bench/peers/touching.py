@@ -59,6 +59,8 @@ def classify(export: Path, n: int, nu: float) -> dict:
 
     def count_of(table, keys):
         u, c = table
+        if len(u) == 0:
+            return np.zeros(len(keys), dtype=np.int64)
         pos = np.searchsorted(u, keys)
         pos = np.minimum(pos, len(u) - 1)
         return np.where(u[pos] == keys, c[pos], 0)
