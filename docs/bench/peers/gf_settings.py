@@ -17,8 +17,8 @@ Writes OUT/gf_settings.{json,md}; `--from-data` redraws the page from the JSON.
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import json
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -87,7 +87,7 @@ def main() -> None:
     ap.add_argument("--e0", type=float, default=0.01)
     ap.add_argument("--batches", type=int, default=10)
     ap.add_argument("--cpu", type=int, default=0)
-    ap.add_argument("--gf", default=str(peers.ROOT / "target" / "release" / "grainflow"))
+    ap.add_argument("--gf", default=str(peers.GF))
     ap.add_argument("--work", default="/tmp/peers/gf_settings")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--from-data", action="store_true")
@@ -115,8 +115,7 @@ def main() -> None:
                       f"p = {r['obs']['p'][0]:.4f}, {r['cpu_per_strain']:.3g} s/strain", flush=True)
     data = {"n": args.n, "nu": nu, "e": e, "dt": args.dt, "seeds": args.seeds, "variants": variants,
             "levels": {k: peers.combine(v) for k, v in runs.items()}, "runs": runs,
-            "meta": {"command": "python3 docs/bench/peers/gf_settings.py " + " ".join(
-                         f"'{a}'" if (a == "" or " " in a) else a for a in sys.argv[1:]),
+            "meta": {"command": "python3 docs/bench/peers/gf_settings.py " + shlex.join(sys.argv[1:]),
                      "machine": peers.machine(), "git": peers.git_info(), "gf": args.gf,
                      "gf_sha": peers.sha256(Path(args.gf)), "cpu": args.cpu, "e_run": e_run,
                      "warmup": args.warmup, "strain": args.strain, "start": start, "end": peers.now(),

@@ -244,7 +244,7 @@ def main() -> None:
     ap.add_argument("--block", type=float, default=2.0, help="block width in strain")
     ap.add_argument("--codes", type=lambda s: s.split(","), default=["lammps", "grainflow"])
     ap.add_argument("--cpu", type=int, default=1, help="core every process is pinned to; -1 = none")
-    ap.add_argument("--gf", default=str(peers.ROOT / "target" / "release" / "grainflow"))
+    ap.add_argument("--gf", default=str(peers.GF))
     ap.add_argument("--work", default="/tmp/peers/longrun")
     ap.add_argument("--out", required=True, help="directory of longrun.md, longrun.json and longrun.png")
     ap.add_argument("--from-data", action="store_true", help="redraw from --out's longrun.json only")

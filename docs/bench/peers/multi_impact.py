@@ -36,9 +36,9 @@ venv as for peers.py.
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import json
 import math
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -59,6 +59,7 @@ E = (0.01, 0.2, 0.5, 0.9)
 THETA = (0.0, 60.0)
 CHAIN = (3, 4, 6, 10)        # grains in the collinear chain, the striker included
 CHAIN_KN = (1e6, 1e8)
+MAX_COLLISIONS = 100000      # the event-driven reference stops there (inelastic collapse)
 
 
 def positions(theta_deg: float, g23: float, g12: float = G12) -> list[tuple[float, float]]:
@@ -137,7 +138,7 @@ def moreau_chain(m: int, e: float) -> list[tuple[float, float]]:
     return [(V0 - (m - 1) * w, 0.0)] + [(w, 0.0)] * (m - 1)
 
 
-def sequential(theta_deg: float, e: float, g23: float, max_collisions: int = 100000, pos=None):
+def sequential(theta_deg: float, e: float, g23: float, max_collisions: int = MAX_COLLISIONS, pos=None):
     """Event-driven rigid disks: the next contact in time, a binary collision with restitution e,
     repeated until no pair approaches. Returns (velocities, collisions); more than max_collisions
     (inelastic collapse, possible for e below 7 - 4 sqrt 3 = 0.072 in a collinear triple) is
@@ -373,14 +374,15 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=OUT, help="output folder (default docs/bench/multi_impact)")
     ap.add_argument("--no-install", action="store_true", help="do not install LAMMPS if missing")
     args = ap.parse_args()
-    peers.ensure_env(args.no_install, __file__)
+    peers.ensure_env(args.no_install or args.from_data, __file__)   # a redraw needs the venv, not LAMMPS
     args.out.mkdir(parents=True, exist_ok=True)
     js = args.out / "multi_impact.json"
     if args.from_data:
         data = json.loads(js.read_text())
     else:
         t0 = time.time()
-        work = Path(tempfile.mkdtemp(prefix="multi_impact_"))
+        scratch = tempfile.TemporaryDirectory(prefix="multi_impact_")   # LAMMPS's input files
+        work = Path(scratch.name)
         head = subprocess.run([str(peers.LMP), "-h"], capture_output=True, text=True).stdout.splitlines()
         version = next((x.strip() for x in head if x.startswith("Large-scale")), "LAMMPS") + ", `lmp` of pip lammps[mpi]"
         data = {"theta": list(THETA), "e": list(E), "kn": list(KN), "g23": list(G23),
@@ -391,7 +393,7 @@ def main() -> None:
                 data["moreau"].append({"theta": th, "e": e, "v": v, "R": kept(v)})
                 v, n = sequential(th, e, 1e-3)
                 data["sequential"].append({"theta": th, "e": e, "v": v, "R": kept(v), "collisions": n,
-                                           "max_collisions": 100000})
+                                           "max_collisions": MAX_COLLISIONS})
                 for kn in KN:
                     for g in G23:
                         r = lammps_impact(th, e, kn, g, work)
@@ -415,16 +417,17 @@ def main() -> None:
                 mo = moreau_chain(m, e)
                 sq, n = sequential(0.0, e, 0.0, pos=chain_positions(m))
                 row = {"m": m, "e": e, "moreau": kept(mo), "sequential": kept(sq), "collisions": n,
-                       "max_collisions": 100000, "lammps": []}
+                       "max_collisions": MAX_COLLISIONS, "lammps": []}
                 for kn in CHAIN_KN:
                     r = lammps_impact(0.0, e, kn, 0.0, work, pos=chain_positions(m))
                     row["lammps"].append(r)
                     print(f"chain m={m} e={e:g} kn={kn:.0e}: R={r['R']:.4f} settled={r['settled']}", flush=True)
                 data["chain"].append(row)
-        data["meta"] = {"command": " ".join(["python3 docs/bench/peers/multi_impact.py"] + sys.argv[1:]),
+        data["meta"] = {"command": ("python3 docs/bench/peers/multi_impact.py " + shlex.join(sys.argv[1:])).strip(),
                         "machine": peers.machine(), "git": peers.git_info(),
-                        "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+                        "date": peers.now(),
                         "wall_s": time.time() - t0, "lammps": version}
+        scratch.cleanup()
         js.write_text(json.dumps(data, indent=1) + "\n")
     figure(data, args.out / "multi_impact.png")
     (args.out / "multi_impact.md").write_text(render(data))

@@ -44,6 +44,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]                       # the repository (docs/bench/peers -> root)
 VENV = ROOT / ".venv"
 LMP = VENV / "bin" / "lmp"
+GF = ROOT / "target" / "release" / "grainflow"   # the release binary every script runs by default
 C = 1.44                                     # (sigma / d_small)^2
 ALL_NU = (0.7, 0.8, 0.82)
 ALL_E = (0.0, 0.5, 0.9)
@@ -1068,7 +1069,7 @@ def main() -> None:
                     help="an extra `--set KEY=VALUE` for every grainflow run (repeatable), e.g. "
                          "solver.activation=predictive; the report names them")
     ap.add_argument("--cpu", type=int, default=1, help="core every timed process is pinned to (taskset); -1 = none")
-    ap.add_argument("--gf", default=str(ROOT / "target" / "release" / "grainflow"),
+    ap.add_argument("--gf", default=str(GF),
                     help="grainflow release binary (default: the project's, built with "
                          "`cargo build --release -p grainflow`)")
     ap.add_argument("--work", default="/tmp/peers/work", help="scratch directory for run outputs")

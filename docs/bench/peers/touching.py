@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -166,7 +167,7 @@ def main() -> None:
     ap.add_argument("--warmup", type=float, default=10.0)
     ap.add_argument("--window", type=float, default=1.0, help="strain exported and classified after the warm-up")
     ap.add_argument("--cpu", type=int, default=-1, help="core to pin grainflow to (taskset); -1 = none")
-    ap.add_argument("--gf", default=str(peers.ROOT / "target" / "release" / "grainflow"))
+    ap.add_argument("--gf", default=str(peers.GF))
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--from-data", action="store_true")
     args = ap.parse_args()
@@ -200,7 +201,7 @@ def main() -> None:
                 f.unlink()
             ex.rmdir()
     data = {"n": args.n, "seed": args.seed, "warmup": args.warmup, "window": args.window, "rows": rows,
-            "meta": {"command": " ".join(["python3 docs/bench/peers/touching.py"] + sys.argv[1:]),
+            "meta": {"command": ("python3 docs/bench/peers/touching.py " + shlex.join(sys.argv[1:])).strip(),
                      "machine": peers.machine(), "git": peers.git_info(), "gf": args.gf,
                      "gf_sha": peers.sha256(Path(args.gf)), "date": peers.now(), "wall_s": time.time() - t0}}
     args.out.mkdir(parents=True, exist_ok=True)
