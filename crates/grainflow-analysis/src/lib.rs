@@ -44,4 +44,4 @@ pub use options::{AnalysisOptions, NcReference, RunContext, Selection};
 /// The polars version the frames and tables are built with (for reading them back).
 pub use polars;
 pub use report::{AnalysisReport, Written, analyze};
-pub use run::{Estimate, EstimateKind, RunResult, analyze_run};
+pub use run::{Estimate, EstimateKind, RunResult, Timings, analyze_run};

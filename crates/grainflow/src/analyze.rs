@@ -73,6 +73,10 @@ pub struct AnalyzeArgs {
     /// left empty.
     #[arg(long, value_delimiter = ',', value_name = "NAMES")]
     pub observables: Vec<String>,
+    /// Print on stderr where each run's wall time went: decoding, each observable, the
+    /// statistics (to find what a re-analysis costs and which observable to leave out).
+    #[arg(long)]
+    pub timings: bool,
 }
 
 impl AnalyzeArgs {
@@ -127,6 +131,11 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<()> {
     for w in &report.warnings {
         errln!("warning: {w}");
     }
+    if args.timings {
+        for run in &report.runs {
+            print_timings(run);
+        }
+    }
     let written = report
         .write(&args.out)
         .with_context(|| format!("cannot write the results to {}", args.out.display()))?;
@@ -144,4 +153,31 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// The `--timings` lines of one run: wall seconds per stage, and per step.
+fn print_timings(run: &grainflow_analysis::RunResult) {
+    let grainflow_analysis::Timings {
+        decode,
+        wait,
+        pipeline,
+        observables,
+        statistics,
+    } = &run.timings;
+    let steps = run.steps_analysed.max(1) as f64;
+    let line = |what: &str, s: f64| {
+        errln!(
+            "timings: {}: {what:<24} {s:>9.4} s  {:>9.2} µs/step",
+            run.name,
+            1e6 * s / steps
+        );
+    };
+    line("total", run.seconds);
+    line("decode (∥ observables)", *decode);
+    line("first chunk (waited)", *wait);
+    line("pipeline", *pipeline);
+    for (name, s) in observables {
+        line(name, *s);
+    }
+    line("statistics and tables", *statistics);
 }

@@ -251,7 +251,8 @@ fn analyze_json_prints_the_summary_and_warnings_go_to_stderr() {
 }
 
 /// `--observables` runs only those named: their summary values are there, the others' and the
-/// formulas that need them are null; an unknown name is a clear error.
+/// formulas that need them are null, `--timings` lists only them; an unknown name is a clear
+/// error.
 #[test]
 fn analyze_runs_only_the_observables_named() {
     let dir = tempfile::tempdir().unwrap();
@@ -266,8 +267,18 @@ fn analyze_runs_only_the_observables_named() {
         "--no-figures",
         "--observables",
         "stress,temperature",
+        "--timings",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // `--timings` goes to stderr (stdout stays JSON): one line per stage and per observable run.
+    let err = stderr(&o);
+    for stage in ["total", "decode", "stress", "temperature", "statistics"] {
+        assert!(
+            err.contains(&format!("timings: r: {stage}")),
+            "{stage}: {err}"
+        );
+    }
+    assert!(!err.contains("timings: r: collisions"), "{err}");
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     for present in [
         "p_s",
