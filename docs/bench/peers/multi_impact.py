@@ -25,7 +25,10 @@ Three answers to the same impact:
   time order; the limit of both codes when g23 > 0 (LAMMPS as t_c -> 0, grainflow as dt -> 0).
 
 A second set strikes the end of a straight chain of m - 1 touching grains (m = 3 ... 10), and a
-scale check repeats the touching impact with the approach gap a fixed fraction of t_c.
+scale check repeats the touching impact with the approach gap a fixed fraction of t_c. A third
+repeats the touching impacts with LAMMPS's Hertz law (`damping tsuji`, e = 0.2, 0.5, 0.9): a
+power law has no scale either, so its outcome is k_n-independent too, and the question is
+whether it is the linear law's.
 
   python3 docs/bench/peers/multi_impact.py                 # the committed report (about 2 min)
   python3 docs/bench/peers/multi_impact.py --from-data     # redraw the page and figure from the JSON
@@ -59,6 +62,7 @@ E = (0.01, 0.2, 0.5, 0.9)
 THETA = (0.0, 60.0)
 CHAIN = (3, 4, 6, 10)        # grains in the collinear chain, the striker included
 CHAIN_KN = (1e6, 1e8)
+HERTZ_E = (0.2, 0.5, 0.9)    # LAMMPS's Hertz contact with damping tsuji cannot reach e < 0.110
 MAX_COLLISIONS = 100000      # the event-driven reference stops there (inelastic collapse)
 
 
@@ -189,9 +193,11 @@ def contact_time(kn: float, e: float) -> float:
     return math.pi / (math.sqrt(kn / (MASS / 2.0)) * math.sqrt(1.0 - zeta * zeta))
 
 
-def lammps_impact(theta_deg: float, e: float, kn: float, g23: float, work: Path, pos=None) -> dict:
+def lammps_impact(theta_deg: float, e: float, kn: float, g23: float, work: Path, pos=None,
+                  law: dict | None = None) -> dict:
     """One impact in LAMMPS (the venv's `lmp`): run for the approach plus `wait` contact times,
-    print the state, and run again 4 x longer until the disks have settled."""
+    print the state, and run again 4 x longer until the disks have settled. `law`: extra index
+    variables of in.contact.lmp (Hertz's law: `peers.hertz_law(e)`)."""
     wait = 200.0
     while True:
         pos = pos if pos is not None else positions(theta_deg, g23)
@@ -200,7 +206,9 @@ def lammps_impact(theta_deg: float, e: float, kn: float, g23: float, work: Path,
         cmds += [f"create_atoms 1 single {x!r} {y!r} 0.0" for x, y in pos]
         approach = pos[1][0] - pos[0][0] - 1.0      # grain 1's gap to grain 2
         cmds += ["set type 1 diameter 1.0", "set type 1 density/disc 1.0",
-                 f"variable kn index {kn!r}", f"variable e index {e!r}",
+                 f"variable kn index {kn!r}", f"variable e index {e!r}"]
+        cmds += [f"variable {k} index {v!r}" for k, v in (law or {}).items()]
+        cmds += [
                  f"include {HERE / 'in.contact.lmp'}",
                  "velocity all set 0.0 0.0 0.0", "group g1 id 1", f"velocity g1 set {V0!r} 0.0 0.0",
                  "fix 1 all nve/sphere disc", "fix 2 all enforce2d", "thermo 0",
@@ -307,9 +315,41 @@ def render(data: dict) -> str:
                      + ("" if r["settled"] else " not settled") for r in row["lammps"]]
             lines.append(f"| {row['m']} | {row['e']:g} | {row['moreau']:.4f} | {seq} | " + " | ".join(cells) + " |")
         lines.append("")
+    if data.get("hertz"):
+        lines += ["### Hertz's law", "",
+                  "The same impacts on touching grains with LAMMPS's Hertz contact instead of the linear one "
+                  "(`in.contact.lmp` with `hertz 1`: F_n = k_h R_eff^½ δ^{3/2}, `damping tsuji`, its coefficient "
+                  "solved on LAMMPS's binary collision for restitution e, `tsuji_coefficient` in peers.py; k_h "
+                  "matched to k_n by the largest overlap at speed 1). Its most dissipative contact has e = 0.110, "
+                  "so e = 0.01 is not run. Each cell: R at k_n = " + ", ".join(f"{k:.0e}" for k in CHAIN_KN)
+                  + "; then the linear law's R at the stiffest k_n and Moreau's, from the tables above. m = 3 is "
+                  "θ = 0°.", "",
+                  "| impact | e | Hertz R | linear R | Moreau R | Hertz − linear | Hertz − Moreau |",
+                  "|---|---|---|---|---|---|---|"]
+        for row in data["hertz"]:
+            lin, mo = hertz_partners(data, row)
+            rh = row["lammps"][-1]["R"]
+            what = f"θ = {row['value']:g}°" if row["kind"] == "theta" else f"chain, m = {row['value']}"
+            lines.append(f"| {what} | {row['e']:g} | " + ", ".join(f"{r['R']:.4f}" for r in row["lammps"])
+                         + (" not settled" if not all(r["settled"] for r in row["lammps"]) else "")
+                         + f" | {lin:.4f} | {mo:.4f} | {(rh / lin - 1) * 100:+.1f} % | {(rh / mo - 1) * 100:+.1f} % |")
+        lines.append("")
     lines += ["## What the data say", ""]
     lines += summary(data)
     return "\n".join(lines) + "\n"
+
+
+def hertz_partners(data: dict, row: dict) -> tuple[float, float]:
+    """The linear law's R (stiffest k_n) and Moreau's for the impact of a Hertz row."""
+    e = row["e"]
+    if row["kind"] == "theta":
+        lin = max((r for r in data["lammps"] if r["theta"] == row["value"] and r["e"] == e and r["g23"] == 0.0),
+                  key=lambda r: r["kn"])["R"]
+        mo = next(r for r in data["moreau"] if r["theta"] == row["value"] and r["e"] == e)["R"]
+    else:
+        ch = next(c for c in data["chain"] if c["m"] == row["value"] and c["e"] == e)
+        lin, mo = max(ch["lammps"], key=lambda r: r["kn"])["R"], ch["moreau"]
+    return lin, mo
 
 
 def summary(data: dict) -> list[str]:
@@ -329,6 +369,17 @@ def summary(data: dict) -> list[str]:
                 f"{lost[0] * 100:+.1f} … {lost[1] * 100:+.1f} % of what Moreau's law does; with the widest gap at the "
                 f"stiffest k_n (g23 / (v t_c) = {widest['g23'] / (V0 * widest['tc']):.3g}) it keeps {widest['R']:.4f}, "
                 f"against the sequential {s:.4f}; Moreau against sequential: {(m / s - 1) * 100:+.1f} %.")
+    if data.get("hertz"):
+        spread = max(max(r["R"] for r in row["lammps"]) - min(r["R"] for r in row["lammps"]) for row in data["hertz"])
+        for e in sorted({row["e"] for row in data["hertz"]}):
+            rows = [row for row in data["hertz"] if row["e"] == e]
+            dl = [row["lammps"][-1]["R"] / hertz_partners(data, row)[0] - 1 for row in rows]
+            dm = [row["lammps"][-1]["R"] / hertz_partners(data, row)[1] - 1 for row in rows]
+            out.append(f"- Hertz's law, e = {e:g} (touching impacts and chains): R differs from the linear law's by "
+                       f"{min(dl) * 100:+.1f} … {max(dl) * 100:+.1f} % and from Moreau's by "
+                       f"{min(dm) * 100:+.1f} … {max(dm) * 100:+.1f} %.")
+        out.append(f"- Hertz's R is the same at every k_n to {spread:.1e} (a power law has no scale): for impacts on "
+                   "touching grains the soft limit k_n → ∞ exists for each law, and it depends on the law.")
     return out
 
 
@@ -423,6 +474,21 @@ def main() -> None:
                     row["lammps"].append(r)
                     print(f"chain m={m} e={e:g} kn={kn:.0e}: R={r['R']:.4f} settled={r['settled']}", flush=True)
                 data["chain"].append(row)
+        # the same touching impacts with Hertz's law (in.contact.lmp `hertz 1`): a power law has
+        # no scale either, so R must not depend on k_n; whether it depends on the law is the question
+        data["hertz"] = []
+        for e in HERTZ_E:
+            law = {"hertz": 1, "tsuji_c": peers.tsuji_coefficient(e)}
+            cases = [("theta", th, positions(th, 0.0)) for th in THETA] + \
+                    [("chain", m, chain_positions(m)) for m in CHAIN if m > 3]
+            for kind, value, pos in cases:
+                row = {"kind": kind, "value": value, "e": e, "tsuji_c": law["tsuji_c"], "lammps": []}
+                for kn in CHAIN_KN:
+                    r = lammps_impact(0.0, e, kn, 0.0, work, pos=pos, law=law)
+                    row["lammps"].append(r)
+                    print(f"hertz {kind}={value:g} e={e:g} kn={kn:.0e}: R={r['R']:.4f} settled={r['settled']}",
+                          flush=True)
+                data["hertz"].append(row)
         data["meta"] = {"command": ("python3 docs/bench/peers/multi_impact.py " + shlex.join(sys.argv[1:])).strip(),
                         "machine": peers.machine(), "git": peers.git_info(),
                         "date": peers.now(),

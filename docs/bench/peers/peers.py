@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import hashlib
+import functools
 import json
 import math
 import os
@@ -304,6 +305,65 @@ def zeta_limited(e: float) -> float:
     return 0.5 * (lo + hi)
 
 
+# How far (relative) a small-large collision's restitution may be from the small-small one's: the law has
+# no scale, but Δt = t_c/50 of a small-small contact resolves a small-large one in more steps (at e = 0.2:
+# 0.2010 against 0.2000; a small-small impact at speed 5, in 36 steps, 0.1984).
+TSUJI_CHECK_TOL = 0.01
+
+
+def binary_restitution(tsuji_c: float, diameters: tuple[float, float] = (1.0, 1.0)) -> float:
+    """Restitution of LAMMPS's head-on binary collision with in.contact.lmp's Hertz law (`hertz 1`,
+    damping tsuji with coefficient `tsuji_c`): two disks of these diameters (areal density 1),
+    one at speed 1 onto the other at rest, run until they have separated."""
+    with tempfile.TemporaryDirectory(prefix="peers_tsuji_") as tmp:
+        work = Path(tmp)
+        (d1, d2) = diameters
+        gap = 1e-3
+        x2 = 0.5 * (d1 + d2) + gap
+        types = (1 if d1 == 1.0 else 2, 1 if d2 == 1.0 else 2)
+        cmds = ["dimension 2", "units lj", "atom_style sphere", "atom_modify map array", "boundary m m p",
+                "region box block -5 10 -5 5 -0.5 0.5", "create_box 2 box",
+                f"create_atoms {types[0]} single 0.0 0.0 0.0", f"create_atoms {types[1]} single {x2!r} 0.0 0.0",
+                "set type 1 diameter 1.0", "set type 2 diameter 1.4", "set type 1 density/disc 1.0",
+                "set type 2 density/disc 1.0", "variable kn index 1e6", "variable e index 0.5",
+                "variable hertz index 1", f"variable tsuji_c index {tsuji_c!r}",
+                f"include {HERE / 'in.contact.lmp'}", "velocity all set 0.0 0.0 0.0", "group g1 id 1",
+                "velocity g1 set 1.0 0.0 0.0", "fix 1 all nve/sphere disc", "fix 2 all enforce2d", "thermo 0",
+                f"variable nrun equal round(({gap!r}+20*${{tc}})/${{dt}})", "run ${nrun}",
+                'print "STATE $(x[2]-x[1]:%.17g) $(vx[1]:%.17g) $(vx[2]:%.17g)"']
+        (work / "in.binary.lmp").write_text("\n".join(cmds) + "\n")
+        out = subprocess.run([str(LMP), "-in", "in.binary.lmp", "-log", "none", "-nocite"],
+                             capture_output=True, text=True, check=True, cwd=work).stdout
+        f = next(ln.split() for ln in out.splitlines() if ln.startswith("STATE"))
+        dist, v1, v2 = (float(x) for x in f[1:4])
+        if dist <= 0.5 * (d1 + d2) or v2 < v1:
+            raise RuntimeError(f"binary collision (tsuji_c = {tsuji_c!r}) not over after 20 t_c")
+        return v2 - v1
+
+
+@functools.cache
+def tsuji_coefficient(e: float) -> float:
+    """The `damping tsuji` coefficient c whose Hertz binary collision (in.contact.lmp, `hertz 1`)
+    has restitution e, by bisection on LAMMPS's own collision. LAMMPS maps c to the damping by
+    Tsuji's polynomial (fitted for 3D, with the secant stiffness F/δ), so c ≠ e: e(c = 0) = 0.110
+    is the most dissipative Hertz contact it offers. With no scale in the law, the restitution is
+    the same for every pair type (checked here on a small-large pair, to TSUJI_CHECK_TOL) and every impact
+    speed, up to the time step's resolution of the contact."""
+    e_min, e_max = binary_restitution(0.0), binary_restitution(1.0)
+    if not e_min < e < e_max:
+        raise ValueError(f"--law hertz: restitution e = {e:g} is outside ({e_min:.4f}, {e_max:.4f}), the range "
+                         "LAMMPS's Hertz contact with `damping tsuji` can reach")
+    lo, hi = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if binary_restitution(mid) < e else (lo, mid)
+    c = 0.5 * (lo + hi)
+    e_sl = binary_restitution(c, (1.0, 1.4))
+    if abs(e_sl - e) > TSUJI_CHECK_TOL * e:
+        raise RuntimeError(f"--law hertz: c = {c:.6f} gives e = {e:g} small-small but {e_sl:.5f} small-large")
+    return c
+
+
 def layers_for(n: int, nu: float) -> int:
     """grainflow's layer count for the mean flow (temperature.rs, `mean_flow_layers`):
     B = floor(L_y / 4σ), L_y the square box's side in σ (σ = 1.2 d_small, the mean diameter). LAMMPS needs it
@@ -335,15 +395,18 @@ def lammps_layers(path: Path) -> list[tuple[int, float]]:
 
 
 def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, warmup: float, strain: float,
-               pin: list[str], nb: int, limit: bool = False) -> dict:
+               pin: list[str], nb: int, limit: bool = False, law: str = "linear") -> dict:
     d = work / "lammps"
-    tag = f"N{n}_nu{nu}_e{e}_kn{kn:g}_s{seed}" + ("_limited" if limit else "")
+    tag = (f"N{n}_nu{nu}_e{e}_kn{kn:g}_s{seed}" + ("_limited" if limit else "")
+           + ("_hertz" if law == "hertz" else ""))
     cmd = pin + [str(LMP), "-in", "in.shear.lmp", "-var", "data", f"data.N{n}_nu{nu}_s{seed}",
                  "-var", "kn", f"{kn:g}", "-var", "e", f"{e}", "-var", "geq", f"{warmup}",
                  "-var", "gprod", f"{strain}", "-var", "ts", f"ts.{tag}", "-log", f"log.{tag}", "-screen", "none",
                  "-var", "layers", str(layers_for(n, nu))]
     if limit:
         cmd += ["-var", "limit", "1", "-var", "zeta_limited", repr(zeta_limited(e))]
+    if law == "hertz":
+        cmd += ["-var", "hertz", "1", "-var", "tsuji_c", repr(tsuji_coefficient(e))]
     t = timed(cmd, d, d / f"out.{tag}")
     log = (d / f"log.{tag}").read_text()
     dt = float(re.search(r"^CONTACT .* dt=([\d.eE+-]+)", log, re.M).group(1))
@@ -480,7 +543,7 @@ def run(args) -> dict:
         "settings": {"n": args.n, "scenes": args.scenes, "strain": args.strain, "warmup": args.warmup,
                      "batches": args.batches, "kn": args.kn, "dt": args.dt or "auto", "e0": args.e0,
                      "seeds": args.seeds, "cpu": args.cpu, "quick": args.quick,
-                     "limit_damping": args.limit_damping, "gf_set": args.gf_set,
+                     "limit_damping": args.limit_damping, "law": args.law, "gf_set": args.gf_set,
                      "timing": "whole-process CPU seconds (user + sys) / total sheared strain (warm-up + production)"},
     }
     print(f"peers: {header['date']}, load {header['load_start']}, LAMMPS {header['lammps_version']}, "
@@ -509,7 +572,7 @@ def run(args) -> dict:
                     try:
                         if code == "lammps":
                             r = lammps_run(work, n, nu, e_run, lev, seed, args.warmup, args.strain, pin, args.batches,
-                                           args.limit_damping)
+                                           args.limit_damping, args.law)
                         else:
                             r = gf_run(work, gf, n, nu, e_run, lev, seed, args.warmup, args.strain, pin,
                                        args.batches, args.keep, args.gf_set)
@@ -784,13 +847,20 @@ def render(data: dict) -> str:
       + ("".join(f", **`--set {kv}`**" for kv in st.get("gf_set", [])) if st.get("gf_set") else "")
       + ", **recording every step to MCAP** (the product's path), then "
       "`grainflow analyze --observables stress,temperature` on the recording (not timed). "
-      "**LAMMPS**: soft DEM, `pair granular` linear spring-dashpot (`hooke`, `damping mass_velocity`, "
+      + ("**LAMMPS**: soft DEM, `pair granular` **Hertz's law** (`hertz`, `damping tsuji`, frictionless, "
+         "`--law hertz`): F_n = k_h R_eff^½ δ^{3/2} plus Tsuji's dashpot, whose coefficient is solved per e on "
+         "LAMMPS's own binary collision (`tsuji_coefficient` in peers.py) so that every pair has restitution e "
+         "(small–large pairs within 1 %, the time step's resolution); k_h matched to k_n by the largest overlap of "
+         "a small–small impact at speed 1 (d_small per unit time), Δt = t_c/50 of that impact; "
+         if st.get("law") == "hertz" else
+         "**LAMMPS**: soft DEM, `pair granular` linear spring-dashpot (`hooke`, `damping mass_velocity`, "
       + ("frictionless), **with `limit_damping`** (the normal force clamped at zero, so the dashpot never pulls), "
          "damping ratio ζ solved per e for that clamped contact (`zeta_limited` in peers.py) and the same for every "
          "pair type, so that every pair has restitution e, "
          if st.get("limit_damping") else
-         "frictionless), damping ratio ζ = −ln e / √(π² + ln² e) per pair type so that every pair has restitution e, ") +
-      "Δt = t_c/50 of a small–small contact, `fix deform xy erate 1 remap v flip yes` (Lees–Edwards), "
+         "frictionless), damping ratio ζ = −ln e / √(π² + ln² e) per pair type so that every pair has restitution e, ")
+         + "Δt = t_c/50 of a small–small contact, ") +
+      "`fix deform xy erate 1 remap v flip yes` (Lees–Edwards), "
       "stresses from `compute pressure` with `temp/deform` (kinetic part relative to the affine profile), "
       "inputs in [peers/](peers/) (adapted from `../shared/peers/lammps/`). Its start state is a random dilute "
       "packing compressed to ν at k_n = 10⁴ with viscous drag and relaxed (`in.prep.lmp`, not timed: grainflow's "
@@ -1064,6 +1134,10 @@ def main() -> None:
     ap.add_argument("--limit-damping", action="store_true",
                     help="LAMMPS contacts with `limit_damping` (the normal force clamped at zero: no pull at "
                          "separation), ζ re-solved so that a binary collision still has restitution e; needs e > 0.136")
+    ap.add_argument("--law", choices=("linear", "hertz"), default="linear",
+                    help="LAMMPS's contact law: linear spring-dashpot (default) or Hertz's law with `damping tsuji` "
+                         "(in.contact.lmp; stiffness matched to --kn by the largest overlap at impact speed 1, "
+                         "restitution e for every pair type, e > 0.110)")
     ap.add_argument("--seeds", type=lambda s: [int(x) for x in s.split(",")], default=[1], help="seeds (initial packings)")
     ap.add_argument("--gf-set", action="append", default=[], metavar="KEY=VALUE",
                     help="an extra `--set KEY=VALUE` for every grainflow run (repeatable), e.g. "
