@@ -511,8 +511,10 @@ fn force_correlation_uses_the_lees_edwards_minimum_image() {
     assert!((c[bin].unwrap() + 1.0).abs() < 1e-12);
 }
 
-/// C(ℓ) cut at `corr_range`: the bins it keeps hold exactly the pairs and sums of the full
-/// range (the skipped partners are all beyond it), and ⟨ℓ⟩ warns when limited by it.
+/// C(ℓ) cut at `corr_range`: the bins it keeps hold exactly the pairs of the full range and
+/// the same sums (the skipped partners are all beyond it). With the range far below the box's
+/// width the kernel also skips partners by x column, which adds the same products in another
+/// order: the sums agree to rounding (1e-12), the pair counts exactly.
 #[test]
 fn a_shorter_correlation_range_keeps_the_same_bins() {
     let dir = tempfile::tempdir().unwrap();
@@ -565,8 +567,13 @@ fn a_shorter_correlation_range_keeps_the_same_bins() {
     assert_eq!(pairs_full.len(), 150, "half the box in bins of 0.1");
     assert_eq!(pairs.len(), 40);
     assert_eq!(pairs[..], pairs_full[..40]);
-    let bits = |v: &[Option<f64>]| v.iter().map(|x| x.map(f64::to_bits)).collect::<Vec<_>>();
-    assert_eq!(bits(&ff), bits(&ff_full[..40]));
+    for (k, (a, b)) in ff.iter().zip(&ff_full[..40]).enumerate() {
+        let close = match (a, b) {
+            (Some(a), Some(b)) => (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+            (a, b) => a == b,
+        };
+        assert!(close, "bin {k}: {a:?} against {b:?}");
+    }
     assert!(pairs.iter().flatten().sum::<f64>() > 1000.0);
 }
 

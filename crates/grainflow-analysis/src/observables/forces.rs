@@ -20,7 +20,10 @@
 //! - N_c = 2 (⟨ℓ⟩ / ⟨ℓ⟩_ref)² with the reference run named by the user (cross-run, in
 //!   [`crate::report`]).
 //!
-//! Computed every `force_corr_stride` steps (O(N_f²) per sampled step).
+//! Computed every `force_corr_stride` steps: O(N_f²) per sampled step while the range ℓ_max is
+//! near half the box (the default 25 σ at N ≈ 1000); in a wider box only the partners within
+//! ℓ_max in y (by bisection) and, by x column, about ℓ_max in x are visited, a fraction
+//! ≈ (2ℓ_max)²/(L_x L_y) of the pairs.
 
 use polars::prelude::*;
 use rayon::prelude::*;
@@ -101,12 +104,43 @@ impl Bins {
     }
 }
 
+/// Positions and forces of force-bearing grains, one slice per column (all of them, or one x
+/// column of [`Columns`]).
+#[derive(Clone, Copy)]
+struct Grains<'a> {
+    xs: &'a [f64],
+    ys: &'a [f64],
+    gx: &'a [f64],
+    gy: &'a [f64],
+}
+
+impl<'a> Grains<'a> {
+    fn of(s: &'a Scratch) -> Self {
+        Self {
+            xs: &s.xs,
+            ys: &s.ys,
+            gx: &s.gx,
+            gy: &s.gy,
+        }
+    }
+
+    fn column(c: &'a Columns, k: usize) -> Self {
+        let r = c.start[k]..c.start[k + 1];
+        Self {
+            xs: &c.xs[r.clone()],
+            ys: &c.ys[r.clone()],
+            gx: &c.gx[r.clone()],
+            gy: &c.gy[r],
+        }
+    }
+}
+
 /// Adds F_a·F_b and 1 to the distance bin of the pairs (a, b) for b in `run`, with the
 /// vector r_b − (x_r, y_r) mapped by `min_image` (pairs beyond the range go to the extra bin
 /// n_bins), in the order of `run`. `acc[k]` = [Σ F·F, pairs] of bin k.
 #[inline]
 fn accumulate_run(
-    s: &Scratch,
+    s: Grains<'_>,
     bins: &Bins,
     acc: &mut [[f64; 2]],
     (xr, yr, fxa, fya): (f64, f64, f64, f64),
@@ -159,9 +193,12 @@ fn floor_index(q: f64) -> i32 {
 /// is the direct one up to the first b with y_b − y_a ≥ L_y/2 and the one across the
 /// sheared boundary below from there on (k_y = −1: r_b − (x_a + δ, y_a + L_y)); only x is
 /// left to wrap, by one comparison each way. Partners farther than the range in y are skipped
-/// by bisection. Returns Σ |F_a|².
+/// by bisection, and, in a box more than about twice as wide as the range, those farther in x
+/// by [`Columns`] (the same pairs in another order: the sums of a bin agree to rounding).
+/// Returns Σ |F_a|².
 fn accumulate_sorted(
     s: &Scratch,
+    columns: &mut Columns,
     bins: &Bins,
     acc: &mut [[f64; 2]],
     bx: &LeesEdwardsBox,
@@ -179,6 +216,14 @@ fn accumulate_sorted(
     let rmax = bins.r2max.sqrt();
     let (direct_max, image_min) = (hy.min(rmax), hy.max(ly - rmax));
     let nf = s.xs.len();
+    let all = Grains::of(s);
+    // Columns pay when the range leaves most of the box's width out (large boxes).
+    let ncol = (lx * COLUMNS_PER_RANGE as f64 / rmax) as usize;
+    let span = COLUMNS_PER_RANGE + 1;
+    let columns = (ncol > 2 * span + 1).then(|| {
+        columns.build(s, lx, ncol);
+        &*columns
+    });
     let mut f2 = 0.0;
     for a in 0..nf {
         let (xa, ya, fxa, fya) = (s.xs[a], s.ys[a], s.gx[a], s.gy[a]);
@@ -186,19 +231,114 @@ fn accumulate_sorted(
         let above = &s.ys[a + 1..];
         let direct_end = a + 1 + above.partition_point(|&y| y - ya < direct_max);
         let image_start = a + 1 + above.partition_point(|&y| y - ya < image_min);
-        accumulate_run(s, bins, acc, (xa, ya, fxa, fya), a + 1..direct_end, &wrap_x);
         let xi = xa + delta;
         let xi = if xi >= lx { xi - lx } else { xi };
-        accumulate_run(
-            s,
-            bins,
-            acc,
-            (xi, ya + ly, fxa, fya),
-            image_start..nf,
-            &wrap_x,
-        );
+        let Some(c) = columns else {
+            accumulate_run(
+                all,
+                bins,
+                acc,
+                (xa, ya, fxa, fya),
+                a + 1..direct_end,
+                &wrap_x,
+            );
+            accumulate_run(
+                all,
+                bins,
+                acc,
+                (xi, ya + ly, fxa, fya),
+                image_start..nf,
+                &wrap_x,
+            );
+            continue;
+        };
+        // The same pairs, restricted to the columns within the range in x of the partner's
+        // reference point (each column once: ncol > 2 span + 1); in each column its grains of
+        // the y run, found by their index in the y order.
+        for (x_ref, y_ref, run) in [(xa, ya, a + 1..direct_end), (xi, ya + ly, image_start..nf)] {
+            if run.is_empty() {
+                continue;
+            }
+            let home = c.of(x_ref);
+            for k in 0..2 * span + 1 {
+                let col = (home + ncol + k - span) % ncol;
+                let idx = &c.index[c.start[col]..c.start[col + 1]];
+                let lo = idx.partition_point(|&g| g < run.start);
+                let hi = idx.partition_point(|&g| g < run.end);
+                accumulate_run(
+                    Grains::column(c, col),
+                    bins,
+                    acc,
+                    (x_ref, y_ref, fxa, fya),
+                    lo..hi,
+                    &wrap_x,
+                );
+            }
+        }
     }
     f2
+}
+
+/// Columns per range ℓ_max of C(ℓ): the x columns of [`Columns`] are at least ℓ_max /
+/// `COLUMNS_PER_RANGE` wide, and a grain's partners within ℓ_max lie in the `COLUMNS_PER_RANGE`
+/// + 1 columns on either side of its own.
+const COLUMNS_PER_RANGE: usize = 8;
+
+/// The force-bearing grains of [`Scratch`] (sorted by y) by x column: `ncol` columns of equal
+/// width over [0, L_x), each holding its grains in y order with their index in [`Scratch`].
+#[derive(Debug, Default)]
+struct Columns {
+    width: f64,
+    ncol: usize,
+    /// Column k is `start[k]..start[k + 1]` of the arrays below.
+    start: Vec<usize>,
+    index: Vec<usize>,
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    gx: Vec<f64>,
+    gy: Vec<f64>,
+}
+
+impl Columns {
+    /// The column of a wrapped x.
+    #[inline]
+    fn of(&self, x: f64) -> usize {
+        ((x / self.width) as usize).min(self.ncol - 1)
+    }
+
+    /// Fills the columns from the y-sorted grains of `s` (a stable counting sort: each column
+    /// keeps the y order).
+    fn build(&mut self, s: &Scratch, lx: f64, ncol: usize) {
+        self.width = lx / ncol as f64;
+        self.ncol = ncol;
+        let nf = s.xs.len();
+        self.start.clear();
+        self.start.resize(ncol + 1, 0);
+        for &x in &s.xs {
+            let col = self.of(x);
+            self.start[col + 1] += 1;
+        }
+        for k in 0..ncol {
+            self.start[k + 1] += self.start[k];
+        }
+        let mut next = self.start.clone();
+        for v in [&mut self.xs, &mut self.ys, &mut self.gx, &mut self.gy] {
+            v.clear();
+            v.resize(nf, 0.0);
+        }
+        self.index.clear();
+        self.index.resize(nf, 0);
+        for g in 0..nf {
+            let col = self.of(s.xs[g]);
+            let p = next[col];
+            next[col] += 1;
+            self.index[p] = g;
+            self.xs[p] = s.xs[g];
+            self.ys[p] = s.ys[g];
+            self.gx[p] = s.gx[g];
+            self.gy[p] = s.gy[g];
+        }
+    }
 }
 
 /// All pairs a < b of the force-bearing grains in `s` with the general minimum image (any
@@ -220,7 +360,14 @@ fn accumulate_general(
     for a in 0..nf {
         let (xa, ya, fxa, fya) = (s.xs[a], s.ys[a], s.gx[a], s.gy[a]);
         f2 += fxa * fxa + fya * fya;
-        accumulate_run(s, bins, acc, (xa, ya, fxa, fya), a + 1..nf, &min_image);
+        accumulate_run(
+            Grains::of(s),
+            bins,
+            acc,
+            (xa, ya, fxa, fya),
+            a + 1..nf,
+            &min_image,
+        );
     }
     f2
 }
@@ -236,6 +383,8 @@ struct Scratch {
     ys: Vec<f64>,
     gx: Vec<f64>,
     gy: Vec<f64>,
+    /// The same grains by x column, for boxes much wider than the range.
+    columns: Columns,
 }
 
 /// How far C(ℓ) is followed: the integration of Eq. 7 stops at the first window of
@@ -537,7 +686,10 @@ impl ForceCorrelation {
         // One extra bin collects the pairs beyond the range (discarded).
         let mut acc = vec![[0.0; 2]; self.nbins + 1];
         let f2 = if wrapped {
-            accumulate_sorted(s, &self.bins, &mut acc, &bx, delta)
+            let mut columns = std::mem::take(&mut s.columns);
+            let f2 = accumulate_sorted(s, &mut columns, &self.bins, &mut acc, &bx, delta);
+            s.columns = columns;
+            f2
         } else {
             accumulate_general(s, &self.bins, &mut acc, &bx, delta)
         };
