@@ -518,7 +518,9 @@ fn force_correlation_uses_the_lees_edwards_minimum_image() {
 #[test]
 fn a_shorter_correlation_range_keeps_the_same_bins() {
     let dir = tempfile::tempdir().unwrap();
-    let (l, n, dt) = (30.0, 400usize, 1e-3);
+    // Δt large enough that the Lees–Edwards offset γ̇ L_y t reaches a third of the box (the
+    // partners across the sheared boundary are then looked up around x + δ, not x).
+    let (l, n, dt) = (30.0, 400usize, 0.07);
     let h = synthetic::header(vec![1.0; n], l, l, 0.9, 1.0, dt, 6, 0);
     let mut rng = Rng::new(8);
     let steps: Vec<proto::Step> = (0..6)
