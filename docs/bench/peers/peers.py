@@ -345,8 +345,8 @@ def binary_restitution(tsuji_c: float, diameters: tuple[float, float] = (1.0, 1.
 def tsuji_coefficient(e: float) -> float:
     """The `damping tsuji` coefficient c whose Hertz binary collision (in.contact.lmp, `hertz 1`)
     has restitution e, by bisection on LAMMPS's own collision. LAMMPS maps c to the damping by
-    Tsuji's polynomial (fitted for 3D, with the secant stiffness F/δ), so c ≠ e: e(c = 0) = 0.110
-    is the most dissipative Hertz contact it offers. With no scale in the law, the restitution is
+    Tsuji's polynomial, α(c), η = α √(m_eff F/δ); the disks' collision then does not have
+    restitution c (measured: c = 0 gives e = 0.110, the most dissipative Hertz contact it offers). With no scale in the law, the restitution is
     the same for every pair type (checked here on a small-large pair, to TSUJI_CHECK_TOL) and every impact
     speed, up to the time step's resolution of the contact."""
     e_min, e_max = binary_restitution(0.0), binary_restitution(1.0)
@@ -1166,6 +1166,9 @@ def main() -> None:
     if not (Path(args.gf).is_file() and os.access(args.gf, os.X_OK)):
         sys.exit(f"peers: --gf {args.gf}: no grainflow binary there; build it with "
                  "`cargo build --release -p grainflow` or name one with --gf")
+    if args.law == "hertz" and args.limit_damping:
+        sys.exit("peers: --law hertz and --limit-damping: the clamp is a setting of the linear law only "
+                 "(in.contact.lmp); choose one")
     ensure_env(args.no_install)
     if args.quick:
         tmp = Path(tempfile.mkdtemp(prefix="peers-quick-"))
