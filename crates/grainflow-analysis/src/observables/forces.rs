@@ -233,29 +233,15 @@ fn accumulate_sorted(
         let image_start = a + 1 + above.partition_point(|&y| y - ya < image_min);
         let xi = xa + delta;
         let xi = if xi >= lx { xi - lx } else { xi };
-        let Some(c) = columns else {
-            accumulate_run(
-                all,
-                bins,
-                acc,
-                (xa, ya, fxa, fya),
-                a + 1..direct_end,
-                &wrap_x,
-            );
-            accumulate_run(
-                all,
-                bins,
-                acc,
-                (xi, ya + ly, fxa, fya),
-                image_start..nf,
-                &wrap_x,
-            );
-            continue;
-        };
-        // The same pairs, restricted to the columns within the range in x of the partner's
-        // reference point (each column once: ncol > 2 span + 1); in each column its grains of
-        // the y run, found by their index in the y order.
+        // The direct partners, then those across the sheared boundary; with columns, only the
+        // columns within the range in x of the partner's reference point (each column once:
+        // ncol > 2 span + 1), in each column its grains of the y run, found by their index in
+        // the y order.
         for (x_ref, y_ref, run) in [(xa, ya, a + 1..direct_end), (xi, ya + ly, image_start..nf)] {
+            let Some(c) = columns else {
+                accumulate_run(all, bins, acc, (x_ref, y_ref, fxa, fya), run, &wrap_x);
+                continue;
+            };
             if run.is_empty() {
                 continue;
             }
