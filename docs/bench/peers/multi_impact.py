@@ -197,7 +197,7 @@ def lammps_impact(theta_deg: float, e: float, kn: float, g23: float, work: Path,
                   law: dict | None = None) -> dict:
     """One impact in LAMMPS (the venv's `lmp`): run for the approach plus `wait` contact times,
     print the state, and run again 4 x longer until the disks have settled. `law`: extra index
-    variables of in.contact.lmp (Hertz's law: `peers.hertz_law(e)`)."""
+    variables of in.contact.lmp (Hertz's law: `peers.hertz_vars(e)`)."""
     wait = 200.0
     while True:
         pos = pos if pos is not None else positions(theta_deg, g23)
@@ -478,7 +478,7 @@ def main() -> None:
         # no scale either, so R must not depend on k_n; whether it depends on the law is the question
         data["hertz"] = []
         for e in HERTZ_E:
-            law = {"hertz": 1, "tsuji_c": peers.tsuji_coefficient(e)}
+            law = peers.hertz_vars(e)
             cases = [("theta", th, positions(th, 0.0)) for th in THETA] + \
                     [("chain", m, chain_positions(m)) for m in CHAIN if m > 3]
             for kind, value, pos in cases:

@@ -346,9 +346,10 @@ def tsuji_coefficient(e: float) -> float:
     """The `damping tsuji` coefficient c whose Hertz binary collision (in.contact.lmp, `hertz 1`)
     has restitution e, by bisection on LAMMPS's own collision. LAMMPS maps c to the damping by
     Tsuji's polynomial, α(c), η = α √(m_eff F/δ); the disks' collision then does not have
-    restitution c (measured: c = 0 gives e = 0.110, the most dissipative Hertz contact it offers). With no scale in the law, the restitution is
-    the same for every pair type (checked here on a small-large pair, to TSUJI_CHECK_TOL) and every impact
-    speed, up to the time step's resolution of the contact."""
+    restitution c (measured: c = 0 gives e = 0.110, the most dissipative Hertz contact it offers).
+    With no scale in the law, the restitution is the same for every pair type (checked here on a
+    small-large pair, to TSUJI_CHECK_TOL) and every impact speed, up to the time step's
+    resolution of the contact."""
     e_min, e_max = binary_restitution(0.0), binary_restitution(1.0)
     if not e_min < e < e_max:
         raise ValueError(f"--law hertz: restitution e = {e:g} is outside ({e_min:.4f}, {e_max:.4f}), the range "
@@ -362,6 +363,11 @@ def tsuji_coefficient(e: float) -> float:
     if abs(e_sl - e) > TSUJI_CHECK_TOL * e:
         raise RuntimeError(f"--law hertz: c = {c:.6f} gives e = {e:g} small-small but {e_sl:.5f} small-large")
     return c
+
+
+def hertz_vars(e: float) -> dict:
+    """in.contact.lmp's index variables for Hertz's law with restitution e (`--law hertz`)."""
+    return {"hertz": 1, "tsuji_c": tsuji_coefficient(e)}
 
 
 def layers_for(n: int, nu: float) -> int:
@@ -406,7 +412,7 @@ def lammps_run(work: Path, n: int, nu: float, e: float, kn: float, seed: int, wa
     if limit:
         cmd += ["-var", "limit", "1", "-var", "zeta_limited", repr(zeta_limited(e))]
     if law == "hertz":
-        cmd += ["-var", "hertz", "1", "-var", "tsuji_c", repr(tsuji_coefficient(e))]
+        cmd += [a for k, v in hertz_vars(e).items() for a in ("-var", k, repr(v))]
     t = timed(cmd, d, d / f"out.{tag}")
     log = (d / f"log.{tag}").read_text()
     dt = float(re.search(r"^CONTACT .* dt=([\d.eE+-]+)", log, re.M).group(1))
